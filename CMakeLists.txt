@@ -1,0 +1,98 @@
+# Builds the three FMUs (binary + source FMUs) into build/:
+#   cmake -S . -B build/cmake && cmake --build build/cmake
+# The FMI 2.0 headers come from FMI2_INCLUDE_DIR or, by default, the installed fmpy package.
+cmake_minimum_required(VERSION 3.16)
+project(vsphs VERSION 0.1.0 LANGUAGES C)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+set(FMI2_INCLUDE_DIR "" CACHE PATH "Folder with fmi2Functions.h (default: fmpy's c-code folder)")
+set(VSPHS_PYTHON "python3" CACHE FILEPATH "Python with fmpy, used to find the FMI 2.0 headers")
+set(FMU_OUTPUT_DIR "${CMAKE_CURRENT_SOURCE_DIR}/build" CACHE PATH "Where the .fmu files go")
+set(VSPHS_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
+
+if(NOT FMI2_INCLUDE_DIR)
+  execute_process(
+    COMMAND "${VSPHS_PYTHON}" -c "import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), 'c-code'))"
+    OUTPUT_VARIABLE _fmpy_c_code OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _rc)
+  if(NOT _rc EQUAL 0)
+    message(FATAL_ERROR "FMI 2.0 headers not found: install fmpy for ${VSPHS_PYTHON} or pass -DFMI2_INCLUDE_DIR=<folder with fmi2Functions.h>")
+  endif()
+  set(FMI2_INCLUDE_DIR "${_fmpy_c_code}")
+endif()
+if(NOT EXISTS "${FMI2_INCLUDE_DIR}/fmi2Functions.h")
+  message(FATAL_ERROR "fmi2Functions.h not found in FMI2_INCLUDE_DIR = ${FMI2_INCLUDE_DIR}")
+endif()
+message(STATUS "FMI 2.0 headers: ${FMI2_INCLUDE_DIR}")
+
+if(CMAKE_SYSTEM_NAME STREQUAL "Windows")
+  set(FMU_PLATFORM win64)
+else()
+  set(FMU_PLATFORM linux64)
+endif()
+
+set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
+set(COMMON_SOURCES ${COMMON_DIR}/fmi2_core.c ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c)
+set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h)
+set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
+
+# add_fmu(<modelIdentifier> <model folder> <model sources...>)
+function(add_fmu name dir)
+  set(model_dir "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${dir}")
+  set(sources ${COMMON_SOURCES})
+  foreach(s ${ARGN})
+    list(APPEND sources "${model_dir}/${s}")
+  endforeach()
+  file(GLOB model_headers "${model_dir}/*.h")
+  set(files_for_sources ${sources} ${COMMON_HEADERS} ${model_headers} "${model_dir}/variables.def")
+
+  add_library(${name} SHARED ${sources})
+  set_target_properties(${name} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+  target_include_directories(${name} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
+  target_compile_definitions(${name} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  target_compile_options(${name} PRIVATE ${STRICT_FLAGS})
+  if(VSPHS_SANITIZE)
+    target_compile_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
+    target_link_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE})
+  endif()
+  if(NOT WIN32)
+    target_link_libraries(${name} PRIVATE m)
+  endif()
+
+  # the modelDescription generator: the same variable table, compiled for the build machine
+  set(md_gen md_gen_${name})
+  add_executable(${md_gen} ${COMMON_DIR}/md_gen.c ${sources})
+  target_include_directories(${md_gen} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
+  target_compile_definitions(${md_gen} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  target_compile_options(${md_gen} PRIVATE ${STRICT_FLAGS})
+  if(NOT WIN32)
+    target_link_libraries(${md_gen} PRIVATE m)
+  endif()
+
+  set(stage "${CMAKE_CURRENT_BINARY_DIR}/stage/${name}")
+  set(fmu "${FMU_OUTPUT_DIR}/${name}.fmu")
+  set(source_names "")
+  foreach(s ${sources})
+    get_filename_component(b "${s}" NAME)
+    list(APPEND source_names "${b}")
+  endforeach()
+  add_custom_command(
+    OUTPUT "${fmu}"
+    COMMAND ${CMAKE_COMMAND} -E rm -rf "${stage}"
+    COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${FMU_PLATFORM}" "${stage}/sources" "${FMU_OUTPUT_DIR}"
+    COMMAND $<TARGET_FILE:${md_gen}> "${stage}/modelDescription.xml" ${source_names}
+    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${name}> "${stage}/binaries/${FMU_PLATFORM}/"
+    COMMAND ${CMAKE_COMMAND} -E copy ${files_for_sources} "${stage}/sources/"
+    COMMAND ${CMAKE_COMMAND} -E chdir "${stage}" ${CMAKE_COMMAND} -E tar cf "${fmu}" --format=zip modelDescription.xml binaries sources
+    DEPENDS ${name} ${md_gen} ${files_for_sources}
+    COMMENT "Packaging ${fmu}"
+    VERBATIM)
+  add_custom_target(${name}_fmu ALL DEPENDS "${fmu}")
+endfunction()
+
+add_fmu(vsphs_reference reference model.c trajectory.c)

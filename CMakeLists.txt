@@ -96,3 +96,5 @@ function(add_fmu name dir)
 endfunction()
 
 add_fmu(vsphs_reference reference model.c trajectory.c)
+add_fmu(vsphs_controller controller model.c controller.c nominal.c eso.c dob.c dsc.c pid.c)
+add_fmu(vsphs_plant plant model.c hydraulics.c rosenbrock.c)

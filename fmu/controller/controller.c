@@ -1,0 +1,172 @@
+#include "controller.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+
+#include "nominal.h"
+
+static int report(char *msg, size_t len, const char *fmt, ...) {
+    if (msg != NULL && len > 0) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(msg, len, fmt, ap);
+        va_end(ap);
+    }
+    return 1;
+}
+
+void controller_reset(ControllerState *s) {
+    *s = (ControllerState){0};
+}
+
+/* ---- parameter checks ---- */
+
+static int check_finite(const char *name, double x, char *msg, size_t len) {
+    return isfinite(x) ? 0 : report(msg, len, "%s = %.16g: expected a finite number", name, x);
+}
+
+static int check_positive(const char *name, double x, char *msg, size_t len) {
+    return isfinite(x) && x > 0.0
+               ? 0
+               : report(msg, len, "%s = %.16g: expected a finite number > 0", name, x);
+}
+
+static int check_nonnegative(const char *name, double x, char *msg, size_t len) {
+    return isfinite(x) && x >= 0.0
+               ? 0
+               : report(msg, len, "%s = %.16g: expected a finite number >= 0", name, x);
+}
+
+/* A forward-Euler filter needs tau >= Ts (SPEC 2.4). */
+static int check_filter(const char *name, double tau, double Ts, char *msg, size_t len) {
+    return isfinite(tau) && tau >= Ts
+               ? 0
+               : report(msg, len, "%s = %.16g: expected a finite number >= Ts = %.16g", name,
+                        tau, Ts);
+}
+
+/* Forward-Euler stability of an observer whose error polynomial is (s + w)^n. */
+static int check_euler(const char *name, double w, double Ts, double w_Ts_max, const char *what,
+                       char *msg, size_t len) {
+    return w * Ts < w_Ts_max
+               ? 0
+               : report(msg, len,
+                        "%s = %.16g: expected %s*Ts < %g, i.e. %s < %.16g (forward-Euler %s "
+                        "stability at Ts = %.16g)",
+                        name, w, name, w_Ts_max, name, w_Ts_max / Ts, what, Ts);
+}
+
+static int check_sampling(const Vars *v, char *msg, size_t len) {
+    if (v->mode < 1 || v->mode > 3)
+        return report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
+                      v->mode);
+    return check_positive("Ts", v->Ts, msg, len) || check_filter("tau1", v->tau1, v->Ts, msg, len)
+           || check_filter("tau2", v->tau2, v->Ts, msg, len)
+           || check_positive("u_max", v->u_max, msg, len);
+}
+
+static int check_gains(const Vars *v, char *msg, size_t len) {
+    return check_finite("k1", v->k1, msg, len) || check_finite("k2", v->k2, msg, len)
+           || check_finite("k3", v->k3, msg, len) || check_finite("KP", v->KP, msg, len)
+           || check_finite("KI", v->KI, msg, len) || check_finite("KD", v->KD, msg, len)
+           || check_finite("KV", v->KV, msg, len)
+           || check_positive("omega1", v->omega1, msg, len)
+           || check_positive("omega2", v->omega2, msg, len)
+           || check_euler("omega1", v->omega1, v->Ts, ESO_EULER_W_TS_MAX, "ESO", msg, len)
+           || check_euler("omega2", v->omega2, v->Ts, DOB_EULER_W_TS_MAX,
+                          "disturbance observer", msg, len);
+}
+
+static int check_nominal(const Vars *v, char *msg, size_t len) {
+    return check_positive("nom_J_A", v->nom_J_A, msg, len)
+           || check_positive("nom_D_A", v->nom_D_A, msg, len)
+           || check_nonnegative("nom_B", v->nom_B, msg, len)
+           || check_nonnegative("nom_A_f", v->nom_A_f, msg, len)
+           || check_positive("nom_beta_e", v->nom_beta_e, msg, len)
+           || check_nonnegative("nom_C_t", v->nom_C_t, msg, len)
+           || check_positive("nom_V01", v->nom_V01, msg, len)
+           || check_positive("nom_V02", v->nom_V02, msg, len)
+           || check_positive("nom_D_P", v->nom_D_P, msg, len)
+           || check_positive("v_s", v->v_s, msg, len);
+}
+
+int controller_check_params(const Vars *v, char *msg, size_t len) {
+    return check_sampling(v, msg, len) || check_gains(v, msg, len) || check_nominal(v, msg, len);
+}
+
+/* ---- one sample ---- */
+
+static double clip(double u, double u_max) {
+    return u > u_max ? u_max : (u < -u_max ? -u_max : u);
+}
+
+/* DESO-OFRBC (mode 1) or SESO-OFRBC (mode 2): ESO, DOB (mode 1), DSC law. */
+static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int first, double y,
+                                     double x1d, double dx1d, double *u, char *msg, size_t len) {
+    NominalModel m;
+    nominal_init(&m, v);
+    if (!nominal_volumes_positive(&m, y)) {
+        report(msg, len,
+               "angle_meas = %.16g: expected %.16g < angle_meas < %.16g rad (a nominal chamber "
+               "volume is <= 0 outside, g3 undefined)",
+               y, -m.V01 / m.D_A, m.V02 / m.D_A);
+        return CONTROLLER_OUTSIDE_TRAVEL;
+    }
+    const int deso = v->mode == 1;
+    if (first) s->eso.x1h = y;
+    const Eso before = s->eso;
+    eso_advance(&s->eso, &m, v->omega1, v->Ts, y, s->u_prev);
+    if (deso) dob_advance(&s->dob, &m, v->omega2, v->Ts, before.x2h, before.x3h);
+    const double xe2h = deso ? s->dob.xe2h : 0.0;
+    *u = dsc_law(&s->dsc, &m, v, first, y, x1d, dx1d, &s->eso, xe2h);
+    s->out.x2_hat = s->eso.x2h;
+    s->out.x3_hat = s->eso.x3h;
+    s->out.xe1_hat = s->eso.xe1h;
+    s->out.xe2_hat = xe2h;
+    return CONTROLLER_OK;
+}
+
+static int outputs_finite(const ControllerOutputs *o) {
+    return isfinite(o->x2_hat) && isfinite(o->x3_hat) && isfinite(o->xe1_hat)
+           && isfinite(o->xe2_hat);
+}
+
+ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, double x1d,
+                                   double dx1d, char *msg, size_t len) {
+    if (!isfinite(y) || !isfinite(x1d) || !isfinite(dx1d)) {
+        report(msg, len,
+               "angle_meas = %.16g, angle_ref = %.16g, angle_ref_der = %.16g: expected finite "
+               "numbers",
+               y, x1d, dx1d);
+        return CONTROLLER_BAD_INPUT;
+    }
+    ControllerState n = *s; /* committed only on success */
+    const int first = n.n_samples == 0;
+    double u = 0.0;
+    n.out = (ControllerOutputs){0};
+    if (v->mode == 1 || v->mode == 2) {
+        const ControllerStatus status = sample_ofrbc(&n, v, first, y, x1d, dx1d, &u, msg, len);
+        if (status != CONTROLLER_OK) return status;
+    } else if (v->mode == 3) {
+        u = pid_law(&n.pid, v, first, y, x1d, dx1d);
+    } else {
+        report(msg, len, "mode = %d: expected 1, 2 or 3", v->mode);
+        return CONTROLLER_BAD_INPUT;
+    }
+    if (isnan(u) || !outputs_finite(&n.out)) {
+        report(msg, len,
+               "pump_speed_cmd = %.16g, x2_hat = %.16g, x3_hat = %.16g, xe1_hat = %.16g, "
+               "xe2_hat = %.16g at sample %llu: expected finite numbers (controller diverged)",
+               u, n.out.x2_hat, n.out.x3_hat, n.out.xe1_hat, n.out.xe2_hat,
+               (unsigned long long)n.n_samples);
+        return CONTROLLER_DIVERGED;
+    }
+    u = clip(u, v->u_max);
+    n.u_prev = u;
+    n.n_samples += 1;
+    n.out.pump_speed_cmd = u;
+    n.out.e1 = y - x1d;
+    *s = n;
+    return CONTROLLER_OK;
+}

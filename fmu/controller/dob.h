@@ -1,0 +1,24 @@
+/* Mismatched disturbance observer, SPEC 2.2 (paper eq. 25), bandwidth w2:
+ *
+ *   dz2   = x3h + f2(x2h) + xe2h + 2*w2*(x2h - z2)
+ *   dxe2h = w2^2*(x2h - z2)
+ *
+ * advanced by one forward-Euler step of length Ts.  x2h, x3h are the ESO estimates from before
+ * this sample's ESO update. */
+#ifndef VSPHS_DOB_H
+#define VSPHS_DOB_H
+
+#include "nominal.h"
+
+typedef struct Dob {
+    double z2;    /* [rad/s] */
+    double xe2h;  /* [rad/s^2] */
+} Dob;
+
+/* Forward-Euler of the linear error dynamics has eigenvalues 1 - w2*Ts (characteristic
+ * polynomial (s + w2)^2), so it is stable only for w2*Ts < 2. */
+#define DOB_EULER_W_TS_MAX 2.0
+
+void dob_advance(Dob *d, const NominalModel *m, double w2, double Ts, double x2h, double x3h);
+
+#endif

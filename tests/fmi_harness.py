@@ -4,22 +4,16 @@ The tests talk to the FMUs through fmpy's FMU2Slave, as a user's master would.
 """
 from __future__ import annotations
 
-import ctypes
 import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException, calloc, free
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+from vsphs.master import LogBook, log_callbacks
 
 REPO = Path(__file__).resolve().parent.parent
 BUILD = REPO / "build"
@@ -55,7 +49,6 @@ class Instance:
     instance_name: str = "instance"
     logging_on: bool = False
     guid: str | None = None
-    messages: list[tuple[int, str, str]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         directory, self.md = unzipped(self.name)
@@ -63,15 +56,9 @@ class Instance:
         self.slave = FMU2Slave(guid=self.guid or self.md.guid, unzipDirectory=directory,
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=self.instance_name)
-
-        def log(_env, _instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode()))
-
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(self._callbacks))
+        # messages reach this instance's log book through the callbacks' componentEnvironment
+        self.log = LogBook(self.instance_name, maxlen=10000)
+        self._callbacks = log_callbacks(self.log)
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
 
     # -- values by name
@@ -104,8 +91,12 @@ class Instance:
         self.slave.exitInitializationMode()
         return self
 
+    @property
+    def messages(self) -> list[tuple[int, str, str]]:
+        return list(self.log.messages)
+
     def last_error(self) -> str:
-        errors = [m for s, _c, m in self.messages if s >= 3]
+        errors = [m for s, _c, m in self.log.messages if s >= 3]
         return errors[-1] if errors else ""
 
     def free(self) -> None:

@@ -314,12 +314,12 @@ static fmi2Status refresh_outputs(ModelInstance *m) {
     fmi2Status fmi2Get##TYPE(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,   \
                              CTYPE value[]) {                                              \
         CHECK_STATE(fmi2Get##TYPE, ALLOW_Get);                                             \
-        if (null_array(m, "fmi2Get" #TYPE, nvr, vr, value)) return fmi2Error;              \
+        if (null_array(m, "fmi2Get" #TYPE, nvr, vr, value)) return fail(m);                \
         fmi2Status st = refresh_outputs(m);                                                \
-        if (st > fmi2Warning) return st;                                                   \
+        if (st > fmi2Warning) return fail(m);                                              \
         for (size_t i = 0; i < nvr; i++) {                                                 \
             const VarInfo *x = lookup(m, "fmi2Get" #TYPE, vr[i], VT_##TYPE);               \
-            if (!x) return fmi2Error;                                                      \
+            if (!x) return fail(m);                                                        \
             value[i] = *(const VSPHS_CTYPE_##TYPE *)((const char *)&m->v + x->offset);     \
         }                                                                                  \
         return st;                                                                         \
@@ -348,15 +348,15 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
     fmi2Status fmi2Set##TYPE(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,   \
                              const CTYPE value[]) {                                        \
         CHECK_STATE(fmi2Set##TYPE, ALLOW_Set);                                             \
-        if (null_array(m, "fmi2Set" #TYPE, nvr, vr, value)) return fmi2Error;              \
+        if (null_array(m, "fmi2Set" #TYPE, nvr, vr, value)) return fail(m);                \
         int params = 0;                                                                    \
         for (size_t i = 0; i < nvr; i++) {                                                 \
             const VarInfo *x = lookup(m, "fmi2Set" #TYPE, vr[i], VT_##TYPE);               \
-            if (!x || !settable(m, "fmi2Set" #TYPE, x)) return fmi2Error;                  \
+            if (!x || !settable(m, "fmi2Set" #TYPE, x)) return fail(m);                    \
             if (!(VALID)) {                                                                \
                 core_log(m, LOG_ERROR, "fmi2Set" #TYPE ": %s = " SHOW " is not a valid "   \
                          "value; expected a finite number.", x->name, value[i]);           \
-                return fmi2Error;                                                          \
+                return fail(m);                                                            \
             }                                                                              \
             params |= x->causality == CA_parameter;                                        \
         }                                                                                  \
@@ -370,7 +370,7 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
         if (params && m->state == ST_StepComplete) {                                       \
             if (model_check(m) > fmi2Warning) {                                            \
                 m->v = before;                                                             \
-                return fmi2Error;                                                          \
+                return fail(m);                                                            \
             }                                                                              \
             core_log(m, LOG_EVENTS, "Tunable parameter changed at t = %.16g.", m->time);  \
         }                                                                                  \

@@ -1,0 +1,245 @@
+#include "hydraulics.h"
+
+#include <math.h>
+#include <stdio.h>
+
+#include "rosenbrock.h"
+
+static const double PI = 3.14159265358979323846;
+
+/* Parameters and inputs rearranged for the right-hand side, built once per plant_advance. */
+typedef struct PlantCoeffs {
+    double inv_J, tau_l;            /* 1/(J_A + m*r_d^2) [1/(kg*m^2)], m*g*r_d + tau_ext [N*m] */
+    double D_A, B, A_f, inv_v_s;
+    double beta_e, C_t, V01, V02, D_P;
+    double p_cv;                    /* p_tank - p_crack: the check valves open below it [Pa] */
+    double p_relief, K_cv, K_rv, dp_smooth, inv_dp_smooth;
+    double u_sat, inv_tau_m;        /* sat(u, w_max); 1/tau_m, 0 for the ideal motor */
+} PlantCoeffs;
+
+static double sat(double u, double w_max) {
+    return u > w_max ? w_max : (u < -w_max ? -w_max : u);
+}
+
+static double load_torque(const Vars *v) {
+    return v->load_mass * v->g * v->drum_radius + v->tau_ext;
+}
+
+static void coeffs_from_vars(const Vars *v, PlantCoeffs *c) {
+    c->inv_J = 1.0 / (v->J_A + v->load_mass * v->drum_radius * v->drum_radius);
+    c->tau_l = load_torque(v);
+    c->D_A = v->D_A;
+    c->B = v->B;
+    c->A_f = v->A_f;
+    c->inv_v_s = 1.0 / v->v_s;
+    c->beta_e = v->beta_e;
+    c->C_t = v->C_t;
+    c->V01 = v->V01;
+    c->V02 = v->V02;
+    c->D_P = v->D_P;
+    c->p_cv = v->p_tank - v->p_crack;
+    c->p_relief = v->p_relief;
+    c->K_cv = v->K_cv;
+    c->K_rv = v->K_rv;
+    c->dp_smooth = v->dp_smooth;
+    c->inv_dp_smooth = 1.0 / v->dp_smooth;
+    c->u_sat = sat(v->pump_speed_cmd, v->w_max);
+    c->inv_tau_m = v->tau_m > 0.0 ? 1.0 / v->tau_m : 0.0;
+}
+
+/* C1 smoothing of max(0, x), exactly 0 for x <= 0; *slope = its derivative. */
+static inline double ramp(const PlantCoeffs *c, double x, double *slope) {
+    if (x <= 0.0) { *slope = 0.0; return 0.0; }
+    if (x < c->dp_smooth) { *slope = x * c->inv_dp_smooth; return 0.5 * x * *slope; }
+    *slope = 1.0;
+    return x - 0.5 * c->dp_smooth;
+}
+
+/* Intermediate values shared by f and its Jacobian. */
+typedef struct PlantLocal {
+    double th;      /* tanh(w/v_s) */
+    double k1, k2;  /* beta_e/V1, beta_e/V2 [Pa/m^3] */
+    double iV1, iV2;
+    double g1, g2;  /* d(Q_v5 - Q_v3)/dp1, d(Q_v6 - Q_v4)/dp2 [m^3/(s*Pa)] */
+} PlantLocal;
+
+static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f,
+                          const PlantLocal *l, double *jac) {
+    enum { N = PLANT_NX };
+    for (int i = 0; i < N * N; i++) jac[i] = 0.0;
+    double dSf = (1.0 - l->th * l->th) * c->inv_v_s;
+    jac[X_PHI * N + X_W] = 1.0;
+    jac[X_W * N + X_W] = -c->inv_J * (c->B + c->A_f * dSf);
+    jac[X_W * N + X_P1] = c->inv_J * c->D_A;
+    jac[X_W * N + X_P2] = -c->inv_J * c->D_A;
+    jac[X_P1 * N + X_PHI] = -f[X_P1] * c->D_A * l->iV1;
+    jac[X_P1 * N + X_W] = -l->k1 * c->D_A;
+    jac[X_P1 * N + X_P1] = l->k1 * (l->g1 - c->C_t);
+    jac[X_P1 * N + X_P2] = l->k1 * c->C_t;
+    jac[X_P1 * N + X_WP] = l->k1 * c->D_P;
+    jac[X_P2 * N + X_PHI] = f[X_P2] * c->D_A * l->iV2;
+    jac[X_P2 * N + X_W] = l->k2 * c->D_A;
+    jac[X_P2 * N + X_P1] = l->k2 * c->C_t;
+    jac[X_P2 * N + X_P2] = l->k2 * (l->g2 - c->C_t);
+    jac[X_P2 * N + X_WP] = -l->k2 * c->D_P;
+    jac[X_WP * N + X_WP] = -c->inv_tau_m;
+    jac[X_E * N + X_P1] = x[X_WP] * c->D_P;
+    jac[X_E * N + X_P2] = -x[X_WP] * c->D_P;
+    jac[X_E * N + X_WP] = c->D_P * (x[X_P1] - x[X_P2]);
+}
+
+/* The RosFun of the plant: ctx is a PlantCoeffs.  Refuses states with a chamber volume <= 0. */
+static int plant_eval(const void *ctx, const double *x, double *f, double *jac) {
+    const PlantCoeffs *c = ctx;
+    double w = x[X_W], p1 = x[X_P1], p2 = x[X_P2], wp = x[X_WP];
+    double V1 = c->V01 + c->D_A * x[X_PHI], V2 = c->V02 - c->D_A * x[X_PHI];
+    if (!(V1 > 0.0) || !(V2 > 0.0)) return 1;
+    PlantLocal l;
+    l.iV1 = 1.0 / V1;
+    l.iV2 = 1.0 / V2;
+    l.k1 = c->beta_e * l.iV1;
+    l.k2 = c->beta_e * l.iV2;
+    l.th = tanh(w * c->inv_v_s);
+    double s5, s3, s6, s4;
+    double Q5 = c->K_cv * ramp(c, c->p_cv - p1, &s5), Q3 = c->K_rv * ramp(c, p1 - c->p_relief, &s3);
+    double Q6 = c->K_cv * ramp(c, c->p_cv - p2, &s6), Q4 = c->K_rv * ramp(c, p2 - c->p_relief, &s4);
+    l.g1 = -c->K_cv * s5 - c->K_rv * s3;
+    l.g2 = -c->K_cv * s6 - c->K_rv * s4;
+    double dp = p1 - p2;
+    double q_p = c->D_P * wp - c->C_t * dp;
+    f[X_PHI] = w;
+    f[X_W] = c->inv_J * (c->D_A * dp - c->B * w - c->A_f * l.th - c->tau_l);
+    f[X_P1] = l.k1 * (q_p + Q5 - Q3 - c->D_A * w);
+    f[X_P2] = l.k2 * (-q_p + Q6 - Q4 + c->D_A * w);
+    f[X_WP] = (c->u_sat - wp) * c->inv_tau_m;
+    f[X_E] = wp * c->D_P * dp;
+    if (jac) fill_jacobian(c, x, f, &l, jac);
+    return 0;
+}
+
+void plant_rhs(const Vars *v, const double x[PLANT_NX], double dx[PLANT_NX]) {
+    PlantCoeffs c;
+    coeffs_from_vars(v, &c);
+    if (plant_eval(&c, x, dx, NULL) != 0)
+        for (int i = 0; i < PLANT_NX; i++) dx[i] = NAN;
+}
+
+void plant_jacobian(const Vars *v, const double x[PLANT_NX], double jac[PLANT_NX * PLANT_NX]) {
+    PlantCoeffs c;
+    double f[PLANT_NX];
+    coeffs_from_vars(v, &c);
+    if (plant_eval(&c, x, f, jac) != 0)
+        for (int i = 0; i < PLANT_NX * PLANT_NX; i++) jac[i] = NAN;
+}
+
+static int fail(char *msg, size_t len, const char *name, double value, const char *expected) {
+    snprintf(msg, len, "%s = %.17g: expected %s", name, value, expected);
+    return 1;
+}
+
+static int check_finite(const Vars *v, char *msg, size_t len) {
+    for (int i = 0; i < N_VARS; i++) {
+        const VarInfo *vi = &VAR_TABLE[i];
+        if (vi->causality != CA_parameter || vi->type != VT_Real) continue;
+        double value = *(const double *)((const char *)v + vi->offset);
+        if (!isfinite(value)) return fail(msg, len, vi->name, value, "a finite number");
+    }
+    return 0;
+}
+
+typedef struct Bound {
+    const char *name;
+    double value;
+    int strict; /* 1: > 0, 0: >= 0 */
+} Bound;
+
+static int check_signs(const Vars *v, char *msg, size_t len) {
+    const Bound b[] = {
+        {"J_A + load_mass*drum_radius^2", v->J_A + v->load_mass * v->drum_radius * v->drum_radius, 1},
+        {"D_A", v->D_A, 1}, {"beta_e", v->beta_e, 1}, {"V01", v->V01, 1}, {"V02", v->V02, 1},
+        {"D_P", v->D_P, 1}, {"v_s", v->v_s, 1}, {"dp_smooth", v->dp_smooth, 1},
+        {"w_max", v->w_max, 1}, {"atol", v->atol, 1},
+        {"B", v->B, 0}, {"A_f", v->A_f, 0}, {"C_t", v->C_t, 0}, {"load_mass", v->load_mass, 0},
+        {"drum_radius", v->drum_radius, 0}, {"K_cv", v->K_cv, 0}, {"K_rv", v->K_rv, 0},
+        {"tau_m", v->tau_m, 0}, {"p_crack", v->p_crack, 0}, {"encoder_ppr", v->encoder_ppr, 0},
+        {"V01 + D_A*phi0 (chamber 1 volume at phi0)", v->V01 + v->D_A * v->phi0, 1},
+        {"V02 - D_A*phi0 (chamber 2 volume at phi0)", v->V02 - v->D_A * v->phi0, 1},
+    };
+    for (size_t i = 0; i < sizeof b / sizeof b[0]; i++) {
+        if (b[i].strict ? !(b[i].value > 0.0) : !(b[i].value >= 0.0))
+            return fail(msg, len, b[i].name, b[i].value, b[i].strict ? "> 0" : ">= 0");
+    }
+    return 0;
+}
+
+int plant_check_params(const Vars *v, char *msg, size_t len) {
+    if (check_finite(v, msg, len) || check_signs(v, msg, len)) return 1;
+    if (!(v->p_relief > v->p_tank)) {
+        char expected[64];
+        snprintf(expected, sizeof expected, "> p_tank = %.17g", v->p_tank);
+        return fail(msg, len, "p_relief", v->p_relief, expected);
+    }
+    if (!(v->rtol >= 1e-14 && v->rtol < 1.0)) return fail(msg, len, "rtol", v->rtol, "in [1e-14, 1)");
+    if (msg && len) msg[0] = '\0';
+    return 0;
+}
+
+void plant_initial_state(const Vars *v, double x[PLANT_NX]) {
+    x[X_PHI] = v->phi0;
+    x[X_W] = 0.0;
+    x[X_P2] = v->p_base;
+    x[X_P1] = v->init_equilibrium ? v->p_base + load_torque(v) / v->D_A : v->p_base;
+    x[X_WP] = v->tau_m > 0.0 ? 0.0 : sat(v->pump_speed_cmd, v->w_max);
+    x[X_E] = 0.0;
+}
+
+static int advance_failed(const Vars *v, const double *x, RosStatus st, double h,
+                          const RosResult *r, char *msg, size_t len) {
+    double V1 = v->V01 + v->D_A * x[X_PHI], V2 = v->V02 - v->D_A * x[X_PHI];
+    snprintf(msg, len,
+             "plant integrator: %s after %.17g s of a %.17g s step (%ld steps, %ld rejected; "
+             "phi = %.9g rad, w = %.9g rad/s, p1 = %.9g Pa, p2 = %.9g Pa, V1 = %.6g m3, V2 = %.6g m3)",
+             ros_status_string(st), r->t_reached, h, r->steps, r->rejected, x[X_PHI], x[X_W],
+             x[X_P1], x[X_P2], V1, V2);
+    return (int)st;
+}
+
+int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *integ, char *msg, size_t len) {
+    static const double scale[PLANT_NX] = {PLANT_SCALE_PHI, PLANT_SCALE_W, PLANT_SCALE_P,
+                                           PLANT_SCALE_P, PLANT_SCALE_WP, 1.0};
+    if (!(h > 0.0) || !isfinite(h)) return fail(msg, len, "communication step h", h, "> 0 and finite");
+    if (!isfinite(v->pump_speed_cmd)) return fail(msg, len, "pump_speed_cmd", v->pump_speed_cmd, "a finite number");
+    if (!isfinite(v->tau_ext)) return fail(msg, len, "tau_ext", v->tau_ext, "a finite number");
+    PlantCoeffs c;
+    coeffs_from_vars(v, &c);
+    if (v->tau_m <= 0.0) x[X_WP] = c.u_sat;
+    RosProblem p = {plant_eval, &c, PLANT_NX, X_E, scale, v->rtol, v->atol,
+                    PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1e6))};
+    RosResult r;
+    double h_next = integ->h_next;
+    RosStatus st = ros_integrate(&p, x, h, &h_next, &r);
+    integ->h_next = (h_next > 0.0 && isfinite(h_next)) ? h_next : 0.0;
+    integ->n_steps += (double)r.steps;
+    integ->n_rejected += (double)r.rejected;
+    integ->last_steps = (double)r.steps;
+    if (st != ROS_OK) return advance_failed(v, x, st, h, &r, msg, len);
+    return 0;
+}
+
+void plant_outputs(Vars *v, const double x[PLANT_NX]) {
+    double phi = x[X_PHI], dp = x[X_P1] - x[X_P2];
+    v->angle = phi;
+    if (v->encoder_ppr > 0) {
+        double q = 2.0 * PI / (4.0 * v->encoder_ppr);
+        v->angle_meas = q * floor(phi / q + 0.5);
+    } else {
+        v->angle_meas = phi;
+    }
+    v->velocity = x[X_W];
+    v->p1 = x[X_P1];
+    v->p2 = x[X_P2];
+    v->pump_speed = x[X_WP];
+    v->q_pump = v->D_P * x[X_WP] - v->C_t * dp;
+    v->pump_power = x[X_WP] * v->D_P * dp;
+    v->pump_energy = x[X_E];
+}

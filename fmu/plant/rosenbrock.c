@@ -1,0 +1,238 @@
+/* RODAS3 Rosenbrock integrator (Sandu, Verwer, Blom, Spee, Carmichael, Potra 1997,
+ * "Benchmarking stiff ODE solvers for atmospheric chemistry problems II: Rosenbrock solvers",
+ * Atmos. Environ. 31, 3459-3472): 4 stages, 3 function evaluations and one LU per step, order 3,
+ * stiffly accurate, L-stable (R(inf) = 0), with an embedded, also stiffly accurate, order-2
+ * solution for the error estimate.
+ *
+ * Why an L-stable linearly implicit method: the plant is stiff only part of the time.  An open
+ * relief valve adds an eigenvalue near -beta_e*K_rv/V ~ -1.2e4 1/s, an open check valve one near
+ * -beta_e*K_cv/V ~ -1.2e5 1/s, and the smoothed Coulomb friction A_f*tanh(w/v_s) has slope
+ * -A_f/(J*v_s) ~ -2.6e4 1/s near w = 0, which the velocity crosses at every reversal.  An
+ * explicit method would be held to steps of ~1e-5 s there by stability alone; RODAS3 takes the
+ * step that accuracy asks for, and L-stability damps the stiff modes instead of letting them
+ * ring (an A-stable method such as the trapezoidal rule keeps |R| -> 1).  With an exact
+ * Jacobian, one LU per step and no Newton iteration, a step costs a few hundred nanoseconds at
+ * n = 6, and there is no convergence failure to handle.
+ *
+ * Form used (with K_i = gamma*h*k_i of the classical form, so no matrix-vector products):
+ *   (I/(gamma*h) - J) K_i = f(x + sum_j a_ij K_j) + sum_j (c_ij/h) K_j,
+ *   x_new = x + sum_i m_i K_i,  error estimate = K_4 (x_new minus the order-2 solution).
+ * The coefficients below were checked against the order conditions (3 for the main
+ * solution, 2 for the embedded one, R(inf) = 0 for both) and by tests/c/test_plant_core.c:
+ * observed order 3 on a smooth nonlinear problem, damping on y' = -1e8 (y - cos t). */
+#include "rosenbrock.h"
+
+#include <float.h>
+#include <math.h>
+#include <stddef.h>
+
+static const double GAMMA = 0.5;
+static const double SAFETY = 0.9, FAC_MIN = 0.2, FAC_MAX = 6.0;
+/* a31 = a41 = 2, a43 = 1 (others 0); c21 = 4, c31 = 1, c32 = -1, c41 = 1, c42 = -1, c43 = -8/3;
+ * m = (2, 0, 1, 1); e = (0, 0, 0, 1). */
+static const double C43 = -8.0 / 3.0;
+
+typedef struct RosWork {
+    double f0[ROS_NMAX], jac[ROS_NMAX * ROS_NMAX], lu[ROS_NMAX * ROS_NMAX];
+    double k1[ROS_NMAX], k2[ROS_NMAX], k3[ROS_NMAX], k4[ROS_NMAX];
+    double y[ROS_NMAX], fy[ROS_NMAX], xnew[ROS_NMAX];
+    int piv[ROS_NMAX];
+} RosWork;
+
+int ros_lu(int n, double *a, int *piv) {
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        double amax = fabs(a[k * n + k]);
+        for (int i = k + 1; i < n; i++) {
+            double ai = fabs(a[i * n + k]);
+            if (ai > amax) { amax = ai; p = i; }
+        }
+        piv[k] = p;
+        if (!(amax > 0.0) || !isfinite(amax)) return 1;
+        if (p != k) {
+            for (int j = 0; j < n; j++) {
+                double t = a[k * n + j];
+                a[k * n + j] = a[p * n + j];
+                a[p * n + j] = t;
+            }
+        }
+        double inv = 1.0 / a[k * n + k];
+        a[k * n + k] = inv;
+        for (int i = k + 1; i < n; i++) {
+            double l = a[i * n + k] * inv;
+            a[i * n + k] = l;
+            if (l == 0.0) continue;
+            for (int j = k + 1; j < n; j++) a[i * n + j] -= l * a[k * n + j];
+        }
+    }
+    return 0;
+}
+
+void ros_lu_solve(int n, const double *lu, const int *piv, double *b) {
+    for (int k = 0; k < n; k++) {
+        int p = piv[k];
+        if (p != k) { double t = b[k]; b[k] = b[p]; b[p] = t; }
+    }
+    for (int i = 1; i < n; i++) {
+        double s = b[i];
+        for (int j = 0; j < i; j++) s -= lu[i * n + j] * b[j];
+        b[i] = s;
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < n; j++) s -= lu[i * n + j] * b[j];
+        b[i] = s * lu[i * n + i];
+    }
+}
+
+const char *ros_status_string(RosStatus s) {
+    switch (s) {
+    case ROS_OK: return "ok";
+    case ROS_BAD_ARGS: return "invalid integrator arguments";
+    case ROS_MAX_STEPS: return "step limit exceeded";
+    case ROS_STEP_TOO_SMALL: return "step size too small";
+    case ROS_NONFINITE: return "non-finite state or derivative";
+    case ROS_DOMAIN: return "state outside the model's domain";
+    default: return "unknown status";
+    }
+}
+
+static int all_finite(int n, const double *v) {
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* Weighted RMS norm of v over the error-controlled components, weights from x and xb. */
+static double wrms(const RosProblem *p, const double *v, const double *x, const double *xb) {
+    double s = 0.0;
+    for (int i = 0; i < p->n_err; i++) {
+        double ax = fabs(x[i]), bx = fabs(xb[i]);
+        double w = p->atol * p->scale[i] + p->rtol * (ax > bx ? ax : bx);
+        double r = v[i] / w;
+        s += r * r;
+    }
+    return sqrt(s / p->n_err);
+}
+
+/* Initial step (Hairer, Norsett, Wanner, Solving ODEs I, II.4) for local error order 3. */
+static double initial_step(const RosProblem *p, const double *x, RosWork *w, double span) {
+    double d0 = wrms(p, x, x, x), d1 = wrms(p, w->f0, x, x);
+    double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 * span : 0.01 * d0 / d1;
+    if (h0 > span) h0 = span;
+    for (int i = 0; i < p->n; i++) w->y[i] = x[i] + h0 * w->f0[i];
+    if (p->fun(p->ctx, w->y, w->fy, NULL) != 0 || !all_finite(p->n, w->fy)) return h0 * 0.01;
+    for (int i = 0; i < p->n; i++) w->fy[i] -= w->f0[i];
+    double d2 = wrms(p, w->fy, x, x) / h0, dm = d1 > d2 ? d1 : d2;
+    double h1 = dm <= 1e-15 ? fmax(1e-6 * span, h0 * 1e-3) : cbrt(0.01 / dm);
+    double h = 100.0 * h0 < h1 ? 100.0 * h0 : h1;
+    return h < span ? h : span;
+}
+
+/* M = I/(gamma*h) - J on the leading m = n - n_quad components, factored into w->lu. */
+static int factor(const RosProblem *p, RosWork *w, double h) {
+    int n = p->n, m = p->n - p->n_quad;
+    double d = 1.0 / (GAMMA * h);
+    for (int i = 0; i < m; i++) {
+        for (int j = 0; j < m; j++) w->lu[i * m + j] = -w->jac[i * n + j];
+        w->lu[i * m + i] += d;
+    }
+    return ros_lu(m, w->lu, w->piv);
+}
+
+/* Solves M k = rhs in place: the leading block by LU, then each quadrature row explicitly,
+ * (1/(gamma*h)) k_q - sum_j J_qj k_j = rhs_q, because J has no quadrature columns. */
+static void solve(const RosProblem *p, const RosWork *w, double gh, double *k) {
+    int n = p->n, m = p->n - p->n_quad;
+    ros_lu_solve(m, w->lu, w->piv, k);
+    for (int q = m; q < n; q++) {
+        double s = k[q];
+        for (int j = 0; j < m; j++) s += w->jac[q * n + j] * k[j];
+        k[q] = gh * s;
+    }
+}
+
+/* One RODAS3 step of size h from x (f0, jac at x already in w).  Leaves x_new in w->xnew and
+ * the error estimate in w->k4.  Returns nonzero if f refused a stage. */
+static int step(const RosProblem *p, const double *x, RosWork *w, double h) {
+    int n = p->n;
+    double ih = 1.0 / h, gh = GAMMA * h;
+    for (int i = 0; i < n; i++) w->k1[i] = w->f0[i];
+    solve(p, w, gh, w->k1);
+    for (int i = 0; i < n; i++) w->k2[i] = w->f0[i] + 4.0 * ih * w->k1[i];
+    solve(p, w, gh, w->k2);
+    for (int i = 0; i < n; i++) w->y[i] = x[i] + 2.0 * w->k1[i];
+    if (p->fun(p->ctx, w->y, w->fy, NULL) != 0) return 1;
+    for (int i = 0; i < n; i++) w->k3[i] = w->fy[i] + ih * (w->k1[i] - w->k2[i]);
+    solve(p, w, gh, w->k3);
+    for (int i = 0; i < n; i++) w->y[i] += w->k3[i];
+    if (p->fun(p->ctx, w->y, w->fy, NULL) != 0) return 1;
+    for (int i = 0; i < n; i++)
+        w->k4[i] = w->fy[i] + ih * (w->k1[i] - w->k2[i] + C43 * w->k3[i]);
+    solve(p, w, gh, w->k4);
+    for (int i = 0; i < n; i++) w->xnew[i] = w->y[i] + w->k4[i];
+    return 0;
+}
+
+static int bad_args(const RosProblem *p, double span) {
+    if (p->n < 1 || p->n > ROS_NMAX || p->n_err < 1 || p->n_err > p->n) return 1;
+    if (p->n_quad < 0 || p->n_quad >= p->n) return 1;
+    if (!(p->rtol > 0.0) || !(p->atol > 0.0) || !isfinite(p->rtol) || !isfinite(p->atol)) return 1;
+    if (!(span > 0.0) || !isfinite(span) || p->max_steps < 1) return 1;
+    for (int i = 0; i < p->n_err; i++)
+        if (!(p->scale[i] > 0.0) || !isfinite(p->scale[i])) return 1;
+    return 0;
+}
+
+/* Evaluates f and J at the accepted state x. */
+static RosStatus eval_at(const RosProblem *p, const double *x, RosWork *w) {
+    if (!all_finite(p->n, x)) return ROS_NONFINITE;
+    if (p->fun(p->ctx, x, w->f0, w->jac) != 0) return ROS_DOMAIN;
+    if (!all_finite(p->n, w->f0) || !all_finite(p->n * p->n, w->jac)) return ROS_NONFINITE;
+    return ROS_OK;
+}
+
+RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res) {
+    RosWork w;
+    res->steps = res->rejected = 0;
+    res->t_reached = 0.0;
+    if (bad_args(p, span)) return ROS_BAD_ARGS;
+    RosStatus st = eval_at(p, x, &w);
+    if (st != ROS_OK) return st;
+    double t = 0.0, h = *h_next;
+    if (!(h > 0.0) || !isfinite(h)) h = initial_step(p, x, &w, span);
+    double h_min = 10.0 * DBL_EPSILON * span;
+    int rejected_last = 0;
+    for (long attempt = 0; attempt < p->max_steps; attempt++) {
+        if (h < h_min) { *h_next = h; return ROS_STEP_TOO_SMALL; }
+        int last = t + 1.0001 * h >= span;
+        double hs = last ? span - t : h;
+        double err = INFINITY;
+        if (factor(p, &w, hs) == 0 && step(p, x, &w, hs) == 0 && all_finite(p->n, w.xnew))
+            err = wrms(p, w.k4, x, w.xnew);
+        double fac = isfinite(err) ? SAFETY / cbrt(err > 1e-300 ? err : 1e-300) : FAC_MIN;
+        fac = fac < FAC_MIN ? FAC_MIN : (fac > FAC_MAX ? FAC_MAX : fac);
+        if (!(err <= 1.0)) {
+            res->rejected++;
+            rejected_last = 1;
+            h = hs * fac;
+            continue;
+        }
+        for (int i = 0; i < p->n; i++) x[i] = w.xnew[i];
+        t = last ? span : t + hs;
+        res->steps++;
+        res->t_reached = t;
+        if (rejected_last && fac > 1.0) fac = 1.0;
+        rejected_last = 0;
+        double h_new = hs * fac;
+        /* a final step shortened to hit the span end says little about the step size the
+         * solution allows: keep the proposal it was cut from unless it ran close to the limit */
+        if (last && hs < h && fac >= 1.0 && h_new < h) h_new = h;
+        h = h_new;
+        if (last) { *h_next = h; return ROS_OK; }
+        st = eval_at(p, x, &w);
+        if (st != ROS_OK) { *h_next = h; return st; }
+    }
+    *h_next = h;
+    return ROS_MAX_STEPS;
+}

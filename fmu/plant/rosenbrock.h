@@ -1,0 +1,54 @@
+/* A small, allocation-free, error-controlled Rosenbrock integrator (RODAS3) for autonomous
+ * systems dx/dt = f(x) of dimension n <= ROS_NMAX with an analytic Jacobian.  A non-autonomous
+ * problem appends t as a state with dt/dt = 1.  See rosenbrock.c for the method and why. */
+#ifndef VSPHS_ROSENBROCK_H
+#define VSPHS_ROSENBROCK_H
+
+#define ROS_NMAX 8
+
+/* f = f(x); if jac != NULL also jac = df/dx, row-major n*n (jac[i*n + j] = df_i/dx_j).
+ * Returns 0, or nonzero if x lies outside the domain of f (the step is then retried smaller). */
+typedef int (*RosFun)(const void *ctx, const double *x, double *f, double *jac);
+
+typedef struct RosProblem {
+    RosFun fun;
+    const void *ctx;
+    int n;                /* dimension, 1..ROS_NMAX */
+    int n_err;            /* the first n_err components enter the error norm, 1..n */
+    int n_quad;           /* the last n_quad components are quadratures: no f_i depends on them
+                           * (their Jacobian columns are 0), so only the leading n - n_quad
+                           * block is factored; 0..n-1 */
+    const double *scale;  /* nominal magnitude of each component: its absolute tolerance is atol*scale[i] */
+    double rtol, atol;    /* error weight of component i: atol*scale[i] + rtol*|x_i| */
+    long max_steps;       /* step attempts (accepted + rejected) allowed in one ros_integrate call */
+} RosProblem;
+
+typedef enum {
+    ROS_OK = 0,
+    ROS_BAD_ARGS,         /* n, n_err, tolerances, scale or span out of range */
+    ROS_MAX_STEPS,        /* max_steps attempts did not reach the end of the span */
+    ROS_STEP_TOO_SMALL,   /* the step size fell below 10 eps * span */
+    ROS_NONFINITE,        /* the state, f or the Jacobian is not finite */
+    ROS_DOMAIN            /* f refused an accepted state */
+} RosStatus;
+
+typedef struct RosResult {
+    long steps, rejected; /* accepted and rejected steps in this call */
+    double t_reached;     /* time reached within [0, span]; = span on success */
+} RosResult;
+
+/* Advances x from local time 0 to exactly span > 0.  *h_next is the proposed first step
+ * (0 = choose one) and on return the proposal for the next call.  On failure x holds the
+ * last accepted state, at res->t_reached. */
+RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res);
+
+const char *ros_status_string(RosStatus s);
+
+/* Dense LU with partial pivoting of the row-major n*n matrix a, in place: P a = L U with unit
+ * lower L below the diagonal, U above it and 1/U_kk on it (so solves need no division).
+ * Returns 0, or nonzero if a pivot is zero or not finite. */
+int ros_lu(int n, double *a, int *piv);
+/* Solves (LU) x = b in place, with the factors from ros_lu. */
+void ros_lu_solve(int n, const double *lu, const int *piv, double *b);
+
+#endif

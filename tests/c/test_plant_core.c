@@ -1,0 +1,426 @@
+/* Standalone checks of the plant core (fmu/plant/hydraulics.c, rosenbrock.c), no FMI:
+ *
+ *   gcc -std=c11 -Wall -Wextra -Wpedantic -Werror -O2 -I fmu/common -I fmu/plant \
+ *       tests/c/test_plant_core.c fmu/plant/hydraulics.c fmu/plant/rosenbrock.c \
+ *       fmu/common/vartable.c -lm -o build/test_plant_core
+ *   build/test_plant_core                 run all checks, print figures; exit 0 if all pass
+ *   build/test_plant_core csv TS H T FILE|- [RTOL ATOL]
+ *       case-study-1 closed loop with VF-PID sampled every TS, plant stepped every H (TS a
+ *       multiple of H) up to T; one row per controller sample: the command u held over
+ *       [t, t + TS] and the state at t (for tests/plant_reference.py to replay open loop).
+ *   build/test_plant_core replay IN H OUT [RTOL ATOL]
+ *       replays the command column of such a file open loop, plant stepped every H. */
+#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "hydraulics.h"
+#include "rosenbrock.h"
+
+static const double PI = 3.14159265358979323846;
+
+typedef struct Tally { int failed, passed; } Tally;
+
+static void check(Tally *t, int ok, const char *what, double value) {
+    printf("%s  %-58s %.3e\n", ok ? "ok  " : "FAIL", what, value);
+    if (ok) t->passed++; else t->failed++;
+}
+
+static double now_s(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* ---- integrator checks ------------------------------------------------------------------ */
+
+/* y1' = -y1^2, y2' = y1*y2: y1 = 1/(1+t), y2 = 1+t from (1, 1). */
+static int f_smooth(const void *ctx, const double *x, double *f, double *jac) {
+    (void)ctx;
+    f[0] = -x[0] * x[0];
+    f[1] = x[0] * x[1];
+    if (jac) { jac[0] = -2.0 * x[0]; jac[1] = 0.0; jac[2] = x[1]; jac[3] = x[0]; }
+    return 0;
+}
+
+/* Prothero-Robinson y' = -1e8 (y - cos t) - sin t, autonomous with x[1] = t. */
+static int f_stiff(const void *ctx, const double *x, double *f, double *jac) {
+    const double lam = *(const double *)ctx;
+    f[0] = -lam * (x[0] - cos(x[1])) - sin(x[1]);
+    f[1] = 1.0;
+    if (jac) { jac[0] = -lam; jac[1] = -lam * sin(x[1]) - cos(x[1]); jac[2] = 0.0; jac[3] = 0.0; }
+    return 0;
+}
+
+/* Fixed steps: each call is one step (h_next = span, tolerances so loose nothing is rejected). */
+static void fixed_steps(RosProblem *p, double *x, double h, int n) {
+    RosResult r;
+    for (int k = 0; k < n; k++) {
+        double hn = h;
+        ros_integrate(p, x, h, &hn, &r);
+    }
+}
+
+static void test_order(Tally *t) {
+    const double scale[2] = {1.0, 1.0};
+    RosProblem p = {f_smooth, NULL, 2, 2, scale, 1e30, 1e30, 10};
+    double err[5];
+    for (int j = 0; j < 5; j++) {
+        int n = 10 << j;
+        double x[2] = {1.0, 1.0};
+        fixed_steps(&p, x, 1.0 / n, n);
+        err[j] = fabs(x[0] - 0.5) + fabs(x[1] - 2.0);
+    }
+    for (int j = 1; j < 5; j++) printf("      smooth ODE, h = 1/%d: error %.3e, observed order %.3f\n",
+                                      10 << j, err[j], log2(err[j - 1] / err[j]));
+    double order = log2(err[3] / err[4]);
+    check(t, fabs(order - 3.0) < 0.15, "RODAS3 observed order on smooth nonlinear ODE ~ 3", order);
+}
+
+static void test_stiff(Tally *t) {
+    const double lam = 1e8, scale[2] = {1.0, 1.0};
+    RosProblem p = {f_stiff, &lam, 2, 1, scale, 1e30, 1e30, 10};
+    double x[2] = {0.0, 0.0}, worst = 0.0; /* y(0) = 0, far from the slow manifold y = cos t */
+    fixed_steps(&p, x, 0.1, 1);
+    double first = fabs(x[0] - cos(x[1]));
+    for (int k = 0; k < 99; k++) {
+        fixed_steps(&p, x, 0.1, 1);
+        worst = fmax(worst, fabs(x[0] - cos(x[1])));
+    }
+    check(t, first < 1e-6, "y'=-1e8(y-cos t): |y-cos t| after one step h=0.1 from y=0", first);
+    check(t, worst < 1e-8, "y'=-1e8(y-cos t): max |y-cos t| over 99 more steps", worst);
+    p.rtol = 1e-6;
+    p.atol = 1e-8;
+    p.max_steps = 100000;
+    double y[2] = {0.0, 0.0}, hn = 0.0;
+    RosResult r;
+    RosStatus st = ros_integrate(&p, y, 10.0, &hn, &r);
+    check(t, st == ROS_OK && fabs(y[0] - cos(10.0)) < 1e-6 && r.steps < 200,
+          "y'=-1e8(y-cos t) adaptive on [0,10], steps (rtol 1e-6)", (double)r.steps);
+}
+
+static void test_lu(Tally *t) {
+    enum { N = 7 };
+    double a[N * N], lu[N * N], b[N], x[N];
+    int piv[N];
+    unsigned s = 12345u;
+    for (int i = 0; i < N * N; i++) { s = s * 1103515245u + 12345u; a[i] = (double)(s >> 16) / 32768.0 - 1.0; }
+    a[0] = 0.0; /* forces a row exchange */
+    for (int i = 0; i < N; i++) b[i] = x[i] = (double)(i + 1);
+    memcpy(lu, a, sizeof a);
+    int rc = ros_lu(N, lu, piv);
+    ros_lu_solve(N, lu, piv, x);
+    double res = 0.0;
+    for (int i = 0; i < N; i++) {
+        double s2 = -b[i];
+        for (int j = 0; j < N; j++) s2 += a[i * N + j] * x[j];
+        res = fmax(res, fabs(s2));
+    }
+    check(t, rc == 0 && res < 1e-12, "LU with partial pivoting, 7x7 residual", res);
+    double sing[4] = {1.0, 2.0, 2.0, 4.0};
+    check(t, ros_lu(2, sing, piv) != 0, "LU reports a singular matrix", 0.0);
+}
+
+/* ---- plant checks ----------------------------------------------------------------------- */
+
+static void defaults(Vars *v) { vars_set_defaults(v); }
+
+static double jac_fd_error(const Vars *v, const double *x0) {
+    double jac[PLANT_NX * PLANT_NX], worst = 0.0;
+    plant_jacobian(v, x0, jac);
+    const double sc[PLANT_NX] = {1e-2, 1.0, 1e5, 1e5, 1e2, 1.0};
+    for (int j = 0; j < PLANT_NX; j++) {
+        double xp[PLANT_NX], xm[PLANT_NX], fp[PLANT_NX], fm[PLANT_NX];
+        memcpy(xp, x0, sizeof xp);
+        memcpy(xm, x0, sizeof xm);
+        double d = 1e-7 * (fabs(x0[j]) + sc[j]);
+        xp[j] += d;
+        xm[j] -= d;
+        plant_rhs(v, xp, fp);
+        plant_rhs(v, xm, fm);
+        for (int i = 0; i < PLANT_NX; i++) {
+            double fd = (fp[i] - fm[i]) / (2.0 * d), an = jac[i * PLANT_NX + j];
+            double e = fabs(fd - an) / (fabs(an) + fabs(fd) + 1e-6 * (1.0 + fabs(jac[i * PLANT_NX + i])));
+            worst = fmax(worst, e);
+        }
+    }
+    return worst;
+}
+
+static void test_jacobian(Tally *t) {
+    Vars v;
+    defaults(&v);
+    v.pump_speed_cmd = 2600.0;
+    const double states[][PLANT_NX] = {
+        {0.3, 0.2, 8e6, 1e5, 2600.0, 1.0},          /* normal operation, w >> v_s */
+        {0.3, 0.003, 8e6, 1e5, 2600.0, 1.0},        /* friction near w = 0 */
+        {-0.5, -1.0, 1.7e7, 1e5, 2600.0, 1.0},      /* relief V3 fully open */
+        {0.1, 0.5, 16.0004e6, 3e5, 2600.0, 1.0},    /* relief V3 in its smoothed corner */
+        {1.0, 2.0, 3e6, -2.5e4, -2600.0, 1.0},      /* check valve V6 open */
+        {1.0, 2.0, 3e6, -2.0006e4, -2600.0, 1.0},   /* check valve V6 in its corner */
+        {0.2, -0.1, -3e4, 1.65e7, 100.0, 1.0},      /* V5 and V4 open */
+    };
+    double worst = 0.0;
+    for (size_t k = 0; k < sizeof states / sizeof states[0]; k++) worst = fmax(worst, jac_fd_error(&v, states[k]));
+    v.tau_m = 0.02;
+    worst = fmax(worst, jac_fd_error(&v, states[0]));
+    check(t, worst < 1e-6, "analytic Jacobian vs central differences (7 states, lag on/off)", worst);
+}
+
+static void test_params(Tally *t) {
+    Vars v;
+    char msg[200];
+    defaults(&v);
+    int ok = plant_check_params(&v, msg, sizeof msg) == 0;
+    v.D_A = -1.0;
+    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0 && strstr(msg, "D_A = -1") != NULL;
+    printf("      message: %s\n", msg);
+    defaults(&v);
+    v.phi0 = 4.0;
+    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    printf("      message: %s\n", msg);
+    defaults(&v);
+    v.beta_e = NAN;
+    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    defaults(&v);
+    v.p_relief = -1.0;
+    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    printf("      message: %s\n", msg);
+    defaults(&v);
+    v.rtol = 1e-16;
+    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    check(t, ok, "plant_check_params accepts defaults, rejects bad values", 0.0);
+}
+
+static void test_initial_and_outputs(Tally *t) {
+    Vars v;
+    double x[PLANT_NX], dx[PLANT_NX];
+    defaults(&v);
+    v.pump_speed_cmd = 0.0;
+    v.C_t = 0.0;
+    plant_initial_state(&v, x);
+    plant_rhs(&v, x, dx);
+    double r = fabs(dx[X_W]) + fabs(dx[X_P1]) + fabs(dx[X_P2]);
+    check(t, r == 0.0 && x[X_P1] > x[X_P2], "equilibrium initial state holds the load (C_t = 0)", r);
+    plant_outputs(&v, x);
+    double q = 2.0 * PI / 20000.0;
+    double e = fabs(v.angle_meas - q * floor(v.phi0 / q + 0.5));
+    check(t, e == 0.0 && fabs(v.angle_meas - v.phi0) <= 0.5 * q, "encoder quantization", fabs(v.angle_meas - v.phi0));
+}
+
+/* ---- closed loop of case study 1 with VF-PID -------------------------------------------- */
+
+typedef struct Pid { double I, e_prev; int first; } Pid;
+
+static void case1_ref(double t, double *x1d, double *dx1d) {
+    const double d2r = PI / 180.0, w = 0.1 * PI;
+    double c = 1.0 - cos(w * t), ex = exp(-t);
+    *x1d = d2r * (5.0 + 30.0 * c * (1.0 - ex));
+    *dx1d = d2r * 30.0 * (w * sin(w * t) * (1.0 - ex) + c * ex);
+}
+
+static double pid_step(Pid *c, double y, double t, double Ts) {
+    double x1d, dx1d;
+    case1_ref(t, &x1d, &dx1d);
+    double e = x1d - y;
+    c->I += Ts * e;
+    double D = c->first ? 0.0 : (e - c->e_prev) / Ts;
+    c->first = 0;
+    c->e_prev = e;
+    double u = 3.5e4 * e + 3.5e3 * c->I + 5e2 * D + 2e3 * dx1d;
+    return u > 1e4 ? 1e4 : (u < -1e4 ? -1e4 : u);
+}
+
+typedef struct RunStats { double wall, steps, calls, rejected, max_steps_call; int rc; } RunStats;
+
+/* Closed loop over [0, T]: controller every Ts, plant every h.  Writes rows to out if given. */
+static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
+    double x[PLANT_NX];
+    PlantIntegrator in = {0.0, 0.0, 0.0, 0.0};
+    Pid c = {0.0, 0.0, 1};
+    char msg[400];
+    RunStats s = {0.0, 0.0, 0.0, 0.0, 0.0, 0};
+    long n_samples = lround(T / Ts), sub = lround(Ts / h);
+    plant_initial_state(v, x);
+    plant_outputs(v, x);
+    double t0 = now_s();
+    for (long k = 0; k < n_samples && s.rc == 0; k++) {
+        double t = (double)k * Ts;
+        v->pump_speed_cmd = pid_step(&c, v->angle_meas, t, Ts);
+        if (out) fprintf(out, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, v->pump_speed_cmd,
+                         x[X_PHI], x[X_W], x[X_P1], x[X_P2], x[X_WP], x[X_E]);
+        for (long j = 0; j < sub && s.rc == 0; j++) {
+            s.rc = plant_advance(v, x, h, &in, msg, sizeof msg);
+            s.calls++;
+            s.max_steps_call = fmax(s.max_steps_call, in.last_steps);
+        }
+        plant_outputs(v, x);
+    }
+    s.wall = now_s() - t0;
+    if (out) fprintf(out, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", (double)n_samples * Ts,
+                     v->pump_speed_cmd, x[X_PHI], x[X_W], x[X_P1], x[X_P2], x[X_WP], x[X_E]);
+    if (s.rc) printf("      plant error: %s\n", msg);
+    s.steps = in.n_steps;
+    s.rejected = in.n_rejected;
+    return s;
+}
+
+static void test_timing(Tally *t) {
+    Vars v;
+    defaults(&v);
+    RunStats best = {1e30, 0, 0, 0, 0, 0};
+    for (int rep = 0; rep < 3; rep++) {
+        defaults(&v);
+        RunStats s = run_case1(&v, 1e-3, 1e-3, 40.0, NULL);
+        if (s.wall < best.wall) best = s;
+    }
+    double us = 1e6 * best.wall / best.calls;
+    printf("      case 1 / VF-PID, 40 s at h = 1 ms: %.0f calls, %.2f steps/call (max %.0f), %.0f rejected\n",
+           best.calls, best.steps / best.calls, best.max_steps_call, best.rejected);
+    printf("      angle at 40 s %.9f rad, p1 %.6g Pa, E %.6g J\n", v.angle, v.p1, v.pump_energy);
+    check(t, best.rc == 0 && us < 5.0, "case 1 closed loop: mean wall time per 1 ms plant_advance [us]", us);
+}
+
+/* Constant or alternating command for T seconds in steps of h; reports steps and sanity. */
+static int run_profile(Vars *v, double u0, int alternate, double h, double T, const char *what, Tally *t) {
+    double x[PLANT_NX];
+    PlantIntegrator in = {0.0, 0.0, 0.0, 0.0};
+    char msg[400] = "";
+    long n = lround(T / h);
+    int rc = 0;
+    double pmax = -1e300, pmin = 1e300, t0 = now_s(), t_end = 0.0;
+    v->pump_speed_cmd = u0;
+    plant_initial_state(v, x);
+    for (long k = 0; k < n && rc == 0; k++) {
+        v->pump_speed_cmd = alternate && (k & 1) ? -u0 : u0;
+        rc = plant_advance(v, x, h, &in, msg, sizeof msg);
+        if (rc == 0) t_end = (double)(k + 1) * h;
+        pmax = fmax(pmax, fmax(x[X_P1], x[X_P2]));
+        pmin = fmin(pmin, fmin(x[X_P1], x[X_P2]));
+    }
+    double wall = now_s() - t0;
+    printf("      %s: rc %d, reached %.4g s, %.0f steps (%.1f per ms), %.0f rejected, %.2f us per call\n"
+           "        phi %.6g rad, w %.6g rad/s, p in [%.4g, %.4g] Pa%s%s\n",
+           what, rc, t_end, in.n_steps, in.n_steps / (t_end > 0 ? t_end * 1e3 : 1), in.n_rejected,
+           1e6 * wall / (double)n, x[X_PHI], x[X_W], pmin, pmax, rc ? "\n        " : "", rc ? msg : "");
+    (void)t;
+    return rc;
+}
+
+static void test_robustness(Tally *t) {
+    Vars v;
+    defaults(&v);
+    v.load_mass = 200.0; /* 98 N*m: held only by the relief pressure, within the friction band */
+    int rc = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "relief V3 open 3 s (m = 200 kg, u = 5000)", t);
+    check(t, rc == 0 && v.p_relief < 1.7e7, "relief open for seconds: no failure", (double)rc);
+    defaults(&v);
+    v.load_mass = 2000.0; /* 981 N*m needs 168 MPa: the load falls until chamber 1 is empty */
+    rc = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "heavy load falling (m = 2000 kg, u = 5000)", t);
+    check(t, rc != 0, "heavy load: clean error when chamber 1 volume reaches 0", (double)rc);
+    defaults(&v);
+    rc = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 0)", t);
+    check(t, rc == 0, "reversing command, ideal motor: no failure", (double)rc);
+    defaults(&v);
+    v.tau_m = 0.005;
+    rc = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 5 ms)", t);
+    check(t, rc == 0, "reversing command, motor lag: no failure", (double)rc);
+    defaults(&v);
+    rc = run_profile(&v, 5000.0, 0, 1e-3, 0.1, "start at u = 5000 (check valve V6 opens)", t);
+    check(t, rc == 0, "check valve transient: no failure", (double)rc);
+    defaults(&v);
+    v.init_equilibrium = 0;
+    v.load_mass = 0.0;
+    rc = run_profile(&v, -5000.0, 0, 1e-2, 0.2, "u = -5000 from p = p_base, h = 10 ms", t);
+    check(t, rc == 0, "check valve V5 open, 10 ms steps: no failure", (double)rc);
+}
+
+/* Angle at 2 s of the closed loop must not depend on the plant step (same controller Ts). */
+static void test_step_independence(Tally *t) {
+    Vars v;
+    double ang[3];
+    const double hs[3] = {1e-3, 5e-4, 1e-4};
+    for (int k = 0; k < 3; k++) {
+        defaults(&v);
+        run_case1(&v, 1e-3, hs[k], 2.0, NULL);
+        ang[k] = v.angle;
+    }
+    double d = fmax(fabs(ang[0] - ang[1]), fabs(ang[0] - ang[2]));
+    check(t, d < 1e-8, "closed loop angle at 2 s independent of plant step (1, 0.5, 0.1 ms)", d);
+}
+
+static int write_csv(int argc, char **argv) {
+    if (argc < 6) { fprintf(stderr, "usage: %s csv TS H T FILE [RTOL ATOL]\n", argv[0]); return 2; }
+    Vars v;
+    defaults(&v);
+    double Ts = atof(argv[2]), h = atof(argv[3]), T = atof(argv[4]);
+    if (argc >= 8) { v.rtol = atof(argv[6]); v.atol = atof(argv[7]); }
+    int to_file = strcmp(argv[5], "-") != 0; /* "-": no file, for timing */
+    FILE *f = to_file ? fopen(argv[5], "w") : NULL;
+    if (to_file && !f) { perror(argv[5]); return 2; }
+    if (f) fprintf(f, "time,u,phi,w,p1,p2,wp,E\n");
+    RunStats s = run_case1(&v, Ts, h, T, f);
+    if (f) fclose(f);
+    printf("%.0f calls, %.3f steps/call, %.0f rejected, %.3f us/call, rc %d, angle(T) %.12f\n", s.calls,
+           s.steps / s.calls, s.rejected, 1e6 * s.wall / s.calls, s.rc, v.angle);
+    return s.rc != 0;
+}
+
+/* Open-loop replay of the command column of a csv written above, plant stepped every H. */
+static int replay(int argc, char **argv) {
+    if (argc < 5) { fprintf(stderr, "usage: %s replay IN H OUT [RTOL ATOL]\n", argv[0]); return 2; }
+    FILE *in = fopen(argv[2], "r"), *out = fopen(argv[4], "w");
+    if (!in || !out) { perror("replay"); return 2; }
+    enum { MAXN = 500000 };
+    static double tk[MAXN], uk[MAXN]; /* test program only */
+    char line[1024];
+    long n = 0;
+    if (!fgets(line, sizeof line, in)) return 2;
+    while (n < MAXN && fgets(line, sizeof line, in) && sscanf(line, "%lf,%lf", &tk[n], &uk[n]) == 2) n++;
+    fclose(in);
+    Vars v;
+    defaults(&v);
+    double h = atof(argv[3]), x[PLANT_NX];
+    if (argc >= 7) { v.rtol = atof(argv[5]); v.atol = atof(argv[6]); }
+    PlantIntegrator integ = {0.0, 0.0, 0.0, 0.0};
+    char msg[400];
+    int rc = 0;
+    v.pump_speed_cmd = uk[0];
+    plant_initial_state(&v, x);
+    fprintf(out, "time,u,phi,w,p1,p2,wp,E\n");
+    double t0 = now_s(), calls = 0;
+    for (long k = 0; k < n && rc == 0; k++) {
+        fprintf(out, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", tk[k], uk[k], x[X_PHI], x[X_W],
+                x[X_P1], x[X_P2], x[X_WP], x[X_E]);
+        if (k == n - 1) break;
+        v.pump_speed_cmd = uk[k];
+        long sub = lround((tk[k + 1] - tk[k]) / h);
+        double hs = (tk[k + 1] - tk[k]) / (double)(sub > 0 ? sub : 1);
+        for (long j = 0; j < (sub > 0 ? sub : 1) && rc == 0; j++, calls++) rc = plant_advance(&v, x, hs, &integ, msg, sizeof msg);
+    }
+    double wall = now_s() - t0;
+    fclose(out);
+    if (rc) fprintf(stderr, "%s\n", msg);
+    printf("%.0f calls, %.3f steps/call, %.0f rejected, %.3f us/call, rc %d\n", calls, integ.n_steps / calls,
+           integ.n_rejected, 1e6 * wall / calls, rc);
+    return rc != 0;
+}
+
+int main(int argc, char **argv) {
+    if (argc > 1 && strcmp(argv[1], "csv") == 0) return write_csv(argc, argv);
+    if (argc > 1 && strcmp(argv[1], "replay") == 0) return replay(argc, argv);
+    Tally t = {0, 0};
+    test_lu(&t);
+    test_order(&t);
+    test_stiff(&t);
+    test_jacobian(&t);
+    test_params(&t);
+    test_initial_and_outputs(&t);
+    test_robustness(&t);
+    test_step_independence(&t);
+    test_timing(&t);
+    printf("%d passed, %d failed\n", t.passed, t.failed);
+    return t.failed != 0;
+}

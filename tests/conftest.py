@@ -1,0 +1,49 @@
+"""Shared fixtures. Tests that need the real FMUs use ``fmu_dir`` ($VSPHS_FMU_DIR, default build/)
+and are skipped, with the reason, only when the .fmu files are missing there (`make fmus` builds
+them; CI always has them)."""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+TESTS = Path(__file__).resolve().parent
+REPO = TESTS.parent
+sys.path.insert(0, str(TESTS))
+sys.path.insert(0, str(REPO))
+
+from fakefmu import write_fake_fmus  # noqa: E402
+
+BUILD = Path(os.environ.get("VSPHS_FMU_DIR") or REPO / "build")
+SCENARIOS = REPO / "scenarios"
+FMU_NAMES = ("vsphs_plant.fmu", "vsphs_controller.fmu", "vsphs_reference.fmu")
+
+
+@pytest.fixture(scope="session")
+def fmu_dir() -> Path:
+    missing = [n for n in FMU_NAMES if not (BUILD / n).is_file()]
+    if missing:
+        pytest.skip(f"FMUs not built: {', '.join(missing)} missing in {BUILD} (run `make fmus`)")
+    return BUILD
+
+
+@pytest.fixture(scope="session")
+def fake_fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Interface-only FMUs made from fmu/*/variables.def (no binaries)."""
+    return write_fake_fmus(tmp_path_factory.mktemp("fake_fmus"))
+
+
+def shortened(src: Path, dst_dir: Path, stop_time: float, window: tuple[float, float]) -> Path:
+    """A copy of a scenario file with another stop_time and metric_window."""
+    text = src.read_text()
+    text, n1 = re.subn(r"(?m)^stop_time\s*=.*$", f"stop_time = {stop_time!r}", text)
+    text, n2 = re.subn(r"(?m)^metric_window\s*=.*$",
+                       f"metric_window = [{window[0]!r}, {window[1]!r}]", text)
+    assert n1 == 1 and n2 == 1, f"{src} lacks stop_time or metric_window"
+    dst = dst_dir / src.name
+    dst.write_text(text)
+    return dst

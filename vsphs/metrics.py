@@ -1,0 +1,69 @@
+"""Tracking metrics of SPEC section 6, in degrees, and the pump energy."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .results import Result
+
+__all__ = ["Metrics", "tracking_error", "compute_metrics", "metrics_of"]
+
+_DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """M_e = max|e|, mu_e = mean(e), sigma_e = population std of e, over the window [deg]."""
+
+    M_e: float
+    mu_e: float
+    sigma_e: float
+    samples: int
+    window: tuple[float, float]
+    energy: float | None = None        # J, at the end of the run
+    completed: bool = True
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def tracking_error(data: np.ndarray, reference: str, actual: str) -> np.ndarray:
+    """e = reference - actual, converted from rad to degrees."""
+    return (np.asarray(data[reference], dtype=float) - np.asarray(data[actual], dtype=float)) * _DEG
+
+
+def compute_metrics(time: np.ndarray, error_deg: np.ndarray, window: tuple[float, float],
+                    energy: float | None = None, completed: bool = True) -> Metrics:
+    """Metrics of the samples with window[0] <= t <= window[1] (with a 1e-9 s allowance)."""
+    a, b = window
+    sel = (time >= a - 1e-9) & (time <= b + 1e-9)
+    e = np.asarray(error_deg, dtype=float)[sel]
+    if e.size == 0:
+        nan = float("nan")
+        return Metrics(nan, nan, nan, 0, (a, b), energy, completed)
+    mu = float(np.mean(e))
+    sigma = float(np.sqrt(np.mean((e - mu) ** 2)))
+    return Metrics(M_e=float(np.max(np.abs(e))), mu_e=mu, sigma_e=sigma, samples=int(e.size),
+                   window=(float(a), float(b)), energy=energy, completed=completed)
+
+
+def metrics_of(result: Result) -> Metrics:
+    """The scenario's metrics for a result: its [metrics] error pair over its metric_window
+    (default ``reference.angle_ref`` - ``plant.angle``), energy = last ``metrics.energy``."""
+    ref, act = result.metric_error or ("reference.angle_ref", "plant.angle")
+    for col in (ref, act):
+        if col not in result:
+            raise KeyError(f"the result of {result.scenario} has no column {col!r}")
+    window = result.metric_window or (result.start_time, result.stop_time)
+    energy_col = result.metric_energy
+    if energy_col is None and "plant.pump_energy" in result:
+        energy_col = "plant.pump_energy"
+    energy = None
+    if energy_col is not None and energy_col in result and len(result.data):
+        energy = float(result[energy_col][-1])
+    return compute_metrics(result.time, tracking_error(result.data, ref, act), window, energy,
+                           result.completed)

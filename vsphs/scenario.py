@@ -1,0 +1,680 @@
+"""Scenario files: TOML in, validated dataclasses out.
+
+A scenario names the FMUs of a co-simulation, their parameters, how their variables are
+connected, timed events, what to record and how to score the run. Every check that can be made
+without running anything is made here, against each FMU's modelDescription.xml, so that a typo
+fails on load with a message that names the file, the key and what was expected.
+
+Format (all times in seconds, all values in the FMUs' SI units)::
+
+    name = "case1_slow"                 # required, string
+    description = "..."                 # optional, string
+    start_time = 0.0                    # optional, default 0
+    stop_time = 40.0                    # required, > start_time
+    step = 1e-3                         # optional macro step h; default: the FMUs' parameter Ts
+    coupling = "gauss-seidel"           # optional, "gauss-seidel" (default) or "jacobi"
+    order = ["controller", "plant", "reference"]   # optional Gauss-Seidel stepping order
+    metric_window = [10.0, 40.0]        # optional, default [start_time, stop_time]
+    connections = [                     # top-level key: must come before the first [table]
+      ["reference.angle_ref", "controller.angle_ref"],  # [from output, to input]
+    ]
+
+    [fmus.NAME]                         # one table per FMU instance; NAME is the instance name
+    fmu = "vsphs_plant.fmu"             # relative to the FMU directory, or absolute
+    parameters = { load_mass = 10.0 }   # parameters or input start values, by variable name
+
+    [[events]]                          # optional, any number
+    time = 15.0
+    set = { "plant.tau_ext" = 5.0 }     # unconnected inputs or tunable parameters only
+
+    [record]                            # optional; default: every output of every FMU
+    variables = ["plant.angle", "plant.p1"]
+
+    [metrics]                           # optional
+    error = ["reference.angle_ref", "plant.angle"]  # e = first - second, in degrees (SPEC 6)
+    energy = "plant.pump_energy"        # reported at the end of the run
+    paper_case = 1                      # compare with the paper's rig figures (SPEC 7)
+
+The FMU directory is, in this order: the ``fmu_dir`` argument (CLI ``--fmu-dir``), the
+environment variable ``VSPHS_FMU_DIR``, ``<repository>/build``.
+
+Without ``order`` the Gauss-Seidel order is implied by the connections: an output of variability
+``discrete`` is a sampled-and-held value valid over the coming step, so its consumer steps after
+its producer; a ``continuous`` output's post-step value belongs to the end of the step, so its
+consumer steps before its producer (it must read the value at the start). A cycle is an error. An
+explicit ``order`` overrides these constraints; those it breaks are listed in
+``Scenario.order_notes``.
+
+The controller (``controller`` argument of :func:`load_scenario`) sets the Integer parameter
+``mode`` of the FMU instance named ``controller``: ``deso`` = 1 (DESO-OFRBC), ``seso`` = 2
+(SESO-OFRBC), ``pid`` = 3 (VF-PID), SPEC section 2.4. The numbers 1, 2, 3 are accepted too.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from fmpy import read_model_description
+from fmpy.model_description import ModelDescription, ScalarVariable
+
+__all__ = [
+    "CONTROLLERS",
+    "Connection",
+    "Event",
+    "FmuSpec",
+    "MetricsSpec",
+    "Scenario",
+    "ScenarioError",
+    "Value",
+    "controller_mode",
+    "controller_name",
+    "default_fmu_dir",
+    "load_scenario",
+    "parse_value_for",
+]
+
+Value = bool | int | float
+
+#: short name -> (mode, long name); SPEC section 2.4
+CONTROLLERS: dict[str, tuple[int, str]] = {
+    "deso": (1, "DESO-OFRBC"),
+    "seso": (2, "SESO-OFRBC"),
+    "pid": (3, "VF-PID"),
+}
+
+COUPLINGS = ("gauss-seidel", "jacobi")
+_SUPPORTED_TYPES = ("Real", "Integer", "Boolean")
+
+
+class ScenarioError(Exception):
+    """A scenario file that cannot be used; the message names the file and the key."""
+
+
+def controller_mode(choice: str | int) -> int:
+    """Map "deso"/"seso"/"pid" (or 1/2/3, or the long names) to the controller's `mode`."""
+    if isinstance(choice, bool):
+        raise ValueError(f"controller must be one of deso, seso, pid or 1, 2, 3, not {choice!r}")
+    if isinstance(choice, int):
+        if choice in (1, 2, 3):
+            return choice
+    else:
+        key = str(choice).strip().lower()
+        if key in CONTROLLERS:
+            return CONTROLLERS[key][0]
+        for mode, long_name in CONTROLLERS.values():
+            if key in (str(mode), long_name.lower()):
+                return mode
+    raise ValueError(f"controller must be one of deso, seso, pid or 1, 2, 3, not {choice!r}")
+
+
+def controller_name(mode: int, long: bool = False) -> str:
+    """The short (or long) name of a controller mode."""
+    for short, (m, long_name) in CONTROLLERS.items():
+        if m == mode:
+            return long_name if long else short
+    return f"mode{mode}"
+
+
+def default_fmu_dir() -> Path:
+    """``$VSPHS_FMU_DIR`` if set, else ``<repository>/build``."""
+    env = os.environ.get("VSPHS_FMU_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "build"
+
+
+@dataclass(frozen=True)
+class Connection:
+    """Output ``src`` of one FMU feeds input ``dst`` of another (names "fmu.variable")."""
+
+    src: str
+    dst: str
+
+    @property
+    def src_fmu(self) -> str:
+        return self.src.split(".", 1)[0]
+
+    @property
+    def dst_fmu(self) -> str:
+        return self.dst.split(".", 1)[0]
+
+
+@dataclass(frozen=True)
+class Event:
+    """At the first communication point t_k >= time, set ``variable`` ("fmu.variable")."""
+
+    time: float
+    variable: str
+    value: Value
+
+
+@dataclass(frozen=True)
+class MetricsSpec:
+    error: tuple[str, str] | None = None
+    energy: str | None = None
+    window: tuple[float, float] = (0.0, 0.0)
+    paper_case: int | None = None
+
+
+@dataclass
+class FmuSpec:
+    """One FMU instance of the scenario."""
+
+    name: str
+    path: Path
+    parameters: dict[str, Value]
+    model: ModelDescription = field(repr=False)
+    variables: dict[str, ScalarVariable] = field(repr=False)
+
+    @property
+    def model_identifier(self) -> str:
+        return self.model.coSimulation.modelIdentifier
+
+    def outputs(self) -> list[str]:
+        return [v.name for v in self.model.modelVariables if v.causality == "output"]
+
+    def start_value(self, name: str) -> Value | None:
+        """The scenario's value of a parameter/input, else the modelDescription start value."""
+        if name in self.parameters:
+            return self.parameters[name]
+        var = self.variables.get(name)
+        if var is None or var.start is None:
+            return None
+        return _parse_start(var)
+
+
+@dataclass
+class Scenario:
+    """A validated scenario (see the module docstring for the file format)."""
+
+    path: Path
+    name: str
+    description: str
+    start_time: float
+    stop_time: float
+    step: float
+    n_steps: int
+    coupling: str
+    order: list[str]
+    order_explicit: bool
+    fmus: dict[str, FmuSpec]
+    connections: list[Connection]
+    events: list[Event]
+    record: list[str]
+    metrics: MetricsSpec
+    order_notes: list[str] = field(default_factory=list)
+
+    @property
+    def controller_mode(self) -> int | None:
+        ctrl = self.fmus.get("controller")
+        if ctrl is None or "mode" not in ctrl.variables:
+            return None
+        mode = ctrl.start_value("mode")
+        return int(mode) if mode is not None else None
+
+    @property
+    def controller(self) -> str | None:
+        """Short controller name ("deso", "seso", "pid") or None."""
+        mode = self.controller_mode
+        return None if mode is None else controller_name(mode)
+
+    def variable(self, qualified: str) -> ScalarVariable:
+        fmu, name = qualified.split(".", 1)
+        return self.fmus[fmu].variables[name]
+
+
+# ---------------------------------------------------------------------------------------------
+# reading TOML
+
+
+class _Reader:
+    """Typed access to a TOML table with unknown-key detection; errors name file and key."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(f"{self.path}: {key}: {message}")
+
+    def check_keys(self, table: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+        for key in table:
+            if key not in allowed:
+                full = f"{where}.{key}" if where else key
+                hint = ""
+                if key == "connections" and where.startswith("fmus."):
+                    hint = (" (connections is a top-level key: put it before the first [table]"
+                            " header)")
+                raise self.fail(full, f"unknown key; expected one of {', '.join(allowed)}{hint}")
+
+    def get(self, table: Mapping[str, Any], key: str, types: type | tuple[type, ...],
+            where: str, what: str, required: bool = False, default: Any = None) -> Any:
+        full = f"{where}.{key}" if where else key
+        if key not in table:
+            if required:
+                raise self.fail(full, f"missing; expected {what}")
+            return default
+        value = table[key]
+        if isinstance(value, bool) and bool not in _as_tuple(types):
+            raise self.fail(full, f"expected {what}, got {value!r}")
+        if not isinstance(value, types):
+            raise self.fail(full, f"expected {what}, got {type(value).__name__} {value!r}")
+        return value
+
+    def number(self, table: Mapping[str, Any], key: str, where: str, required: bool = False,
+               default: float | None = None) -> float | None:
+        value = self.get(table, key, (int, float), where, "a number", required, default)
+        if value is None:
+            return None
+        full = f"{where}.{key}" if where else key
+        if not math.isfinite(value):
+            raise self.fail(full, f"expected a finite number, got {value!r}")
+        return float(value)
+
+
+def _as_tuple(types: type | tuple[type, ...]) -> tuple[type, ...]:
+    return types if isinstance(types, tuple) else (types,)
+
+
+def _parse_start(var: ScalarVariable) -> Value:
+    if var.type == "Real":
+        return float(var.start)
+    if var.type == "Integer":
+        return int(var.start)
+    if var.type == "Boolean":
+        return var.start.strip().lower() in ("true", "1")
+    raise TypeError(f"unsupported type {var.type}")
+
+
+def parse_value_for(var: ScalarVariable, value: Any) -> Value:
+    """Check a TOML value against a variable's type; return it converted (Real -> float).
+
+    Raises ValueError with what was expected."""
+    if var.type == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"expected a number (Real), got {type(value).__name__} {value!r}")
+        return float(value)
+    if var.type == "Integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"expected an integer (Integer), got {type(value).__name__} {value!r}")
+        return value
+    if var.type == "Boolean":
+        if isinstance(value, bool):
+            return value
+        raise ValueError(f"expected true or false (Boolean), got {type(value).__name__} {value!r}")
+    raise ValueError(f"variables of type {var.type} are not supported")
+
+
+# ---------------------------------------------------------------------------------------------
+# the loader
+
+_TOP_KEYS = ("name", "description", "start_time", "stop_time", "step", "coupling", "order",
+             "metric_window", "connections", "fmus", "events", "record", "metrics")
+_FMU_KEYS = ("fmu", "parameters")
+_EVENT_KEYS = ("time", "set")
+_RECORD_KEYS = ("variables",)
+_METRICS_KEYS = ("error", "energy", "paper_case")
+
+
+def load_scenario(path: str | Path, *, controller: str | int | None = None,
+                  fmu_dir: str | Path | None = None,
+                  parameters: Mapping[str, Any] | None = None) -> Scenario:
+    """Read, check and resolve a scenario file.
+
+    ``controller`` ("deso", "seso", "pid" or 1, 2, 3) sets ``controller.mode``; ``parameters``
+    ({"plant.load_mass": 15.0, ...}) override the file's parameters. Raises ScenarioError."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    return _build(path, data, controller, Path(fmu_dir) if fmu_dir else default_fmu_dir(),
+                  dict(parameters or {}))
+
+
+def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_dir: Path,
+           overrides: dict[str, Any]) -> Scenario:
+    r = _Reader(path)
+    r.check_keys(data, _TOP_KEYS, "")
+
+    name = r.get(data, "name", str, "", "a string", required=True)
+    description = r.get(data, "description", str, "", "a string", default="")
+    start_time = r.number(data, "start_time", "", default=0.0)
+    stop_time = r.number(data, "stop_time", "", required=True)
+    if stop_time <= start_time:
+        raise r.fail("stop_time", f"expected a time > start_time = {start_time:g}, got {stop_time:g}")
+    coupling = r.get(data, "coupling", str, "", "a string", default="gauss-seidel").lower()
+    if coupling not in COUPLINGS:
+        raise r.fail("coupling", f"expected one of {', '.join(COUPLINGS)}, got {coupling!r}")
+
+    fmus = _read_fmus(r, data, fmu_dir)
+
+    # parameter overrides from the caller, then the controller choice
+    for qualified, value in overrides.items():
+        fmu_name, var = _split(r, qualified, fmus, "parameters (override)")
+        fmus[fmu_name].parameters[var.name] = _check_settable(r, f"override {qualified}", var, value)
+    if controller is not None:
+        ctrl = fmus.get("controller")
+        if ctrl is None or "mode" not in ctrl.variables:
+            raise r.fail("fmus.controller", "a controller choice needs an FMU instance named"
+                         " 'controller' with a parameter 'mode'")
+        try:
+            ctrl.parameters["mode"] = controller_mode(controller)
+        except ValueError as exc:
+            raise ScenarioError(f"{path}: controller: {exc}") from None
+
+    step = _read_step(r, data, fmus)
+    span = stop_time - start_time
+    n_steps = round(span / step)
+    if n_steps < 1 or abs(n_steps * step - span) > 1e-9 * max(step, span):
+        raise r.fail("stop_time", f"expected stop_time - start_time = {span:g} to be a whole"
+                     f" multiple of step = {step:g}")
+
+    connections = _read_connections(r, data, fmus)
+    order, explicit, notes = _read_order(r, data, fmus, connections)
+    events = _read_events(r, data, fmus, connections, start_time, stop_time)
+    metrics = _read_metrics(r, data, fmus, start_time, stop_time)
+    record = _read_record(r, data, fmus, metrics)
+
+    return Scenario(path=path, name=name, description=description, start_time=start_time,
+                    stop_time=stop_time, step=step, n_steps=n_steps, coupling=coupling,
+                    order=order, order_explicit=explicit, fmus=fmus, connections=connections,
+                    events=events, record=record, metrics=metrics, order_notes=notes)
+
+
+def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, FmuSpec]:
+    table = r.get(data, "fmus", dict, "", "a table of FMU instances ([fmus.NAME])", required=True)
+    if not table:
+        raise r.fail("fmus", "expected at least one FMU instance ([fmus.NAME])")
+    models: dict[Path, ModelDescription] = {}
+    fmus: dict[str, FmuSpec] = {}
+    for inst, spec in table.items():
+        where = f"fmus.{inst}"
+        if not inst.isidentifier():
+            raise r.fail(where, "expected an instance name made of letters, digits and _")
+        if not isinstance(spec, dict):
+            raise r.fail(where, f"expected a table, got {type(spec).__name__}")
+        r.check_keys(spec, _FMU_KEYS, where)
+        fmu_file = r.get(spec, "fmu", str, where, "a path to an .fmu file", required=True)
+        fmu_path = Path(fmu_file)
+        if not fmu_path.is_absolute():
+            fmu_path = fmu_dir / fmu_path
+        if not fmu_path.is_file():
+            raise r.fail(f"{where}.fmu", f"FMU file not found: {fmu_path} (FMU directory:"
+                         f" --fmu-dir, $VSPHS_FMU_DIR or <repo>/build; build with `make fmus`)")
+        if fmu_path not in models:
+            try:
+                models[fmu_path] = read_model_description(fmu_path)
+            except Exception as exc:  # fmpy raises assorted errors for a broken archive
+                raise r.fail(f"{where}.fmu", f"cannot read modelDescription.xml of {fmu_path}:"
+                             f" {exc}") from None
+        model = models[fmu_path]
+        if model.coSimulation is None:
+            raise r.fail(f"{where}.fmu", f"{fmu_path} is not a co-simulation FMU")
+        if not model.fmiVersion.startswith("2."):
+            raise r.fail(f"{where}.fmu", f"expected an FMI 2.0 FMU, {fmu_path} is"
+                         f" FMI {model.fmiVersion}")
+        variables = {v.name: v for v in model.modelVariables}
+        raw = r.get(spec, "parameters", dict, where, "a table of name = value", default={})
+        params: dict[str, Value] = {}
+        for pname, value in raw.items():
+            key = f"{where}.parameters.{pname}"
+            var = variables.get(pname)
+            if var is None:
+                raise r.fail(key, f"no variable {pname!r} in {fmu_path.name}; expected one of"
+                             f" {_names(model, ('parameter', 'input'))}")
+            params[pname] = _check_settable(r, key, var, value)
+        fmus[inst] = FmuSpec(name=inst, path=fmu_path, parameters=params, model=model,
+                             variables=variables)
+    return fmus
+
+
+def _names(model: ModelDescription, causalities: tuple[str, ...]) -> str:
+    return ", ".join(v.name for v in model.modelVariables if v.causality in causalities)
+
+
+def _check_settable(r: _Reader, key: str, var: ScalarVariable, value: Any) -> Value:
+    if var.causality not in ("parameter", "input"):
+        raise r.fail(key, f"{var.name} is an {var.causality} (variability {var.variability});"
+                     " expected a parameter or an input")
+    if var.causality == "parameter" and var.variability == "constant":
+        raise r.fail(key, f"{var.name} is a constant and cannot be set")
+    try:
+        return parse_value_for(var, value)
+    except ValueError as exc:
+        raise r.fail(key, str(exc)) from None
+
+
+def _read_step(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec]) -> float:
+    step = r.number(data, "step", "")
+    if step is None:
+        candidates = {}
+        for f in fmus.values():
+            var = f.variables.get("Ts")
+            if var is not None and var.causality == "parameter" and var.type == "Real":
+                candidates[f.name] = float(f.start_value("Ts"))
+        values = set(candidates.values())
+        if len(values) == 1:
+            step = values.pop()
+        elif len(values) > 1:
+            raise r.fail("step", f"missing, and the FMUs' Ts differ ({candidates}); give step")
+        else:
+            for f in fmus.values():
+                de = f.model.defaultExperiment
+                if de is not None and de.stepSize:
+                    step = float(de.stepSize)
+                    break
+        if step is None:
+            raise r.fail("step", "missing; expected the macro step in s (no FMU has a parameter Ts)")
+    if not step > 0.0:
+        raise r.fail("step", f"expected a step > 0, got {step:g}")
+    return step
+
+
+def _split(r: _Reader, qualified: Any, fmus: dict[str, FmuSpec], key: str
+           ) -> tuple[str, ScalarVariable]:
+    """'fmu.variable' -> (fmu, ScalarVariable), with errors naming ``key``."""
+    if not isinstance(qualified, str) or "." not in qualified:
+        raise r.fail(key, f"expected \"fmu.variable\", got {qualified!r}")
+    fmu_name, var_name = qualified.split(".", 1)
+    if fmu_name not in fmus:
+        raise r.fail(key, f"{qualified}: unknown FMU {fmu_name!r}; expected one of"
+                     f" {', '.join(fmus)}")
+    var = fmus[fmu_name].variables.get(var_name)
+    if var is None:
+        raise r.fail(key, f"{qualified}: no variable {var_name!r} in"
+                     f" {fmus[fmu_name].path.name}")
+    if var.type not in _SUPPORTED_TYPES:
+        raise r.fail(key, f"{qualified}: type {var.type} is not supported (Real, Integer, Boolean)")
+    return fmu_name, var
+
+
+def _read_connections(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec]
+                      ) -> list[Connection]:
+    raw = r.get(data, "connections", list, "", "a list of [\"fmu.output\", \"fmu.input\"] pairs",
+                default=[])
+    connections: list[Connection] = []
+    fed: dict[str, str] = {}
+    for i, item in enumerate(raw):
+        key = f"connections[{i}]"
+        if (not isinstance(item, list) or len(item) != 2
+                or not all(isinstance(x, str) for x in item)):
+            raise r.fail(key, f"expected [\"fmu.output\", \"fmu.input\"], got {item!r}")
+        label = f"{key} {item[0]} -> {item[1]}"
+        src_fmu, src = _split(r, item[0], fmus, label)
+        dst_fmu, dst = _split(r, item[1], fmus, label)
+        if src.causality != "output":
+            raise r.fail(label, f"{item[0]} is a {src.causality}; expected an output to connect from")
+        if dst.causality != "input":
+            raise r.fail(label, f"{item[1]} is an {dst.causality}; expected an input to connect to")
+        if src_fmu == dst_fmu:
+            raise r.fail(label, "connects an FMU to itself; expected two different FMUs")
+        if src.type != dst.type:
+            raise r.fail(label, f"types differ: {src.type} -> {dst.type}")
+        if src.type == "Real" and src.unit and dst.unit and src.unit != dst.unit:
+            raise r.fail(label, f"units differ: {src.unit} -> {dst.unit}")
+        if item[1] in fed:
+            raise r.fail(label, f"input {item[1]} is already connected from {fed[item[1]]};"
+                         " expected each input connected at most once")
+        fed[item[1]] = item[0]
+        connections.append(Connection(item[0], item[1]))
+    return connections
+
+
+def order_constraints(fmus: Mapping[str, FmuSpec], connections: Sequence[Connection]
+                      ) -> list[tuple[str, str, str]]:
+    """(first, then, reason) pairs for the Gauss-Seidel order (see the module docstring)."""
+    out = []
+    for c in connections:
+        var = fmus[c.src_fmu].variables[c.src.split(".", 1)[1]]
+        if var.variability == "continuous":
+            out.append((c.dst_fmu, c.src_fmu, f"{c.src} is continuous: {c.dst_fmu} reads it at"
+                        f" the start of the step, before {c.src_fmu} steps"))
+        else:
+            out.append((c.src_fmu, c.dst_fmu, f"{c.src} is {var.variability}: held over the"
+                        f" step, {c.dst_fmu} steps after {c.src_fmu}"))
+    return out
+
+
+def implied_order(names: Sequence[str], constraints: Sequence[tuple[str, str, str]]) -> list[str]:
+    """Topological order; ties broken by the order of ``names``. ValueError on a cycle."""
+    after: dict[str, set[str]] = {n: set() for n in names}
+    indegree = {n: 0 for n in names}
+    for first, then, _ in constraints:
+        if then not in after[first]:
+            after[first].add(then)
+            indegree[then] += 1
+    order: list[str] = []
+    ready = [n for n in names if indegree[n] == 0]
+    while ready:
+        n = ready.pop(0)
+        order.append(n)
+        for m in names:
+            if m in after[n]:
+                indegree[m] -= 1
+                if indegree[m] == 0:
+                    ready.append(m)
+        ready.sort(key=list(names).index)
+    if len(order) < len(names):
+        stuck = [n for n in names if n not in order]
+        reasons = [reason for first, then, reason in constraints
+                   if first in stuck and then in stuck]
+        raise ValueError(f"the connections imply a cycle among {', '.join(stuck)}: "
+                         + "; ".join(reasons))
+    return order
+
+
+def _read_order(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
+                connections: list[Connection]) -> tuple[list[str], bool, list[str]]:
+    constraints = order_constraints(fmus, connections)
+    names = list(fmus)
+    raw = r.get(data, "order", list, "", "a list of FMU instance names", default=None)
+    if raw is None:
+        try:
+            return implied_order(names, constraints), False, []
+        except ValueError as exc:
+            raise r.fail("connections", f"{exc}. Give the stepping order explicitly with"
+                         " order = [...]") from None
+    for item in raw:
+        if not isinstance(item, str) or item not in fmus:
+            raise r.fail("order", f"unknown FMU {item!r}; expected names from {', '.join(names)}")
+    if len(set(raw)) != len(raw) or set(raw) != set(names):
+        raise r.fail("order", f"expected each of {', '.join(names)} exactly once, got {raw}")
+    pos = {n: i for i, n in enumerate(raw)}
+    notes = [f"order overrides: {reason}" for first, then, reason in constraints
+             if pos[first] > pos[then]]
+    return list(raw), True, notes
+
+
+def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
+                 connections: list[Connection], t0: float, t1: float) -> list[Event]:
+    raw = r.get(data, "events", list, "", "an array of tables ([[events]])", default=[])
+    connected = {c.dst for c in connections}
+    events: list[Event] = []
+    for i, ev in enumerate(raw):
+        where = f"events[{i}]"
+        if not isinstance(ev, dict):
+            raise r.fail(where, f"expected a table, got {ev!r}")
+        r.check_keys(ev, _EVENT_KEYS, where)
+        time = r.number(ev, "time", where, required=True)
+        if not t0 <= time <= t1:
+            raise r.fail(f"{where}.time", f"expected a time in [{t0:g}, {t1:g}], got {time:g}")
+        sets = r.get(ev, "set", dict, where, "a table of \"fmu.variable\" = value", required=True)
+        if not sets:
+            raise r.fail(f"{where}.set", "expected at least one \"fmu.variable\" = value")
+        for qualified, value in sets.items():
+            key = f"{where}.set.{qualified}"
+            fmu_name, var = _split(r, qualified, fmus, key)
+            if var.causality == "input":
+                if qualified in connected:
+                    raise r.fail(key, f"{qualified} is a connected input; expected an unconnected"
+                                 " input or a tunable parameter")
+            elif var.causality == "parameter":
+                if var.variability != "tunable":
+                    raise r.fail(key, f"{qualified} is a {var.variability} parameter; expected an"
+                                 " unconnected input or a tunable parameter")
+            else:
+                raise r.fail(key, f"{qualified} is an {var.causality}; expected an unconnected"
+                             " input or a tunable parameter")
+            try:
+                typed = parse_value_for(var, value)
+            except ValueError as exc:
+                raise r.fail(key, str(exc)) from None
+            events.append(Event(time=time, variable=qualified, value=typed))
+    events.sort(key=lambda e: e.time)  # stable: same-time events keep their file order
+    return events
+
+
+def _read_metrics(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
+                  t0: float, t1: float) -> MetricsSpec:
+    win = r.get(data, "metric_window", list, "", "[start, end] in s", default=[t0, t1])
+    if (len(win) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                 for x in win)):
+        raise r.fail("metric_window", f"expected [start, end] in s, got {win!r}")
+    a, b = float(win[0]), float(win[1])
+    if not t0 <= a < b <= t1:
+        raise r.fail("metric_window", f"expected start < end inside [{t0:g}, {t1:g}], got {win!r}")
+    table = r.get(data, "metrics", dict, "", "a table", default={})
+    r.check_keys(table, _METRICS_KEYS, "metrics")
+    error = r.get(table, "error", list, "metrics", "[\"fmu.reference\", \"fmu.actual\"]")
+    if error is not None:
+        if len(error) != 2:
+            raise r.fail("metrics.error", f"expected [\"fmu.reference\", \"fmu.actual\"], got {error!r}")
+        for x in error:
+            _split(r, x, fmus, "metrics.error")
+        error = (error[0], error[1])
+    energy = r.get(table, "energy", str, "metrics", "\"fmu.variable\"")
+    if energy is not None:
+        _split(r, energy, fmus, "metrics.energy")
+    paper_case = r.get(table, "paper_case", int, "metrics", "1 or 2")
+    if paper_case is not None and paper_case not in (1, 2):
+        raise r.fail("metrics.paper_case", f"expected 1 or 2, got {paper_case}")
+    return MetricsSpec(error=error, energy=energy, window=(a, b), paper_case=paper_case)
+
+
+def _read_record(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
+                 metrics: MetricsSpec) -> list[str]:
+    table = r.get(data, "record", dict, "", "a table", default={})
+    r.check_keys(table, _RECORD_KEYS, "record")
+    raw = r.get(table, "variables", list, "record", "a list of \"fmu.variable\"", default=None)
+    if raw is None:
+        names = [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
+    else:
+        names = []
+        for i, x in enumerate(raw):
+            _split(r, x, fmus, f"record.variables[{i}]")
+            if x in names:
+                raise r.fail(f"record.variables[{i}]", f"{x} is listed twice")
+            names.append(x)
+    for needed in (*(metrics.error or ()), *((metrics.energy,) if metrics.energy else ())):
+        if needed not in names:
+            names.append(needed)
+    return names

@@ -1,7 +1,7 @@
 """Independent high-accuracy solution of the plant of SPEC section 1, for checking the plant FMU.
 
 Written from SPEC.md, not from the C code: numpy right-hand side and analytic Jacobian,
-integrated with scipy's ``solve_ivp`` (Radau by default, rtol 1e-10) piece by piece between the
+integrated with scipy's ``solve_ivp`` (LSODA or Radau, rtol 1e-10) piece by piece between the
 points of a time grid on which the inputs are held (zero-order hold), restarting the integrator
 at every piece so that no step straddles an input jump.
 
@@ -151,14 +151,16 @@ def encoder(phi: np.ndarray, ppr: int) -> np.ndarray:
 
 
 def simulate_reference(params: Mapping[str, float], t_grid: Sequence[float], u_of_t: Signal,
-                       tau_ext: Signal = 0.0, method: str = "Radau", rtol: float = 1e-10,
+                       tau_ext: Signal = 0.0, method: str = "LSODA", rtol: float = 1e-10,
                        atol: Sequence[float] | None = None, x0: Sequence[float] | None = None
                        ) -> dict[str, np.ndarray]:
     """States and FMU outputs at the points of t_grid.
 
     u_of_t and tau_ext are held over each interval [t_k, t_k+1) (ZOH): a callable is sampled
-    at t_k, an array gives one value per interval (len(t_grid) - 1 values), a scalar holds for all.
-    Missing params take DEFAULT_PARAMS.  Returns arrays keyed by "time", the state names and the
+    at t_k, an array gives one value per interval (len(t_grid) - 1 values; one more is ignored),
+    a scalar holds for all.  Missing params take DEFAULT_PARAMS.  LSODA at rtol 1e-10 agrees with
+    Radau at rtol 1e-10 and 1e-11 to about 1e-12 rad and 0.02 Pa on valve-heavy profiles and is 5
+    to 25 times faster; pass method="Radau" for the fully implicit L-stable solver.  Returns arrays keyed by "time", the state names and the
     plant's output variable names.  The state at t_k (k > 0) is the one reached at the end of
     [t_(k-1), t_k], as a plant FMU reports it after fmi2DoStep: with tau_m = 0 its w_p is still
     sat(u_(k-1)), not yet the new command.
@@ -208,7 +210,7 @@ if __name__ == "__main__":
                                  "through the reference plant and compare with the CSV's states.")
     ap.add_argument("csv")
     ap.add_argument("--t-end", type=float, default=None, help="stop at this time")
-    ap.add_argument("--method", default="Radau")
+    ap.add_argument("--method", default="LSODA")
     ap.add_argument("--rtol", type=float, default=1e-10)
     ap.add_argument("--save", default=None, help="write the reference states to this .npz")
     a = ap.parse_args()

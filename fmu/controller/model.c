@@ -3,7 +3,7 @@
 #include "core.h"
 
 fmi2Status model_check(ModelInstance *m) {
-    char msg[256];
+    char msg[512];
     if (controller_check_params(&m->v, msg, sizeof msg)) {
         core_log(m, LOG_ERROR, "%s", msg);
         return fmi2Error;
@@ -33,7 +33,7 @@ fmi2Status model_do_step(ModelInstance *m, double h) {
     for (;;) {
         double t_sample = m->s.t0 + (double)m->s.c.n_samples * m->v.Ts;
         if (!(t_sample < t_end - slack)) break;
-        char msg[256];
+        char msg[512];
         ControllerStatus st = controller_sample(&m->s.c, &m->v, m->v.angle_meas, m->v.angle_ref,
                                                 m->v.angle_ref_der, msg, sizeof msg);
         if (st != CONTROLLER_OK) {

@@ -15,7 +15,8 @@ typedef struct PlantCoeffs {
     double p_cv;                    /* p_tank - p_crack: the check valves open below it [Pa] */
     double p_relief, K_cv, K_rv, dp_smooth, inv_dp_smooth;
     double u_sat, inv_tau_m;        /* sat(u, w_max); 1/tau_m, 0 for the ideal motor */
-} PlantCoeffs;
+    int n;                          /* length of x: PLANT_NX, or PLANT_NX - 1 without w_p */
+} PlantCoeffs;                      /* (ideal motor in plant_advance: w_p = u_sat) */
 
 static double sat(double u, double w_max) {
     return u > w_max ? w_max : (u < -w_max ? -w_max : u);
@@ -45,6 +46,12 @@ static void coeffs_from_vars(const Vars *v, PlantCoeffs *c) {
     c->inv_dp_smooth = 1.0 / v->dp_smooth;
     c->u_sat = sat(v->pump_speed_cmd, v->w_max);
     c->inv_tau_m = v->tau_m > 0.0 ? 1.0 / v->tau_m : 0.0;
+    c->n = PLANT_NX;
+}
+
+/* tanh(z), which rounds to +-1 beyond |z| = 19.1 (1 - tanh(19.1) < 2^-54): skip libm there. */
+static inline double tanh_sat(double z) {
+    return z > 19.1 ? 1.0 : (z < -19.1 ? -1.0 : tanh(z));
 }
 
 /* C1 smoothing of max(0, x), exactly 0 for x <= 0; *slope = its derivative. */
@@ -63,35 +70,39 @@ typedef struct PlantLocal {
     double g1, g2;  /* d(Q_v5 - Q_v3)/dp1, d(Q_v6 - Q_v4)/dp2 [m^3/(s*Pa)] */
 } PlantLocal;
 
-static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f,
+/* Jacobian in the layout c->n (stride n; E is the last component). */
+static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f, double wp,
                           const PlantLocal *l, double *jac) {
-    enum { N = PLANT_NX };
-    for (int i = 0; i < N * N; i++) jac[i] = 0.0;
+    const int n = c->n, iE = n - 1;
+    for (int i = 0; i < n * n; i++) jac[i] = 0.0;
     double dSf = (1.0 - l->th * l->th) * c->inv_v_s;
-    jac[X_PHI * N + X_W] = 1.0;
-    jac[X_W * N + X_W] = -c->inv_J * (c->B + c->A_f * dSf);
-    jac[X_W * N + X_P1] = c->inv_J * c->D_A;
-    jac[X_W * N + X_P2] = -c->inv_J * c->D_A;
-    jac[X_P1 * N + X_PHI] = -f[X_P1] * c->D_A * l->iV1;
-    jac[X_P1 * N + X_W] = -l->k1 * c->D_A;
-    jac[X_P1 * N + X_P1] = l->k1 * (l->g1 - c->C_t);
-    jac[X_P1 * N + X_P2] = l->k1 * c->C_t;
-    jac[X_P1 * N + X_WP] = l->k1 * c->D_P;
-    jac[X_P2 * N + X_PHI] = f[X_P2] * c->D_A * l->iV2;
-    jac[X_P2 * N + X_W] = l->k2 * c->D_A;
-    jac[X_P2 * N + X_P1] = l->k2 * c->C_t;
-    jac[X_P2 * N + X_P2] = l->k2 * (l->g2 - c->C_t);
-    jac[X_P2 * N + X_WP] = -l->k2 * c->D_P;
-    jac[X_WP * N + X_WP] = -c->inv_tau_m;
-    jac[X_E * N + X_P1] = x[X_WP] * c->D_P;
-    jac[X_E * N + X_P2] = -x[X_WP] * c->D_P;
-    jac[X_E * N + X_WP] = c->D_P * (x[X_P1] - x[X_P2]);
+    jac[X_PHI * n + X_W] = 1.0;
+    jac[X_W * n + X_W] = -c->inv_J * (c->B + c->A_f * dSf);
+    jac[X_W * n + X_P1] = c->inv_J * c->D_A;
+    jac[X_W * n + X_P2] = -c->inv_J * c->D_A;
+    jac[X_P1 * n + X_PHI] = -f[X_P1] * c->D_A * l->iV1;
+    jac[X_P1 * n + X_W] = -l->k1 * c->D_A;
+    jac[X_P1 * n + X_P1] = l->k1 * (l->g1 - c->C_t);
+    jac[X_P1 * n + X_P2] = l->k1 * c->C_t;
+    jac[X_P2 * n + X_PHI] = f[X_P2] * c->D_A * l->iV2;
+    jac[X_P2 * n + X_W] = l->k2 * c->D_A;
+    jac[X_P2 * n + X_P1] = l->k2 * c->C_t;
+    jac[X_P2 * n + X_P2] = l->k2 * (l->g2 - c->C_t);
+    jac[iE * n + X_P1] = wp * c->D_P;
+    jac[iE * n + X_P2] = -wp * c->D_P;
+    if (n == PLANT_NX) {
+        jac[X_P1 * n + X_WP] = l->k1 * c->D_P;
+        jac[X_P2 * n + X_WP] = -l->k2 * c->D_P;
+        jac[X_WP * n + X_WP] = -c->inv_tau_m;
+        jac[iE * n + X_WP] = c->D_P * (x[X_P1] - x[X_P2]);
+    }
 }
 
 /* The RosFun of the plant: ctx is a PlantCoeffs.  Refuses states with a chamber volume <= 0. */
 static int plant_eval(const void *ctx, const double *x, double *f, double *jac) {
     const PlantCoeffs *c = ctx;
-    double w = x[X_W], p1 = x[X_P1], p2 = x[X_P2], wp = x[X_WP];
+    const int full = c->n == PLANT_NX;
+    double w = x[X_W], p1 = x[X_P1], p2 = x[X_P2], wp = full ? x[X_WP] : c->u_sat;
     double V1 = c->V01 + c->D_A * x[X_PHI], V2 = c->V02 - c->D_A * x[X_PHI];
     if (!(V1 > 0.0) || !(V2 > 0.0)) return 1;
     PlantLocal l;
@@ -99,7 +110,7 @@ static int plant_eval(const void *ctx, const double *x, double *f, double *jac) 
     l.iV2 = 1.0 / V2;
     l.k1 = c->beta_e * l.iV1;
     l.k2 = c->beta_e * l.iV2;
-    l.th = tanh(w * c->inv_v_s);
+    l.th = tanh_sat(w * c->inv_v_s);
     double s5, s3, s6, s4;
     double Q5 = c->K_cv * ramp(c, c->p_cv - p1, &s5), Q3 = c->K_rv * ramp(c, p1 - c->p_relief, &s3);
     double Q6 = c->K_cv * ramp(c, c->p_cv - p2, &s6), Q4 = c->K_rv * ramp(c, p2 - c->p_relief, &s4);
@@ -111,9 +122,9 @@ static int plant_eval(const void *ctx, const double *x, double *f, double *jac) 
     f[X_W] = c->inv_J * (c->D_A * dp - c->B * w - c->A_f * l.th - c->tau_l);
     f[X_P1] = l.k1 * (q_p + Q5 - Q3 - c->D_A * w);
     f[X_P2] = l.k2 * (-q_p + Q6 - Q4 + c->D_A * w);
-    f[X_WP] = (c->u_sat - wp) * c->inv_tau_m;
-    f[X_E] = wp * c->D_P * dp;
-    if (jac) fill_jacobian(c, x, f, &l, jac);
+    if (full) f[X_WP] = (c->u_sat - wp) * c->inv_tau_m;
+    f[c->n - 1] = wp * c->D_P * dp;
+    if (jac) fill_jacobian(c, x, f, wp, &l, jac);
     return 0;
 }
 
@@ -196,12 +207,28 @@ void plant_initial_state(const Vars *v, double x[PLANT_NX]) {
 static int advance_failed(const Vars *v, const double *x, RosStatus st, double h,
                           const RosResult *r, char *msg, size_t len) {
     double V1 = v->V01 + v->D_A * x[X_PHI], V2 = v->V02 - v->D_A * x[X_PHI];
+    int end_stop = V1 < 1e-6 * v->V01 || V2 < 1e-6 * v->V02;
     snprintf(msg, len,
              "plant integrator: %s after %.17g s of a %.17g s step (%ld steps, %ld rejected; "
-             "phi = %.9g rad, w = %.9g rad/s, p1 = %.9g Pa, p2 = %.9g Pa, V1 = %.6g m3, V2 = %.6g m3)",
+             "phi = %.9g rad, w = %.9g rad/s, p1 = %.9g Pa, p2 = %.9g Pa, V1 = %.6g m3, V2 = %.6g m3)%s",
              ros_status_string(st), r->t_reached, h, r->steps, r->rejected, x[X_PHI], x[X_W],
-             x[X_P1], x[X_P2], V1, V2);
+             x[X_P1], x[X_P2], V1, V2,
+             end_stop ? ": a chamber is empty, the actuator reached the end of its stroke (no end stops are modelled)" : "");
     return (int)st;
+}
+
+/* The integrated vector: x without w_p for the ideal motor (w_p = u_sat is then a constant). */
+static int pack(const PlantCoeffs *c, const double *x, double *y) {
+    for (int i = 0; i < X_WP; i++) y[i] = x[i];
+    if (c->n == PLANT_NX) y[X_WP] = x[X_WP];
+    y[c->n - 1] = x[X_E];
+    return c->n;
+}
+
+static void unpack(const PlantCoeffs *c, const double *y, double *x) {
+    for (int i = 0; i < X_WP; i++) x[i] = y[i];
+    x[X_WP] = c->n == PLANT_NX ? y[X_WP] : c->u_sat;
+    x[X_E] = y[c->n - 1];
 }
 
 int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *integ, char *msg, size_t len) {
@@ -212,12 +239,16 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     if (!isfinite(v->tau_ext)) return fail(msg, len, "tau_ext", v->tau_ext, "a finite number");
     PlantCoeffs c;
     coeffs_from_vars(v, &c);
-    if (v->tau_m <= 0.0) x[X_WP] = c.u_sat;
-    RosProblem p = {plant_eval, &c, PLANT_NX, X_E, scale, v->rtol, v->atol,
+    if (v->tau_m <= 0.0) c.n = PLANT_NX - 1;
+    double y[PLANT_NX];
+    int n = pack(&c, x, y);
+    /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
+    RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol,
                     PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1e6))};
     RosResult r;
     double h_next = integ->h_next;
-    RosStatus st = ros_integrate(&p, x, h, &h_next, &r);
+    RosStatus st = ros_integrate(&p, y, h, &h_next, &r);
+    unpack(&c, y, x);
     integ->h_next = (h_next > 0.0 && isfinite(h_next)) ? h_next : 0.0;
     integ->n_steps += (double)r.steps;
     integ->n_rejected += (double)r.rejected;

@@ -66,7 +66,8 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
  * q_pump = D_P*w_p - C_t*(p1 - p2), pump_power = w_p*D_P*(p1 - p2), pump_energy = E. */
 void plant_outputs(Vars *v, const double x[PLANT_NX]);
 
-/* dx = f(x) with the inputs in v.  With tau_m = 0, dx[X_WP] = 0 (w_p is taken from x). */
+/* dx = f(x) with the inputs in v.  With tau_m = 0, dx[X_WP] = 0 (w_p is taken from x).
+ * Outside the domain (a chamber volume <= 0) dx, and below jac, are NaN. */
 void plant_rhs(const Vars *v, const double x[PLANT_NX], double dx[PLANT_NX]);
 
 /* jac = df/dx, row-major PLANT_NX*PLANT_NX (jac[i*PLANT_NX + j] = df_i/dx_j), analytic. */

@@ -5,7 +5,7 @@
 #include "core.h"
 
 fmi2Status model_check(ModelInstance *m) {
-    char msg[256];
+    char msg[512];
     if (plant_check_params(&m->v, msg, sizeof msg)) {
         core_log(m, LOG_ERROR, "%s", msg);
         return fmi2Error;
@@ -26,7 +26,7 @@ fmi2Status model_initialize(ModelInstance *m) {
 }
 
 fmi2Status model_do_step(ModelInstance *m, double h) {
-    char msg[256];
+    char msg[512];
     if (plant_advance(&m->v, m->s.x, h, &m->s.integ, msg, sizeof msg)) {
         core_log(m, LOG_ERROR, "fmi2DoStep from t = %.16g over h = %.16g: %s", m->time, h, msg);
         set_outputs(m);

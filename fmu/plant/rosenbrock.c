@@ -11,8 +11,8 @@
  * explicit method would be held to steps of ~1e-5 s there by stability alone; RODAS3 takes the
  * step that accuracy asks for, and L-stability damps the stiff modes instead of letting them
  * ring (an A-stable method such as the trapezoidal rule keeps |R| -> 1).  With an exact
- * Jacobian, one LU per step and no Newton iteration, a step costs a few hundred nanoseconds at
- * n = 6, and there is no convergence failure to handle.
+ * Jacobian, one LU per step and no Newton iteration, a plant step costs about 0.3 us and there
+ * is no convergence failure to handle.
  *
  * Form used (with K_i = gamma*h*k_i of the classical form, so no matrix-vector products):
  *   (I/(gamma*h) - J) K_i = f(x + sum_j a_ij K_j) + sum_j (c_ij/h) K_j,
@@ -28,6 +28,7 @@
 
 static const double GAMMA = 0.5;
 static const double SAFETY = 0.9, FAC_MIN = 0.2, FAC_MAX = 6.0;
+static const double ERR_FAC_MAX = 0.003375, ERR_FAC_MIN = 91.125; /* (SAFETY/FAC_MAX)^3, (SAFETY/FAC_MIN)^3 */
 /* a31 = a41 = 2, a43 = 1 (others 0); c21 = 4, c31 = 1, c32 = -1, c41 = 1, c42 = -1, c43 = -8/3;
  * m = (2, 0, 1, 1); e = (0, 0, 0, 1). */
 static const double C43 = -8.0 / 3.0;
@@ -39,7 +40,7 @@ typedef struct RosWork {
     int piv[ROS_NMAX];
 } RosWork;
 
-int ros_lu(int n, double *a, int *piv) {
+static inline int lu_n(const int n, double *a, int *piv) {
     for (int k = 0; k < n; k++) {
         int p = k;
         double amax = fabs(a[k * n + k]);
@@ -68,7 +69,7 @@ int ros_lu(int n, double *a, int *piv) {
     return 0;
 }
 
-void ros_lu_solve(int n, const double *lu, const int *piv, double *b) {
+static inline void lu_solve_n(const int n, const double *lu, const int *piv, double *b) {
     for (int k = 0; k < n; k++) {
         int p = piv[k];
         if (p != k) { double t = b[k]; b[k] = b[p]; b[p] = t; }
@@ -83,6 +84,29 @@ void ros_lu_solve(int n, const double *lu, const int *piv, double *b) {
         for (int j = i + 1; j < n; j++) s -= lu[i * n + j] * b[j];
         b[i] = s * lu[i * n + i];
     }
+}
+
+/* The kernels instantiated for each small n, so that the compiler unrolls their loops. */
+#define ROS_CASES(call) \
+    case 1: call(1); case 2: call(2); case 3: call(3); case 4: call(4); \
+    case 5: call(5); case 6: call(6); case 7: call(7); case 8: call(8)
+
+int ros_lu(int n, double *a, int *piv) {
+#define LU_CALL(k) return lu_n(k, a, piv)
+    switch (n) {
+        ROS_CASES(LU_CALL);
+    default: return lu_n(n, a, piv);
+    }
+#undef LU_CALL
+}
+
+void ros_lu_solve(int n, const double *lu, const int *piv, double *b) {
+#define SOLVE_CALL(k) lu_solve_n(k, lu, piv, b); return
+    switch (n) {
+        ROS_CASES(SOLVE_CALL);
+    default: lu_solve_n(n, lu, piv, b);
+    }
+#undef SOLVE_CALL
 }
 
 const char *ros_status_string(RosStatus s) {
@@ -174,6 +198,13 @@ static int step(const RosProblem *p, const double *x, RosWork *w, double h) {
     return 0;
 }
 
+/* New step size / old from the error norm: SAFETY*err^(-1/3), bounded to [FAC_MIN, FAC_MAX]. */
+static double step_factor(double err) {
+    if (!(err > ERR_FAC_MAX)) return FAC_MAX; /* also err = 0 */
+    if (!(err < ERR_FAC_MIN)) return FAC_MIN; /* also NaN, inf */
+    return SAFETY / cbrt(err);
+}
+
 static int bad_args(const RosProblem *p, double span) {
     if (p->n < 1 || p->n > ROS_NMAX || p->n_err < 1 || p->n_err > p->n) return 1;
     if (p->n_quad < 0 || p->n_quad >= p->n) return 1;
@@ -192,6 +223,23 @@ static RosStatus eval_at(const RosProblem *p, const double *x, RosWork *w) {
     return ROS_OK;
 }
 
+/* Tries a step of size hs from x; returns its error norm, inf if it failed. */
+static double attempt(const RosProblem *p, const double *x, RosWork *w, double hs) {
+    if (factor(p, w, hs) != 0 || step(p, x, w, hs) != 0 || !all_finite(p->n, w->xnew)) return INFINITY;
+    return wrms(p, w->k4, x, w->xnew);
+}
+
+/* Step size to try after an accepted step hs, cut from the proposal h if it was the last. */
+static double next_step(double h, double hs, double err, int last, int after_reject) {
+    double fac = step_factor(err);
+    if (after_reject && fac > 1.0) fac = 1.0;
+    double h_new = hs * fac;
+    /* a final step shortened to end on the span says little about the step the solution
+     * allows: keep the proposal it was cut from unless its error ran close to the limit */
+    if (last && hs < h && fac >= 1.0 && h_new < h) h_new = h;
+    return h_new;
+}
+
 RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res) {
     RosWork w;
     res->steps = res->rejected = 0;
@@ -199,40 +247,29 @@ RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_n
     if (bad_args(p, span)) return ROS_BAD_ARGS;
     RosStatus st = eval_at(p, x, &w);
     if (st != ROS_OK) return st;
-    double t = 0.0, h = *h_next;
+    double t = 0.0, h = *h_next, h_min = 10.0 * DBL_EPSILON * span;
     if (!(h > 0.0) || !isfinite(h)) h = initial_step(p, x, &w, span);
-    double h_min = 10.0 * DBL_EPSILON * span;
-    int rejected_last = 0;
-    for (long attempt = 0; attempt < p->max_steps; attempt++) {
-        if (h < h_min) { *h_next = h; return ROS_STEP_TOO_SMALL; }
+    int after_reject = 0;
+    for (long n_try = 0; n_try < p->max_steps && st == ROS_OK && t < span; n_try++) {
+        if (h < h_min) { st = ROS_STEP_TOO_SMALL; break; }
         int last = t + 1.0001 * h >= span;
         double hs = last ? span - t : h;
-        double err = INFINITY;
-        if (factor(p, &w, hs) == 0 && step(p, x, &w, hs) == 0 && all_finite(p->n, w.xnew))
-            err = wrms(p, w.k4, x, w.xnew);
-        double fac = isfinite(err) ? SAFETY / cbrt(err > 1e-300 ? err : 1e-300) : FAC_MIN;
-        fac = fac < FAC_MIN ? FAC_MIN : (fac > FAC_MAX ? FAC_MAX : fac);
+        double err = attempt(p, x, &w, hs);
         if (!(err <= 1.0)) {
             res->rejected++;
-            rejected_last = 1;
-            h = hs * fac;
+            after_reject = 1;
+            h = hs * step_factor(err);
             continue;
         }
         for (int i = 0; i < p->n; i++) x[i] = w.xnew[i];
         t = last ? span : t + hs;
         res->steps++;
         res->t_reached = t;
-        if (rejected_last && fac > 1.0) fac = 1.0;
-        rejected_last = 0;
-        double h_new = hs * fac;
-        /* a final step shortened to hit the span end says little about the step size the
-         * solution allows: keep the proposal it was cut from unless it ran close to the limit */
-        if (last && hs < h && fac >= 1.0 && h_new < h) h_new = h;
-        h = h_new;
-        if (last) { *h_next = h; return ROS_OK; }
-        st = eval_at(p, x, &w);
-        if (st != ROS_OK) { *h_next = h; return st; }
+        h = next_step(h, hs, err, last, after_reject);
+        after_reject = 0;
+        if (!last) st = eval_at(p, x, &w);
     }
     *h_next = h;
-    return ROS_MAX_STEPS;
+    if (st == ROS_OK && t < span) st = ROS_MAX_STEPS;
+    return st;
 }

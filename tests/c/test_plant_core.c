@@ -8,8 +8,9 @@
  *       case-study-1 closed loop with VF-PID sampled every TS, plant stepped every H (TS a
  *       multiple of H) up to T; one row per controller sample: the command u held over
  *       [t, t + TS] and the state at t (for tests/plant_reference.py to replay open loop).
- *   build/test_plant_core replay IN H OUT [RTOL ATOL]
- *       replays the command column of such a file open loop, plant stepped every H. */
+ *   build/test_plant_core replay IN H OUT [RTOL ATOL [name=value ...]]
+ *       replays the command column of such a file open loop, plant stepped every H, with
+ *       parameters changed as given. */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdio.h>
@@ -37,12 +38,16 @@ static double now_s(void) {
 
 /* ---- integrator checks ------------------------------------------------------------------ */
 
-/* y1' = -y1^2, y2' = y1*y2: y1 = 1/(1+t), y2 = 1+t from (1, 1). */
+/* y1' = -y1^2, y2' = y1*y2, y3' = y1 (a quadrature): y = (1/(1+t), 1+t, ln(1+t)) from (1, 1, 0). */
 static int f_smooth(const void *ctx, const double *x, double *f, double *jac) {
     (void)ctx;
     f[0] = -x[0] * x[0];
     f[1] = x[0] * x[1];
-    if (jac) { jac[0] = -2.0 * x[0]; jac[1] = 0.0; jac[2] = x[1]; jac[3] = x[0]; }
+    f[2] = x[0];
+    if (jac) {
+        const double j[9] = {-2.0 * x[0], 0.0, 0.0, x[1], x[0], 0.0, 1.0, 0.0, 0.0};
+        memcpy(jac, j, sizeof j);
+    }
     return 0;
 }
 
@@ -65,24 +70,28 @@ static void fixed_steps(RosProblem *p, double *x, double h, int n) {
 }
 
 static void test_order(Tally *t) {
-    const double scale[2] = {1.0, 1.0};
-    RosProblem p = {f_smooth, NULL, 2, 2, scale, 1e30, 1e30, 10};
-    double err[5];
+    const double scale[3] = {1.0, 1.0, 1.0};
+    RosProblem p = {f_smooth, NULL, 3, 2, 1, scale, 1e30, 1e30, 10};
+    RosProblem full = {f_smooth, NULL, 3, 2, 0, scale, 1e30, 1e30, 10};
+    double err[5], quad_vs_full = 0.0;
     for (int j = 0; j < 5; j++) {
         int n = 10 << j;
-        double x[2] = {1.0, 1.0};
+        double x[3] = {1.0, 1.0, 0.0}, y[3] = {1.0, 1.0, 0.0};
         fixed_steps(&p, x, 1.0 / n, n);
-        err[j] = fabs(x[0] - 0.5) + fabs(x[1] - 2.0);
+        fixed_steps(&full, y, 1.0 / n, n);
+        err[j] = fabs(x[0] - 0.5) + fabs(x[1] - 2.0) + fabs(x[2] - log(2.0));
+        for (int i = 0; i < 3; i++) quad_vs_full = fmax(quad_vs_full, fabs(x[i] - y[i]));
     }
     for (int j = 1; j < 5; j++) printf("      smooth ODE, h = 1/%d: error %.3e, observed order %.3f\n",
                                       10 << j, err[j], log2(err[j - 1] / err[j]));
     double order = log2(err[3] / err[4]);
     check(t, fabs(order - 3.0) < 0.15, "RODAS3 observed order on smooth nonlinear ODE ~ 3", order);
+    check(t, quad_vs_full < 1e-14, "quadrature rows solved explicitly = full LU solve", quad_vs_full);
 }
 
 static void test_stiff(Tally *t) {
     const double lam = 1e8, scale[2] = {1.0, 1.0};
-    RosProblem p = {f_stiff, &lam, 2, 1, scale, 1e30, 1e30, 10};
+    RosProblem p = {f_stiff, &lam, 2, 1, 0, scale, 1e30, 1e30, 10};
     double x[2] = {0.0, 0.0}, worst = 0.0; /* y(0) = 0, far from the slow manifold y = cos t */
     fixed_steps(&p, x, 0.1, 1);
     double first = fabs(x[0] - cos(x[1]));
@@ -250,6 +259,7 @@ static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
     for (long k = 0; k < n_samples && s.rc == 0; k++) {
         double t = (double)k * Ts;
         v->pump_speed_cmd = pid_step(&c, v->angle_meas, t, Ts);
+        if (k == 0) plant_initial_state(v, x); /* w_p(0) = sat(first command) */
         if (out) fprintf(out, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, v->pump_speed_cmd,
                          x[X_PHI], x[X_W], x[X_P1], x[X_P2], x[X_WP], x[X_E]);
         for (long j = 0; j < sub && s.rc == 0; j++) {
@@ -268,73 +278,95 @@ static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
     return s;
 }
 
-static void test_timing(Tally *t) {
+/* Best of three 40 s closed-loop runs at the given tolerances; returns us per 1 ms call. */
+static double time_case1(double rtol, double atol, RunStats *best) {
     Vars v;
-    defaults(&v);
-    RunStats best = {1e30, 0, 0, 0, 0, 0};
+    best->wall = 1e30;
     for (int rep = 0; rep < 3; rep++) {
         defaults(&v);
+        v.rtol = rtol;
+        v.atol = atol;
         RunStats s = run_case1(&v, 1e-3, 1e-3, 40.0, NULL);
-        if (s.wall < best.wall) best = s;
+        if (s.wall < best->wall) *best = s;
     }
-    double us = 1e6 * best.wall / best.calls;
-    printf("      case 1 / VF-PID, 40 s at h = 1 ms: %.0f calls, %.2f steps/call (max %.0f), %.0f rejected\n",
-           best.calls, best.steps / best.calls, best.max_steps_call, best.rejected);
-    printf("      angle at 40 s %.9f rad, p1 %.6g Pa, E %.6g J\n", v.angle, v.p1, v.pump_energy);
-    check(t, best.rc == 0 && us < 5.0, "case 1 closed loop: mean wall time per 1 ms plant_advance [us]", us);
+    printf("      case 1 / VF-PID, 40 s at h = 1 ms, rtol %g atol %g: %.2f steps/call (max %.0f), "
+           "%.2f rejected/call, %.2f us/call\n", rtol, atol, best->steps / best->calls, best->max_steps_call,
+           best->rejected / best->calls, 1e6 * best->wall / best->calls);
+    return 1e6 * best->wall / best->calls;
 }
 
-/* Constant or alternating command for T seconds in steps of h; reports steps and sanity. */
-static int run_profile(Vars *v, double u0, int alternate, double h, double T, const char *what, Tally *t) {
+static void test_timing(Tally *t) {
+    RunStats s;
+    Vars v;
+    defaults(&v);
+    time_case1(v.rtol, v.atol, &s); /* the variables.def defaults, for information */
+    double us = time_case1(1e-6, 1e-7, &s);
+    check(t, s.rc == 0 && us < 5.0, "case 1 closed loop, rtol 1e-6 atol 1e-7: wall time per 1 ms step [us]", us);
+}
+
+typedef struct Profile { int rc; double pmin, pmax, steps_per_ms; } Profile;
+
+/* Constant (or, alternate, sign-flipping every step) command u0 for T s in steps of h. */
+static Profile run_profile(Vars *v, double u0, int alternate, double h, double T, const char *what) {
     double x[PLANT_NX];
     PlantIntegrator in = {0.0, 0.0, 0.0, 0.0};
     char msg[400] = "";
     long n = lround(T / h);
-    int rc = 0;
-    double pmax = -1e300, pmin = 1e300, t0 = now_s(), t_end = 0.0;
+    Profile r = {0, 1e300, -1e300, 0.0};
+    double t0 = now_s(), t_end = 0.0;
     v->pump_speed_cmd = u0;
     plant_initial_state(v, x);
-    for (long k = 0; k < n && rc == 0; k++) {
+    for (long k = 0; k < n && r.rc == 0; k++) {
         v->pump_speed_cmd = alternate && (k & 1) ? -u0 : u0;
-        rc = plant_advance(v, x, h, &in, msg, sizeof msg);
-        if (rc == 0) t_end = (double)(k + 1) * h;
-        pmax = fmax(pmax, fmax(x[X_P1], x[X_P2]));
-        pmin = fmin(pmin, fmin(x[X_P1], x[X_P2]));
+        r.rc = plant_advance(v, x, h, &in, msg, sizeof msg);
+        if (r.rc == 0) t_end = (double)(k + 1) * h;
+        r.pmax = fmax(r.pmax, fmax(x[X_P1], x[X_P2]));
+        r.pmin = fmin(r.pmin, fmin(x[X_P1], x[X_P2]));
     }
     double wall = now_s() - t0;
-    printf("      %s: rc %d, reached %.4g s, %.0f steps (%.1f per ms), %.0f rejected, %.2f us per call\n"
-           "        phi %.6g rad, w %.6g rad/s, p in [%.4g, %.4g] Pa%s%s\n",
-           what, rc, t_end, in.n_steps, in.n_steps / (t_end > 0 ? t_end * 1e3 : 1), in.n_rejected,
-           1e6 * wall / (double)n, x[X_PHI], x[X_W], pmin, pmax, rc ? "\n        " : "", rc ? msg : "");
-    (void)t;
-    return rc;
+    r.steps_per_ms = in.n_steps / (t_end > 0 ? t_end * 1e3 : 1);
+    printf("      %s, rtol %g: rc %d, reached %.4g s, %.1f steps/ms, %.0f rejected, %.2f us per call, "
+           "phi %.5g rad, p in [%.4g, %.4g] Pa%s%s\n", what, v->rtol, r.rc, t_end, r.steps_per_ms,
+           in.n_rejected, 1e6 * wall / (double)n, x[X_PHI], r.pmin, r.pmax, r.rc ? "\n        " : "",
+           r.rc ? msg : "");
+    return r;
+}
+
+static void robustness_at(Tally *t, double rtol, double atol) {
+    Vars v;
+#define RESET() (defaults(&v), v.rtol = rtol, v.atol = atol)
+    RESET();
+    v.load_mass = 200.0; /* 98 N*m: held by the relief pressure (about 16.8 MPa) within the friction band */
+    Profile r = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "relief V3 open 3 s (m = 200 kg, u = 5000)");
+    check(t, r.rc == 0 && r.pmax > v.p_relief, "relief open for seconds: runs, p1 > p_relief", r.pmax);
+    RESET();
+    v.load_mass = 2000.0; /* 981 N*m needs 168 MPa: the load falls until chamber 1 is empty */
+    r = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "heavy load falling (m = 2000 kg, u = 5000)");
+    check(t, r.rc != 0, "heavy load: clean error when chamber 1 empties (no end stops)", (double)r.rc);
+    RESET();
+    r = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 0)");
+    check(t, r.rc == 0 && r.pmin < v.p_tank - v.p_crack && r.pmax > v.p_relief,
+          "reversing command, ideal motor: runs, all valves open [steps/ms]", r.steps_per_ms);
+    RESET();
+    v.tau_m = 0.005;
+    r = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 5 ms)");
+    check(t, r.rc == 0, "reversing command, motor lag: runs [steps/ms]", r.steps_per_ms);
+    RESET();
+    r = run_profile(&v, 5000.0, 0, 1e-3, 0.1, "start at u = 5000");
+    check(t, r.rc == 0 && r.pmin < v.p_tank - v.p_crack, "pump start sucks chamber 2: V6 opens, runs", r.pmin);
+    RESET();
+    v.init_equilibrium = 0;
+    v.load_mass = 0.0;
+    r = run_profile(&v, -5000.0, 0, 1e-2, 0.2, "u = -5000 from p = p_base, h = 10 ms");
+    check(t, r.rc == 0 && r.pmin < v.p_tank - v.p_crack, "reverse start sucks chamber 1: V5 opens, runs", r.pmin);
+#undef RESET
 }
 
 static void test_robustness(Tally *t) {
     Vars v;
     defaults(&v);
-    v.load_mass = 200.0; /* 98 N*m: held only by the relief pressure, within the friction band */
-    int rc = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "relief V3 open 3 s (m = 200 kg, u = 5000)", t);
-    check(t, rc == 0 && v.p_relief < 1.7e7, "relief open for seconds: no failure", (double)rc);
-    defaults(&v);
-    v.load_mass = 2000.0; /* 981 N*m needs 168 MPa: the load falls until chamber 1 is empty */
-    rc = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "heavy load falling (m = 2000 kg, u = 5000)", t);
-    check(t, rc != 0, "heavy load: clean error when chamber 1 volume reaches 0", (double)rc);
-    defaults(&v);
-    rc = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 0)", t);
-    check(t, rc == 0, "reversing command, ideal motor: no failure", (double)rc);
-    defaults(&v);
-    v.tau_m = 0.005;
-    rc = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 5 ms)", t);
-    check(t, rc == 0, "reversing command, motor lag: no failure", (double)rc);
-    defaults(&v);
-    rc = run_profile(&v, 5000.0, 0, 1e-3, 0.1, "start at u = 5000 (check valve V6 opens)", t);
-    check(t, rc == 0, "check valve transient: no failure", (double)rc);
-    defaults(&v);
-    v.init_equilibrium = 0;
-    v.load_mass = 0.0;
-    rc = run_profile(&v, -5000.0, 0, 1e-2, 0.2, "u = -5000 from p = p_base, h = 10 ms", t);
-    check(t, rc == 0, "check valve V5 open, 10 ms steps: no failure", (double)rc);
+    robustness_at(t, v.rtol, v.atol);
+    robustness_at(t, 1e-6, 1e-7);
 }
 
 /* Angle at 2 s of the closed loop must not depend on the plant step (same controller Ts). */
@@ -368,9 +400,24 @@ static int write_csv(int argc, char **argv) {
     return s.rc != 0;
 }
 
+/* "name=value" for a Real, Integer or Boolean variable of the table. */
+static int set_by_name(Vars *v, const char *assignment) {
+    const char *eq = strchr(assignment, '=');
+    if (!eq) return 1;
+    for (int i = 0; i < N_VARS; i++) {
+        const VarInfo *vi = &VAR_TABLE[i];
+        if (strlen(vi->name) != (size_t)(eq - assignment) || strncmp(vi->name, assignment, (size_t)(eq - assignment)) != 0) continue;
+        char *field = (char *)v + vi->offset;
+        if (vi->type == VT_Real) *(double *)field = atof(eq + 1);
+        else *(int *)field = atoi(eq + 1);
+        return 0;
+    }
+    return 1;
+}
+
 /* Open-loop replay of the command column of a csv written above, plant stepped every H. */
 static int replay(int argc, char **argv) {
-    if (argc < 5) { fprintf(stderr, "usage: %s replay IN H OUT [RTOL ATOL]\n", argv[0]); return 2; }
+    if (argc < 5) { fprintf(stderr, "usage: %s replay IN H OUT [RTOL ATOL [name=value...]]\n", argv[0]); return 2; }
     FILE *in = fopen(argv[2], "r"), *out = fopen(argv[4], "w");
     if (!in || !out) { perror("replay"); return 2; }
     enum { MAXN = 500000 };
@@ -384,6 +431,8 @@ static int replay(int argc, char **argv) {
     defaults(&v);
     double h = atof(argv[3]), x[PLANT_NX];
     if (argc >= 7) { v.rtol = atof(argv[5]); v.atol = atof(argv[6]); }
+    for (int i = 7; i < argc; i++)
+        if (set_by_name(&v, argv[i]) != 0) { fprintf(stderr, "bad assignment %s\n", argv[i]); return 2; }
     PlantIntegrator integ = {0.0, 0.0, 0.0, 0.0};
     char msg[400];
     int rc = 0;

@@ -61,6 +61,8 @@ static int check_sampling(const Vars *v, char *msg, size_t len) {
     if (v->mode < 1 || v->mode > 3)
         return report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
                       v->mode);
+    if (v->observer_substeps < 1 || v->observer_substeps > 1000)
+        return report(msg, len, "observer_substeps = %d: expected 1 to 1000", v->observer_substeps);
     return check_positive("Ts", v->Ts, msg, len) || check_filter("tau1", v->tau1, v->Ts, msg, len)
            || check_filter("tau2", v->tau2, v->Ts, msg, len)
            || check_positive("u_max", v->u_max, msg, len);
@@ -73,8 +75,8 @@ static int check_gains(const Vars *v, char *msg, size_t len) {
            || check_finite("KV", v->KV, msg, len)
            || check_positive("omega1", v->omega1, msg, len)
            || check_positive("omega2", v->omega2, msg, len)
-           || check_euler("omega1", v->omega1, v->Ts, ESO_EULER_W_TS_MAX, "ESO", msg, len)
-           || check_euler("omega2", v->omega2, v->Ts, DOB_EULER_W_TS_MAX,
+           || check_euler("omega1", v->omega1, v->Ts / v->observer_substeps, ESO_EULER_W_TS_MAX, "ESO", msg, len)
+           || check_euler("omega2", v->omega2, v->Ts / v->observer_substeps, DOB_EULER_W_TS_MAX,
                           "disturbance observer", msg, len);
 }
 
@@ -115,9 +117,15 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
     }
     const int deso = v->mode == 1;
     if (first) s->eso.x1h = y;
-    const Eso before = s->eso;
-    eso_advance(&s->eso, &m, v->omega1, v->Ts, y, s->u_prev);
-    if (deso) dob_advance(&s->dob, &m, v->omega2, v->Ts, before.x2h, before.x3h);
+    /* SPEC 2: one forward-Euler step of Ts (observer_substeps = 1); more sub-steps of
+     * Ts/observer_substeps, with y and u_prev held, keep the observer stable on the steep part
+     * of the nominal friction curve (see observer_substeps in variables.def). */
+    const double dt = v->Ts / v->observer_substeps;
+    for (int i = 0; i < v->observer_substeps; i++) {
+        const Eso before = s->eso;
+        eso_advance(&s->eso, &m, v->omega1, dt, y, s->u_prev);
+        if (deso) dob_advance(&s->dob, &m, v->omega2, dt, before.x2h, before.x3h);
+    }
     const double xe2h = deso ? s->dob.xe2h : 0.0;
     *u = dsc_law(&s->dsc, &m, v, first, y, x1d, dx1d, &s->eso, xe2h);
     s->out.x2_hat = s->eso.x2h;

@@ -1,5 +1,10 @@
 # Builds the three FMUs (binary + source FMUs) into build/:
 #   cmake -S . -B build/cmake && cmake --build build/cmake
+# With win64 binaries as well (what `make fmus` does): first the DLLs, cross-compiled with
+# mingw-w64, then the host build, which packages them into binaries/win64/:
+#   cmake -S . -B build/cmake-win64 -DCMAKE_TOOLCHAIN_FILE=cmake/mingw-w64.cmake
+#   cmake --build build/cmake-win64
+#   cmake -S . -B build/cmake -DVSPHS_WIN64_DIR=build/cmake-win64 && cmake --build build/cmake
 # The FMI 2.0 headers come from FMI2_INCLUDE_DIR or, by default, the installed fmpy package.
 cmake_minimum_required(VERSION 3.16)
 project(vsphs VERSION 0.1.0 LANGUAGES C)
@@ -36,6 +41,15 @@ else()
   set(FMU_PLATFORM linux64)
 endif()
 
+# A cross build makes the FMU libraries only: modelDescription.xml comes from the host build's
+# md_gen (a cross-compiled md_gen could not run here), which also packages the cross-built
+# DLLs found in VSPHS_WIN64_DIR (<modelIdentifier>.dll) into binaries/win64/.
+option(VSPHS_BINARIES_ONLY "Build the FMU libraries only, no md_gen and no .fmu" ${CMAKE_CROSSCOMPILING})
+set(VSPHS_WIN64_DIR "" CACHE PATH "Folder with cross-built win64 DLLs to package into the FMUs")
+if(VSPHS_WIN64_DIR)
+  get_filename_component(VSPHS_WIN64_DIR "${VSPHS_WIN64_DIR}" ABSOLUTE BASE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
+endif()
+
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
 set(COMMON_SOURCES ${COMMON_DIR}/fmi2_core.c ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c)
 set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h)
@@ -55,6 +69,10 @@ function(add_fmu name dir)
   set_target_properties(${name} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
   target_include_directories(${name} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
   target_compile_definitions(${name} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  if(MINGW)
+    # C99 printf family (%zu) instead of msvcrt's, linked into the DLL
+    target_compile_definitions(${name} PRIVATE __USE_MINGW_ANSI_STDIO=1)
+  endif()
   target_compile_options(${name} PRIVATE ${STRICT_FLAGS})
   if(VSPHS_SANITIZE)
     target_compile_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
@@ -62,6 +80,12 @@ function(add_fmu name dir)
   endif()
   if(NOT WIN32)
     target_link_libraries(${name} PRIVATE m)
+  else()
+    # no libgcc DLL beside the FMU's DLL: it imports only from Windows' own DLLs
+    target_link_options(${name} PRIVATE -static-libgcc)
+  endif()
+  if(VSPHS_BINARIES_ONLY)
+    return()
   endif()
 
   # the modelDescription generator: the same variable table, compiled for the build machine
@@ -76,6 +100,14 @@ function(add_fmu name dir)
 
   set(stage "${CMAKE_CURRENT_BINARY_DIR}/stage/${name}")
   set(fmu "${FMU_OUTPUT_DIR}/${name}.fmu")
+  set(extra_binaries "")
+  set(extra_depends "")
+  if(VSPHS_WIN64_DIR AND NOT FMU_PLATFORM STREQUAL "win64")
+    set(dll "${VSPHS_WIN64_DIR}/${name}.dll")
+    set(extra_binaries COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/win64"
+                       COMMAND ${CMAKE_COMMAND} -E copy "${dll}" "${stage}/binaries/win64/")
+    set(extra_depends "${dll}")
+  endif()
   set(source_names "")
   foreach(s ${sources})
     get_filename_component(b "${s}" NAME)
@@ -87,9 +119,10 @@ function(add_fmu name dir)
     COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${FMU_PLATFORM}" "${stage}/sources" "${FMU_OUTPUT_DIR}"
     COMMAND $<TARGET_FILE:${md_gen}> "${stage}/modelDescription.xml" ${source_names}
     COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${name}> "${stage}/binaries/${FMU_PLATFORM}/"
+    ${extra_binaries}
     COMMAND ${CMAKE_COMMAND} -E copy ${files_for_sources} "${stage}/sources/"
     COMMAND ${CMAKE_COMMAND} -E chdir "${stage}" ${CMAKE_COMMAND} -E tar cf "${fmu}" --format=zip modelDescription.xml binaries sources
-    DEPENDS ${name} ${md_gen} ${files_for_sources}
+    DEPENDS ${name} ${md_gen} ${files_for_sources} ${extra_depends}
     COMMENT "Packaging ${fmu}"
     VERBATIM)
   add_custom_target(${name}_fmu ALL DEPENDS "${fmu}")

@@ -6,9 +6,14 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 CMAKE_BUILD := build/cmake
+CMAKE_WIN64 := build/cmake-win64
+CMAKE_SANITIZE := build/cmake-sanitize
+SANITIZE_FMUS := build/sanitize
+SANITIZERS ?= address,undefined
+MINGW_CC := x86_64-w64-mingw32-gcc
 JOBS ?= 2
 
-.PHONY: all venv fmus test test-fast cases bench clean
+.PHONY: all venv win64 fmus test test-fast test-sanitize cases bench clean
 
 all: fmus
 
@@ -19,8 +24,16 @@ $(VENV)/.installed: requirements.txt
 
 venv: $(VENV)/.installed
 
-fmus: venv
-	cmake -S . -B $(CMAKE_BUILD) -DVSPHS_PYTHON=$(abspath $(PY)) > /dev/null
+# The win64 DLLs (cross-compiled with mingw-w64), which the host build packages into each FMU.
+win64: venv
+	@command -v $(MINGW_CC) >/dev/null 2>&1 || { echo "make: $(MINGW_CC) not found. The FMUs carry"\
+	  "binaries/win64/*.dll cross-compiled with mingw-w64; install it (Debian/Ubuntu, as root):"\
+	  "apt-get install gcc-mingw-w64-x86-64" >&2; exit 1; }
+	cmake -S . -B $(CMAKE_WIN64) -DCMAKE_TOOLCHAIN_FILE=cmake/mingw-w64.cmake -DVSPHS_PYTHON=$(abspath $(PY)) > /dev/null
+	cmake --build $(CMAKE_WIN64) -j $(JOBS)
+
+fmus: win64
+	cmake -S . -B $(CMAKE_BUILD) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_WIN64_DIR=$(abspath $(CMAKE_WIN64)) > /dev/null
 	cmake --build $(CMAKE_BUILD) -j $(JOBS)
 
 test: fmus
@@ -29,11 +42,26 @@ test: fmus
 test-fast: fmus
 	$(PY) -m pytest -m "not slow"
 
+# The whole test suite against FMUs built with AddressSanitizer and UndefinedBehaviorSanitizer
+# into build/sanitize (the tests read $$VSPHS_FMU_DIR). The Python process gets gcc's ASan
+# runtime preloaded and ignores its own leaks; any ASan or UBSan report aborts the run.
+test-sanitize: fmus
+	cmake -S . -B $(CMAKE_SANITIZE) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_SANITIZE=$(SANITIZERS) \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFMU_OUTPUT_DIR=$(abspath $(SANITIZE_FMUS)) \
+	  -DVSPHS_WIN64_DIR=$(abspath $(CMAKE_WIN64)) > /dev/null
+	cmake --build $(CMAKE_SANITIZE) -j $(JOBS)
+	VSPHS_SANITIZE=$(SANITIZERS) VSPHS_FMU_DIR=$(abspath $(SANITIZE_FMUS)) \
+	  LD_PRELOAD=$$(gcc -print-file-name=libasan.so) \
+	  ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:halt_on_error=1 \
+	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+	  $(PY) -m pytest -p no:cacheprovider
+
 cases: fmus
 	$(PY) -m vsphs cases
 
+# native loop, FMUs from C, master, libcosim; plant cost per controller; accuracy vs cost; sweep
 bench: fmus
-	$(PY) bench/bench_plant.py
+	$(PY) bench/run_all.py
 
 clean:
 	rm -rf build results

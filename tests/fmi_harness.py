@@ -4,6 +4,7 @@ The tests talk to the FMUs through fmpy's FMU2Slave, as a user's master would.
 """
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -16,7 +17,7 @@ from fmpy.fmi2 import FMU2Slave
 from vsphs.master import LogBook, log_callbacks
 
 REPO = Path(__file__).resolve().parent.parent
-BUILD = REPO / "build"
+BUILD = Path(os.environ.get("VSPHS_FMU_DIR") or REPO / "build")  # as tests/conftest.py
 FMU_NAMES = ("vsphs_plant", "vsphs_controller", "vsphs_reference")
 
 __all__ = ["FMICallException", "FMU_NAMES", "Instance", "fmu_path", "unzipped"]

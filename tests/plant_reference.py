@@ -26,6 +26,9 @@ DEFAULT_PARAMS: dict[str, float] = {
     "drum_radius": 0.05, "g": 9.81, "p_tank": 0.0, "p_crack": 2e4, "p_relief": 16e6,
     "K_cv": 1e-9, "K_rv": 1e-10, "dp_smooth": 1e3, "tau_m": 0.0, "w_max": 1e4,
     "encoder_ppr": 5000, "phi0": np.deg2rad(5.0), "p_base": 1e5, "init_equilibrium": 1,
+    # beyond SPEC (README, "Modelling assumptions"): end stops and cavitation
+    "phi_min": -1.6, "phi_max": 2.9, "K_stop": 1e6, "C_stop": 1e3, "stop_smooth": 1e-3,
+    "p_cav": -1e5, "K_cav": 1e-7,
 }
 
 Signal = Union[float, Sequence[float], np.ndarray, Callable[[float], float]]
@@ -50,6 +53,16 @@ def _ramp(x: float, width: float) -> tuple[float, float]:
     if x < width:
         return 0.5 * x * x / width, x / width
     return x - 0.5 * width, 1.0
+
+
+def _onset(d: float, width: float) -> tuple[float, float]:
+    """C1 step from 0 (d <= 0) to 1 (d >= width), 3z^2 - 2z^3 with z = d/width, and its slope."""
+    z = d / width
+    if z <= 0.0:
+        return 0.0, 0.0
+    if z >= 1.0:
+        return 1.0, 0.0
+    return z * z * (3.0 - 2.0 * z), 6.0 * z * (1.0 - z) / width
 
 
 @dataclass
@@ -80,25 +93,49 @@ class HydraulicPlant:
         return V1, V2
 
     def valve_flows(self, p1: float, p2: float) -> tuple[float, float, float, float]:
-        """(net valve inflow to chamber 1, to chamber 2, and their slopes d/dp1, d/dp2)."""
+        """(net valve inflow to chamber 1, to chamber 2, and their slopes d/dp1, d/dp2).
+        Besides V3..V6: the vapour-release inflow K_cav*ramp(p_cav - p) below p_cav."""
         P = self.p
         open_below = P["p_tank"] - P["p_crack"]
-        q5, s5 = _ramp(open_below - p1, P["dp_smooth"])
-        q6, s6 = _ramp(open_below - p2, P["dp_smooth"])
-        q3, s3 = _ramp(p1 - P["p_relief"], P["dp_smooth"])
-        q4, s4 = _ramp(p2 - P["p_relief"], P["dp_smooth"])
-        in1 = P["K_cv"] * q5 - P["K_rv"] * q3
-        in2 = P["K_cv"] * q6 - P["K_rv"] * q4
-        return in1, in2, -P["K_cv"] * s5 - P["K_rv"] * s3, -P["K_cv"] * s6 - P["K_rv"] * s4
+        w = P["dp_smooth"]
+        out = []
+        for p in (p1, p2):
+            q_cv, s_cv = _ramp(open_below - p, w)       # check valve, tank -> chamber
+            q_rv, s_rv = _ramp(p - P["p_relief"], w)    # relief valve, chamber -> tank
+            q_cav, s_cav = _ramp(P["p_cav"] - p, w)     # vapour release, into the chamber
+            inflow = P["K_cv"] * q_cv - P["K_rv"] * q_rv + P["K_cav"] * q_cav
+            slope = -P["K_cv"] * s_cv - P["K_rv"] * s_rv - P["K_cav"] * s_cav
+            out.append((inflow, slope))
+        (in1, d1), (in2, d2) = out
+        return in1, in2, d1, d2
+
+    def stop_torque(self, phi: float, w: float) -> tuple[float, float, float]:
+        """End-stop torque on the vane (positive opens) and its derivatives d/dphi, d/dw:
+        K_stop*ramp(d) + C_stop*onset(d)*ramp(speed into the stop) at penetration d."""
+        P = self.p
+        if P["phi_min"] <= phi <= P["phi_max"]:
+            return 0.0, 0.0, 0.0
+        lower = phi < P["phi_min"]
+        d = P["phi_min"] - phi if lower else phi - P["phi_max"]
+        v = -w if lower else w
+        r, sr = _ramp(d, P["stop_smooth"])
+        o, so = _onset(d, P["stop_smooth"])
+        rv, sv = _ramp(v, P["v_s"])
+        tau = P["K_stop"] * r + P["C_stop"] * o * rv
+        dd = P["K_stop"] * sr + P["C_stop"] * so * rv
+        dv = P["C_stop"] * o * sv
+        # d/dphi = -dd at both stops (d grows away from the travel); d/dw = -dv at both
+        return (tau if lower else -tau), -dd, -dv
 
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
         P = self.p
         phi, w, p1, p2, wp, _ = x
         V1, V2 = self.volumes(phi)
         in1, in2, _, _ = self.valve_flows(p1, p2)
+        tau_s, _, _ = self.stop_torque(phi, w)
         q_p = P["D_P"] * wp - P["C_t"] * (p1 - p2)
         dw = (P["D_A"] * (p1 - p2) - P["B"] * w - P["A_f"] * np.tanh(w / P["v_s"])
-              - self.load_torque) / self.inertia
+              - self.load_torque + tau_s) / self.inertia
         dp1 = P["beta_e"] / V1 * (q_p + in1 - P["D_A"] * w)
         dp2 = P["beta_e"] / V2 * (-q_p + in2 + P["D_A"] * w)
         dwp = (self.u_sat - wp) / P["tau_m"] if P["tau_m"] > 0.0 else 0.0
@@ -114,8 +151,10 @@ class HydraulicPlant:
         b1, b2 = P["beta_e"] / V1, P["beta_e"] / V2
         sech2 = 1.0 - np.tanh(w / P["v_s"]) ** 2
         out = np.zeros((6, 6))
+        _, ts_phi, ts_w = self.stop_torque(phi, w)
         out[0, 1] = 1.0
-        out[1, 1] = -(P["B"] + P["A_f"] * sech2 / P["v_s"]) / J
+        out[1, 0] = ts_phi / J
+        out[1, 1] = (ts_w - P["B"] - P["A_f"] * sech2 / P["v_s"]) / J
         out[1, 2], out[1, 3] = P["D_A"] / J, -P["D_A"] / J
         # d(beta_e/V1)/dphi = -beta_e*D_A/V1^2, d(beta_e/V2)/dphi = +beta_e*D_A/V2^2
         out[2, 0] = -b1 * P["D_A"] / V1 * (q_p + in1 - P["D_A"] * w)
@@ -134,12 +173,16 @@ class HydraulicPlant:
 
 
 def initial_state(params: Mapping[str, float], u0: float = 0.0, tau_ext: float = 0.0) -> np.ndarray:
-    """SPEC section 1 "Initial state"; w_p starts at sat(u0) for an ideal motor, else at rest."""
+    """SPEC section 1 "Initial state" (p2 = p_base, p1 = p_base + tau_l/D_A), mirrored for a
+    negative load and each pressure capped at p_relief (README, "Modelling assumptions");
+    w_p starts at sat(u0) for an ideal motor, else at rest."""
     plant = HydraulicPlant(params, u0, tau_ext)
     p_base = params["p_base"]
-    p1 = p_base + plant.load_torque / params["D_A"] if params["init_equilibrium"] else p_base
+    dp = plant.load_torque / params["D_A"] if params["init_equilibrium"] else 0.0
+    p1 = min(p_base + max(dp, 0.0), params["p_relief"])
+    p2 = min(p_base + max(-dp, 0.0), params["p_relief"])
     wp = plant.u_sat if params["tau_m"] <= 0.0 else 0.0
-    return np.array([params["phi0"], 0.0, p1, p_base, wp, 0.0])
+    return np.array([params["phi0"], 0.0, p1, p2, wp, 0.0])
 
 
 def encoder(phi: np.ndarray, ppr: int) -> np.ndarray:

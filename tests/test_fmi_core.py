@@ -115,10 +115,16 @@ def test_do_step_before_initialization_is_an_illegal_call(name):
 def test_communication_point_mismatch_names_both_times(name):
     inst = Instance(name).init()
     inst.slave.doStep(0.0, 1e-3)
+    state = inst.slave.getFMUstate()
     with pytest.raises(FMICallException):
         inst.slave.doStep(0.5, 1e-3)
     assert "expected currentCommunicationPoint = 0.001 but was 0.5" in inst.last_error()
-    inst.slave.doStep(1e-3, 1e-3)  # the instance's time is unchanged by the refused call
+    with pytest.raises(FMICallException):  # the refusal moved the instance to the Error state
+        inst.slave.doStep(1e-3, 1e-3)
+    assert "fmi2DoStep called in state Error" in inst.last_error()
+    inst.slave.setFMUstate(state)  # FMI 2.0 section 2.1.3: recover from a stored state
+    inst.slave.freeFMUstate(state)
+    inst.slave.doStep(1e-3, 1e-3)  # the instance's time was unchanged by the refused call
     inst.free()
 
 

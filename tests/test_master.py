@@ -82,9 +82,10 @@ def test_deso_tracks_best_as_on_the_rig(full_cases, case):
 
 
 def test_time_grid_and_row_zero(short_case1, fmu_dir):
-    """t_k = t0 + k*h exactly (not accumulated); row 0 is the state after initialization."""
+    """t_k is the double nearest to k*h (k ms: k/1000 correctly rounded, as libcosim's integer
+    nanoseconds give it), not accumulated; row 0 is the state after initialization."""
     res = run(short_case1, fmu_dir)
-    assert np.array_equal(res.time, 0.0 + np.arange(2001) * 1e-3)
+    assert np.array_equal(res.time, np.arange(2001) / 1000.0)
     assert res["plant.angle"][0] == pytest.approx(5 * math.pi / 180, abs=1e-12)
     assert res["reference.angle_ref"][0] == pytest.approx(5 * math.pi / 180, abs=1e-12)
 
@@ -138,9 +139,11 @@ def plain_loop(scenario, order=("controller", "plant", "reference"), jacobi=Fals
         s.exitInitializationMode()
     reals = [r for r in scenario.record if scenario.variable(r).type == "Real"]
     rows = [[get(q) for q in reals]]
-    h = scenario.step
+    t0_ns, h_ns = round(scenario.start_time * 1e9), round(scenario.step * 1e9)
     for k in range(scenario.n_steps):
-        t = scenario.start_time + k * h
+        # communication points: exact nanoseconds; each step ends where the next begins
+        t = (t0_ns + k * h_ns) / 1e9
+        h = (t0_ns + (k + 1) * h_ns) / 1e9 - t
         if jacobi:
             snapshot = {c.src: get(c.src) for c in scenario.connections}
             for c in scenario.connections:

@@ -8,6 +8,7 @@ Layers, each using only those above it:
 - :mod:`vsphs.metrics`   SPEC section 6 metrics in degrees, pump energy
 - :mod:`vsphs.report`    tables beside the paper's rig figures (SPEC section 7)
 - :mod:`vsphs.plots`     PNG figures
+- :mod:`vsphs.sweep`     Monte Carlo sweeps on local processes or a Dask cluster
 - :mod:`vsphs.cli`       ``python -m vsphs``
 """
 

@@ -1,4 +1,5 @@
-"""Command line: ``python -m vsphs {run,compare,plot,cases,describe} ...``.
+"""Command line: ``python -m vsphs {run,compare,plot,cases,sweep,describe,check,
+references,export,libcosim} ...``.
 
 Exit codes: 0 success, 1 a simulation failed (or another run-time error), 2 a bad scenario or
 bad arguments."""
@@ -194,6 +195,168 @@ def cmd_describe(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import run_sweep
+    scenario = _load(args, args.scenario)
+    if scenario.sweep is None:
+        raise _UsageError(f"{scenario.path}: no [sweep] table (see scenarios/README.md)")
+    controllers = None
+    if args.controllers:
+        try:
+            controllers = [controller_name(controller_mode(c.strip()))
+                           for c in args.controllers.split(",") if c.strip()]
+        except ValueError as exc:
+            raise _UsageError(f"--controllers: {exc}")
+    if args.samples is not None and args.samples < 1:
+        raise _UsageError(f"--samples {args.samples}: expected an integer >= 1")
+    if args.workers is not None and args.workers < 0:
+        raise _UsageError(f"--workers {args.workers}: expected an integer >= 0")
+    res = run_sweep(scenario, samples=args.samples, seed=args.seed, controllers=controllers,
+                    workers=args.workers, scheduler=args.scheduler, coupling=args.coupling,
+                    progress=_progress(args))
+    out = Path(args.out_dir) if args.out_dir else REPO / "results" / "sweep" / scenario.name
+    res.files["csv"] = str(res.write_csv(out / "samples.csv"))
+    if not args.no_plot:
+        res.files["boxplot"] = str(res.plot(out / "boxplot.png"))
+    if args.json:
+        print(json.dumps(res.to_json(), indent=2))
+    else:
+        print(res.format_text())
+        print(f"wrote {', '.join(res.files.values())}")
+    return 1 if res.failures else 0
+
+
+# --- exchange with other tools: reference comparison, OSP/SSP export, libcosim (issue 5)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from .compare import compare_arrays, format_comparison, parse_tolerance
+    from .references import REFERENCE_DIR, reference_path
+    try:
+        result = read_result(args.result)
+    except OSError as exc:
+        raise _UsageError(f"cannot read {args.result}: {exc.strerror or exc}")
+    except (ValueError, IndexError) as exc:
+        raise _UsageError(f"{args.result} is not a result CSV: {exc}")
+    ref_path = args.reference
+    if ref_path is None:
+        if not result.controller:
+            raise _UsageError(f"{args.result}: no controller in its .meta.json; give REFERENCE")
+        ref_path = reference_path(result.scenario, result.controller)
+        if not ref_path.is_file():
+            raise _UsageError(f"no shipped reference for {result.scenario}/{result.controller}"
+                              f" in {REFERENCE_DIR}; give REFERENCE")
+        if result.coupling != "gauss-seidel":
+            print(f"note: {args.result} is a {result.coupling} run; the shipped references are"
+                  " Gauss-Seidel runs", file=sys.stderr)
+    try:
+        reference = read_result(ref_path)
+    except OSError as exc:
+        raise _UsageError(f"cannot read {ref_path}: {exc.strerror or exc}")
+    except (ValueError, IndexError) as exc:
+        raise _UsageError(f"{ref_path} is not a result CSV: {exc}")
+    tolerances = {}
+    for item in args.tol or ():
+        try:
+            name, tol = parse_tolerance(item)
+        except ValueError as exc:
+            raise _UsageError(f"--tol {exc}")
+        tolerances[name] = tol
+    signals = [x.strip() for x in args.signals.split(",") if x.strip()] if args.signals else None
+    try:
+        cmp = compare_arrays(result.data, reference.data, tolerances, signals)
+    except KeyError as exc:
+        raise _UsageError(f"--signals: {exc.args[0]}")
+    cmp.result_name, cmp.reference_name = str(args.result), str(ref_path)
+    if args.json:
+        print(json.dumps(cmp.as_dict(), indent=2))
+    else:
+        print(format_comparison(cmp, verbose=args.verbose))
+    return 0 if cmp.ok else 1
+
+
+def cmd_references(args: argparse.Namespace) -> int:
+    from .compare import format_comparison
+    from .references import REFERENCE_DIR, check_references, write_references
+    directory = Path(args.out_dir) if args.out_dir else REFERENCE_DIR
+    def say(what: str) -> None:
+        if not args.json:
+            print(f"  running {what}", file=sys.stderr)
+    if not args.check:
+        for path in write_references(directory, fmu_dir=args.fmu_dir, progress=say):
+            print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+        print(f"wrote {directory / 'manifest.json'}")
+        return 0
+    results = check_references(directory, fmu_dir=args.fmu_dir, progress=say)
+    if args.json:
+        print(json.dumps([cmp.as_dict() for _, _, cmp in results], indent=2))
+    else:
+        for _, _, cmp in results:
+            print(format_comparison(cmp))
+    return 0 if all(cmp.ok for _, _, cmp in results) else 1
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import export_osp, export_ssp
+    scenario = _load(args, args.scenario, args.controller)
+    fmt = args.format
+    out = Path(args.out) if args.out else Path(
+        f"{scenario.name}.ssp" if fmt == "ssp" else f"{scenario.name}_{fmt}")
+    try:
+        if fmt == "osp":
+            exported = export_osp(scenario, out, copy_fmus=not args.no_copy)
+            print(f"wrote {exported.structure}")
+            if exported.events is not None:
+                print(f"wrote {exported.events} (libcosim scenario with the timed events)")
+        else:
+            if fmt == "ssp" and out.suffix.lower() != ".ssp":
+                raise _UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
+            if fmt == "ssd" and out.suffix.lower() == ".ssp":
+                raise _UsageError(f"--out {out}: --format ssd writes a folder; use --format ssp")
+            path = export_ssp(scenario, out)
+            print(f"wrote {path if fmt == 'ssp' else path / 'SystemStructure.ssd'}")
+    except ValueError as exc:
+        raise _UsageError(f"{scenario.path}: {exc}")
+    return 0
+
+
+def cmd_libcosim(args: argparse.Namespace) -> int:
+    import numpy as np
+    from .cosim_osp import LibcosimError, run_libcosim
+    scenario = _load(args, args.scenario, args.controller)
+    try:
+        res = run_libcosim(scenario, via=args.via, work_dir=args.keep)
+    except (LibcosimError, ValueError) as exc:
+        print(f"vsphs: libcosim: {exc}", file=sys.stderr)
+        return 1
+    if args.out:
+        res.write(args.out)
+    report: dict[str, Any] = {"scenario": res.scenario, "controller": res.controller,
+                              "via": args.via, "steps": len(res.data) - 1,
+                              "wall_time": res.wall_time, "csv": args.out}
+    worst = 0.0
+    if args.compare_master:
+        with System(scenario) as system:
+            ref = system.run(coupling="jacobi", progress=_progress(args))
+        diffs = {}
+        for name in res.columns[1:]:
+            scale = float(np.max(np.abs(ref[name]))) or 1.0
+            diffs[name] = float(np.max(np.abs(res[name] - ref[name]))) / scale
+        worst = max(diffs.values(), default=0.0)
+        report["max_relative_difference_to_master_jacobi"] = worst
+        report["relative_difference_per_signal"] = diffs
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(f"{res.scenario} in libcosim ({args.via}): {len(res.data) - 1} steps in"
+              f" {res.wall_time:.2f} s" + (f"; wrote {args.out}" if args.out else ""))
+        if args.compare_master:
+            print(f"  largest difference to the master's Jacobi run: {worst:.3g}"
+                  " (relative to each signal's largest magnitude)")
+    return 1 if worst > args.rtol else 0
+
+
+
 # ---------------------------------------------------------------------------------------------
 # parser
 
@@ -259,6 +422,30 @@ def build_parser() -> argparse.ArgumentParser:
     common(sp)
     sp.set_defaults(func=cmd_cases)
 
+    sp = sub.add_parser("sweep", help="Monte Carlo robustness sweep of a scenario's [sweep] table",
+                        description="Draw the plant parameter samples of the scenario's [sweep]"
+                        " table (seeded), run each with every controller, in parallel on local"
+                        " processes or a Dask cluster; print M_e and sigma_e percentiles per"
+                        " controller and the throughput, write samples.csv and boxplot.png."
+                        " Exit code 1 if any run failed (the others are still reported).")
+    sp.add_argument("scenario", help="scenario TOML file with a [sweep] table, or the name of a"
+                    " shipped one (sweep_case1, sweep_case2)")
+    sp.add_argument("--samples", type=int, metavar="N", help="number of samples (default: the"
+                    " file's)")
+    sp.add_argument("--seed", type=int, help="random seed (default: the file's)")
+    sp.add_argument("--controllers", metavar="LIST", help="comma-separated, e.g. deso,pid"
+                    " (default: the file's)")
+    sp.add_argument("--workers", type=int, metavar="W", help="local worker processes (default:"
+                    " one per core; 0 = in this process)")
+    sp.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster whose"
+                    " scheduler is at ADDRESS (e.g. tcp://10.0.0.5:8786) instead")
+    sp.add_argument("--out-dir", metavar="DIR", help="where to write samples.csv and"
+                    " boxplot.png (default <repo>/results/sweep/<scenario>)")
+    sp.add_argument("--no-plot", action="store_true", help="do not write the box plot")
+    sp.add_argument("--json", action="store_true", help="print the summary as JSON")
+    common(sp)
+    sp.set_defaults(func=cmd_sweep)
+
     sp = sub.add_parser("describe", help="print a scenario as loaded",
                         description="Load and check a scenario; print its stepping order,"
                         " connections and events.")
@@ -266,6 +453,76 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
     common(sp, runs=False)
     sp.set_defaults(func=cmd_describe)
+
+    sp = sub.add_parser("check", help="compare a result CSV with a reference, per signal",
+                        description="Compare a result with a reference result signal by signal"
+                        " (|diff| <= atol + rtol*|ref|, the tolerances of vsphs/compare.py);"
+                        " print the signals that differ, where and by how much. Exit code 0 if"
+                        " every signal is within tolerance, 1 if one differs, 2 on bad input.")
+    sp.add_argument("result", metavar="RESULT_CSV")
+    sp.add_argument("reference", metavar="REFERENCE_CSV", nargs="?",
+                    help="default: the shipped reference tests/references/<scenario>/"
+                    "<controller>.csv named by RESULT's .meta.json")
+    sp.add_argument("--tol", action="append", metavar="SIGNAL=ATOL[,RTOL]",
+                    help="override a signal's tolerance, e.g. plant.p1=5,1e-5 (repeatable)")
+    sp.add_argument("--signals", metavar="LIST", help="comma-separated signals to compare"
+                    " (default: every signal of the reference)")
+    sp.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    sp.add_argument("-v", "--verbose", action="store_true", help="list every signal")
+    sp.set_defaults(func=cmd_check)
+
+    sp = sub.add_parser("references", help="regenerate (or --check) the stored reference results",
+                        description="Run the paper's cases with every controller and write the"
+                        " reference CSVs (every 10th point, the signals that matter) and"
+                        " manifest.json to tests/references/. Do it on purpose, after reviewing"
+                        " a change of the FMUs' numerics. --check compares fresh runs with the"
+                        " stored references instead (exit code 1 on a difference).")
+    sp.add_argument("--check", action="store_true", help="compare instead of writing")
+    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references)")
+    sp.add_argument("--json", action="store_true", help="with --check: print JSON")
+    common(sp, runs=False)
+    sp.set_defaults(func=cmd_references)
+
+    sp = sub.add_parser("export", help="write a scenario's system as OSP or SSP structure",
+                        description="Write the scenario's FMUs, parameter values and connections"
+                        " as an OSP system structure (folder with OspSystemStructure.xml, the"
+                        " FMUs and events.json for timed events), an SSP 1.0 archive (.ssp with"
+                        " SystemStructure.ssd and resources/*.fmu) or an SSD folder.")
+    sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    sp.add_argument("--format", choices=("osp", "ssp", "ssd"), default="osp")
+    sp.add_argument("--out", metavar="PATH", help="folder (osp, ssd) or .ssp file (default:"
+                    " <scenario>_osp, <scenario>.ssp, <scenario>_ssd)")
+    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
+                    help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
+    sp.add_argument("--no-copy", action="store_true", help="osp: refer to the FMUs where they"
+                    " are (file URIs) instead of copying them beside the XML")
+    common(sp, runs=False)
+    sp.set_defaults(func=cmd_export)
+
+    sp = sub.add_parser("libcosim", help="run a scenario in OSP libcosim",
+                        description="Export the scenario (OSP or SSP) and run it in OSP libcosim"
+                        " (libcosimpy): fixed step, Jacobi coupling. --compare-master also runs"
+                        " the master with coupling = jacobi and exits 1 if a signal differs by"
+                        " more than --rtol of its largest magnitude.")
+    sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
+                    help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
+    sp.add_argument("--via", choices=("osp", "ssp"), default="osp",
+                    help="structure libcosim loads (default osp)")
+    sp.add_argument("--out", metavar="CSV", help="write the libcosim result as CSV")
+    sp.add_argument("--keep", metavar="DIR", help="keep the exported files in DIR")
+    sp.add_argument("--compare-master", action="store_true",
+                    help="compare with the master's Jacobi run of the same scenario")
+    sp.add_argument("--rtol", type=float, default=1e-9, help="with --compare-master: largest"
+                    " accepted difference (default 1e-9)")
+    sp.add_argument("--json", action="store_true", help="print the report as JSON")
+    g = sp.add_mutually_exclusive_group()
+    g.add_argument("--progress", action="store_true", default=None)
+    g.add_argument("--no-progress", dest="progress", action="store_false")
+    common(sp, runs=False)
+    sp.set_defaults(func=cmd_libcosim)
     return p
 
 

@@ -2,7 +2,9 @@
 
 FMUs are extracted once and instantiated once per :class:`System`; each :meth:`System.run`
 resets them (fmi2Reset), sets the parameters, initializes and steps from start_time to
-stop_time in ``n = round((stop - start)/h)`` steps at ``t_k = t0 + k*h``.
+stop_time in ``n = round((stop - start)/h)`` steps between the communication points of
+:func:`communication_points` (``t_k`` = the double nearest to ``t0 + k*h``), each
+``fmi2DoStep(t_k, t_{k+1} - t_k)`` ending exactly where the next one starts.
 
 Coupling:
 
@@ -15,9 +17,17 @@ producer's initial output, then fmi2ExitInitializationMode; the outputs then mak
 
 Timed events are applied at the first t_k >= t_event - 1e-9*h, before stepping from t_k.
 
-An FMI call that fails (fmpy raises FMICallException for status discard, error or fatal), or an
-output that is not finite, stops the run with :class:`SimulationError`, which names the FMU,
-the time, the status and the FMU's last log message, and carries the rows recorded so far.
+An FMI call that fails (status discard, error or fatal: fmpy raises FMICallException, and the
+step loop checks the statuses of its own calls alike), or an output that is not finite, stops
+the run with :class:`SimulationError`, which names the FMU, the time, the status and the FMU's
+last log message, and carries the rows recorded so far.
+
+The step loop calls each FMU's fmi2 functions directly (ctypes function objects of the loaded
+library, without fmpy's checking wrapper) with preallocated ctypes arguments, and checks the
+returned status itself (anything above fmi2Warning stops the run, as fmpy would). The outputs
+that the master reads live in one array per type (the "bus"), each FMU's getter writing into its
+own slice of it; inputs are gathered from the bus and a result row is filled from it with one
+numpy operation each. `bench/run_all.py` measures what this costs per macro step.
 
 The FMUs' log messages are captured per instance: each instance gets its own callback structure
 whose ``componentEnvironment`` points to its :class:`LogBook`. fmpy's native formatting proxy
@@ -34,7 +44,7 @@ import shutil
 import sys
 import time as _time
 from collections import deque
-from ctypes import byref, c_double, c_int, c_void_p
+from ctypes import byref, c_double, c_int, c_size_t, c_void_p, sizeof
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -51,7 +61,7 @@ from .results import Result
 from .scenario import COUPLINGS, FmuSpec, Scenario, ScenarioError, Value, controller_name, \
     parse_value_for
 
-__all__ = ["LogBook", "SimulationError", "System", "simulate"]
+__all__ = ["LogBook", "SimulationError", "System", "communication_points", "simulate"]
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -153,24 +163,51 @@ class _Failure(Exception):
         self.time, self.detail = time, detail
 
 
+def _status_failure(unit: "_Unit", function: str, status: int, time: float) -> _Failure:
+    """The failure of an fmi2 call that returned ``status`` > fmi2Warning (checked by us)."""
+    if status >= 4:
+        unit.state = "fatal"
+    return _Failure(unit, function, _label(status), time)
+
+
 # ---------------------------------------------------------------------------------------------
 # per-FMU plumbing
 
 _CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
+_FMI2_WARNING = 1
+_ONE = c_size_t(1)
+_TRUE = c_int(fmi2True)
 
 
 class _Buffer:
-    """A fixed set of variables of one type with ctypes storage and a numpy view on it."""
+    """A fixed set of variables of one type with ctypes storage and a numpy view on it; the
+    storage is its own array, or ``n`` elements of ``bus`` from element ``offset`` on."""
 
-    def __init__(self, type_: str, names: Sequence[str], vrs: Sequence[int]):
+    def __init__(self, type_: str, names: Sequence[str], vrs: Sequence[int],
+                 bus: Any = None, offset: int = 0):
         self.type = type_
         self.names = list(names)
         self.index = {n: i for i, n in enumerate(self.names)}
         n = len(self.names)
         self.n = n
+        self.offset = offset
         self.vr = (fmi2ValueReference * max(n, 1))(*vrs)
-        self.values = (_CTYPE[type_] * max(n, 1))()
+        self.nvr = c_size_t(n)
+        ctype = _CTYPE[type_]
+        if bus is None:
+            self.values = (ctype * max(n, 1))()
+        else:
+            self.values = (ctype * n).from_buffer(bus, offset * sizeof(ctype))
         self.array = np.ctypeslib.as_array(self.values)[:n]
+
+
+def _raw_function(slave: FMU2Slave, name: str) -> Callable[..., int]:
+    """The FMU's own ``name`` as a fresh ctypes function object that returns the fmi2Status as
+    an int and converts no arguments (so they must be ctypes objects of the right types)."""
+    fn = slave.dll[name]
+    fn.argtypes = None
+    fn.restype = c_int
+    return fn
 
 
 class _Unit:
@@ -187,10 +224,12 @@ class _Unit:
         self.used = False
         self.fetch: dict[str, _Buffer] = {}
         self.inputs: dict[str, _Buffer] = {}
-        self.links: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self.get_calls: list[tuple[Callable, Any, int, Any]] = []
-        self.set_calls: list[tuple[Callable, Any, int, Any]] = []
-        self.record_map: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        # per input type: inputs[...] = bus[positions of their sources]
+        self.links: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        # (raw fmi2 function, its name, vr array, nvr, values): status = fn(c, vr, nvr, values)
+        self.get_calls: list[tuple[Callable, str, Any, Any, Any]] = []
+        self.set_calls: list[tuple[Callable, str, Any, Any, Any]] = []
+        self.c = c_void_p()
         self._callbacks = log_callbacks(self.log)
 
     # lifecycle
@@ -227,28 +266,41 @@ class _Unit:
         self.state = "none"
 
     # buffers
-    def build_fetch(self, names: Sequence[str]) -> None:
-        self.fetch = self._group(names)
+    def build_fetch(self, names: Sequence[str], buses: Mapping[str, Any],
+                    offsets: dict[str, int]) -> None:
+        """Buffers of the outputs to read, as slices of the per-type ``buses`` from
+        ``offsets`` on (advanced past them)."""
+        self.fetch = {}
+        for type_, sel in self._by_type(names):
+            self.fetch[type_] = _Buffer(type_, sel, self._vrs(sel), buses[type_], offsets[type_])
+            offsets[type_] += len(sel)
 
     def build_inputs(self, names: Sequence[str]) -> None:
-        self.inputs = self._group(names)
+        self.inputs = {t: _Buffer(t, sel, self._vrs(sel)) for t, sel in self._by_type(names)}
 
-    def _group(self, names: Sequence[str]) -> dict[str, _Buffer]:
-        out: dict[str, _Buffer] = {}
+    def _by_type(self, names: Sequence[str]) -> list[tuple[str, list[str]]]:
+        out = []
         for type_ in ("Real", "Integer", "Boolean"):
             sel = [n for n in names if self.spec.variables[n].type == type_]
             if sel:
-                out[type_] = _Buffer(type_, sel, [self.spec.variables[n].valueReference
-                                                  for n in sel])
+                out.append((type_, sel))
         return out
+
+    def _vrs(self, names: Sequence[str]) -> list[int]:
+        return [self.spec.variables[n].valueReference for n in names]
 
     def _bind_calls(self) -> None:
         s = self.slave
-        getters = {"Real": s.fmi2GetReal, "Integer": s.fmi2GetInteger, "Boolean": s.fmi2GetBoolean}
-        setters = {"Real": s.fmi2SetReal, "Integer": s.fmi2SetInteger, "Boolean": s.fmi2SetBoolean}
-        self.get_calls = [(getters[t], b.vr, b.n, b.values) for t, b in self.fetch.items()]
-        self.set_calls = [(setters[t], b.vr, b.n, b.values) for t, b in self.inputs.items()]
-        self.setters = setters
+        self.c = c_void_p(s.component)
+        raw = {name: _raw_function(s, name) for name in (
+            "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal", "fmi2SetInteger",
+            "fmi2SetBoolean", "fmi2DoStep")}
+        self.do_step = raw["fmi2DoStep"]
+        self.get_calls = [(raw[f"fmi2Get{t}"], f"fmi2Get{t}", b.vr, b.nvr, b.values)
+                          for t, b in self.fetch.items()]
+        self.set_calls = [(raw[f"fmi2Set{t}"], f"fmi2Set{t}", b.vr, b.nvr, b.values)
+                          for t, b in self.inputs.items()]
+        self.setters = {t: raw[f"fmi2Set{t}"] for t in ("Real", "Integer", "Boolean")}
 
     # typed set by name (not in the step loop)
     def set_value(self, name: str, value: Value) -> None:
@@ -267,7 +319,7 @@ class _EventAction:
     k: int
     unit: _Unit
     variable: str
-    setter: Callable
+    type: str
     vr: Any
     value: Any
 
@@ -342,36 +394,39 @@ class System:
             f, v = q.split(".", 1)
             if v not in fetch[f]:
                 fetch[f].append(v)
+        # one bus per type holds every output the master reads, FMU after FMU
+        sizes = {t: 0 for t in _CTYPE}
         for name, unit in self.units.items():
-            unit.build_fetch(fetch[name])
+            for type_, sel in unit._by_type(fetch[name]):
+                sizes[type_] += len(sel)
+        self.buses = {t: (_CTYPE[t] * max(n, 1))() for t, n in sizes.items()}
+        self.bus_arrays = {t: np.ctypeslib.as_array(b)[:sizes[t]] for t, b in self.buses.items()}
+        offsets = {t: 0 for t in _CTYPE}
+        for name, unit in self.units.items():
+            unit.build_fetch(fetch[name], self.buses, offsets)
             unit.build_inputs(inputs[name])
             unit._bind_calls()
+
+        def bus_position(qualified: str) -> tuple[str, int]:
+            fmu, var = qualified.split(".", 1)
+            buf = self.units[fmu].fetch[sc.fmus[fmu].variables[var].type]
+            return buf.type, buf.offset + buf.index[var]
+
+        sources = {c.dst: c.src for c in sc.connections}
         for name, unit in self.units.items():
             unit.links = []
-            by_src: dict[tuple[str, str], tuple[list[int], list[int]]] = {}
-            for c in sc.connections:
-                if c.dst_fmu != name:
-                    continue
-                sv = c.src.split(".", 1)[1]
-                dv = c.dst.split(".", 1)[1]
-                type_ = sc.fmus[name].variables[dv].type
-                di, si = by_src.setdefault((c.src_fmu, type_), ([], []))
-                di.append(unit.inputs[type_].index[dv])
-                si.append(self.units[c.src_fmu].fetch[type_].index[sv])
-            for (src_name, type_), (di, si) in by_src.items():
-                unit.links.append((unit.inputs[type_].array, np.array(di, dtype=np.intp),
-                                   self.units[src_name].fetch[type_].array,
-                                   np.array(si, dtype=np.intp)))
+            for type_, buf in unit.inputs.items():
+                pos = [bus_position(sources[f"{name}.{v}"])[1] for v in buf.names]
+                unit.links.append((buf.array, self.bus_arrays[type_], np.array(pos, np.intp)))
         self.columns = ["time"] + list(sc.record)
-        col = {c: i for i, c in enumerate(self.columns)}
-        for name, unit in self.units.items():
-            unit.record_map = []
-            for type_, buf in unit.fetch.items():
-                pairs = [(buf.index[v], col[f"{name}.{v}"]) for v in buf.names
-                         if f"{name}.{v}" in col]
-                if pairs:
-                    unit.record_map.append((buf.array, np.array([p[0] for p in pairs], np.intp),
-                                            np.array([p[1] for p in pairs], np.intp)))
+        recorded: dict[str, tuple[list[int], list[int]]] = {}
+        for col, q in enumerate(sc.record, start=1):
+            type_, pos = bus_position(q)
+            recorded.setdefault(type_, ([], []))[0].append(pos)
+            recorded[type_][1].append(col)
+        self.record_map = [(self.bus_arrays[t], np.array(pos, np.intp), np.array(cols, np.intp))
+                           for t, (pos, cols) in recorded.items()]
+        self.real_bus = self.bus_arrays["Real"]
 
     # --- running
     def run(self, *, parameters: Mapping[str, Any] | None = None, coupling: str | None = None,
@@ -392,7 +447,7 @@ class System:
         n, h, t0 = sc.n_steps, sc.step, sc.start_time
         data = np.zeros(n + 1, dtype=[(c, np.float64) for c in self.columns])
         flat = data.view(np.float64).reshape(n + 1, len(self.columns))
-        flat[:, 0] = t0 + np.arange(n + 1, dtype=np.float64) * h
+        flat[:, 0] = communication_points(t0, h, n)
         mode = values.get("controller", {}).get("mode")
         result = Result(scenario=sc.name, data=data, description=sc.description,
                         controller=controller_name(int(mode)) if mode is not None else None,
@@ -506,24 +561,26 @@ class System:
         for unit in self.units.values():
             self._fetch(unit)
 
+    def _check(self, unit: _Unit, function: str, status: int, time: float) -> None:
+        if status > _FMI2_WARNING:
+            raise _status_failure(unit, function, status, time)
+
     def _fetch(self, unit: _Unit) -> None:
-        c = unit.slave.component
-        for fn, vr, nvr, vals in unit.get_calls:
-            self._call(unit, fn, c, vr, nvr, vals)
+        for fn, name, vr, nvr, vals in unit.get_calls:
+            self._check(unit, name, fn(unit.c, vr, nvr, vals), self.scenario.start_time)
 
     def _push(self, unit: _Unit) -> None:
-        c = unit.slave.component
-        for dst, di, src, si in unit.links:
-            dst[di] = src[si]
-        for fn, vr, nvr, vals in unit.set_calls:
-            self._call(unit, fn, c, vr, nvr, vals)
+        for dst, src, si in unit.links:
+            dst[:] = src[si]
+        for fn, name, vr, nvr, vals in unit.set_calls:
+            self._check(unit, name, fn(unit.c, vr, nvr, vals), self.scenario.start_time)
 
     def _record(self, flat: np.ndarray, k: int, check_finite: bool) -> None:
         row = flat[k]
-        for unit in self.units.values():
-            for src, si, cols in unit.record_map:
-                row[cols] = src[si]
-        if check_finite and not math.isfinite(row.sum()):
+        for src, si, cols in self.record_map:
+            row[cols] = src[si]
+        # NaN and inf survive the sum of squares (a false alarm above 1e154 finds nothing)
+        if check_finite and not math.isfinite(self.real_bus.dot(self.real_bus)):
             self._rows = k + 1  # keep the offending row: it shows what went wrong
             for name in self.scenario.order:
                 unit = self.units[name]
@@ -548,7 +605,7 @@ class System:
                 k += 1
             vr = (fmi2ValueReference * 1)(var.valueReference)
             val = (_CTYPE[var.type] * 1)(ev.value)
-            actions.append(_EventAction(k, unit, ev.variable, unit.setters[var.type], vr, val))
+            actions.append(_EventAction(k, unit, ev.variable, var.type, vr, val))
         actions.sort(key=lambda a: a.k)
         return actions
 
@@ -566,54 +623,73 @@ class System:
         sc = self.scenario
         n, h, t0 = sc.n_steps, sc.step, sc.start_time
         order = [self.units[name] for name in sc.order]
-        plan = [(u, u.slave.component, u.slave.fmi2DoStep, u.links, u.set_calls, u.get_calls)
-                for u in order]
+        plan = [(u, u.c, u.do_step, u.links, u.set_calls, u.get_calls) for u in order]
         bar = self._progress(n, progress)
         chunk = max(1, n // 200)
         ev_i, n_ev = 0, len(events)
-        unit, fn_name, t = order[0], "", t0
+        times = flat[:, 0].tolist()  # communication_points(t0, h, n)
         try:
             for k in range(n):
-                t = t0 + k * h
+                t = times[k]
                 while ev_i < n_ev and events[ev_i].k <= k:
                     a = events[ev_i]
-                    unit, fn_name = a.unit, f"setting {a.variable} (event)"
-                    a.setter(unit.slave.component, a.vr, 1, a.value)
+                    st = a.unit.setters[a.type](a.unit.c, a.vr, _ONE, a.value)
+                    if st > _FMI2_WARNING:
+                        raise _status_failure(a.unit, f"setting {a.variable} (event)", st, t)
                     ev_i += 1
-                fn_name = ""
+                ct, ch = c_double(t), c_double(times[k + 1] - t)
                 if jacobi:
                     # every FMU steps on the outputs of t_k
                     for unit, c, _, links, set_calls, _ in plan:
-                        for dst, di, src, si in links:
-                            dst[di] = src[si]
-                        for fn, vr, nvr, vals in set_calls:
-                            fn(c, vr, nvr, vals)
+                        for dst, src, si in links:
+                            dst[:] = src[si]
+                        for fn, name, vr, nvr, vals in set_calls:
+                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                                raise _status_failure(unit, name, st, t)
                     for unit, c, do_step, _, _, _ in plan:
-                        do_step(c, t, h, fmi2True)
+                        if (st := do_step(c, ct, ch, _TRUE)) > _FMI2_WARNING:
+                            raise _status_failure(unit, "fmi2DoStep", st, t)
                     for unit, c, _, _, _, get_calls in plan:
-                        for fn, vr, nvr, vals in get_calls:
-                            fn(c, vr, nvr, vals)
+                        for fn, name, vr, nvr, vals in get_calls:
+                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                                raise _status_failure(unit, name, st, t)
                 else:
                     # each FMU steps on the latest outputs, in order
                     for unit, c, do_step, links, set_calls, get_calls in plan:
-                        for dst, di, src, si in links:
-                            dst[di] = src[si]
-                        for fn, vr, nvr, vals in set_calls:
-                            fn(c, vr, nvr, vals)
-                        do_step(c, t, h, fmi2True)
-                        for fn, vr, nvr, vals in get_calls:
-                            fn(c, vr, nvr, vals)
+                        for dst, src, si in links:
+                            dst[:] = src[si]
+                        for fn, name, vr, nvr, vals in set_calls:
+                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                                raise _status_failure(unit, name, st, t)
+                        if (st := do_step(c, ct, ch, _TRUE)) > _FMI2_WARNING:
+                            raise _status_failure(unit, "fmi2DoStep", st, t)
+                        for fn, name, vr, nvr, vals in get_calls:
+                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                                raise _status_failure(unit, name, st, t)
                 self._record(flat, k + 1, check_finite)
                 self._rows = k + 2
                 if bar is not None and (k + 1) % chunk == 0:
                     bar.update(chunk)
-        except FMICallException as exc:
-            if exc.status >= 4:
-                unit.state = "fatal"
-            raise _Failure(unit, fn_name or exc.function, _label(exc.status), t) from None
         finally:
             if bar is not None:
                 bar.close()
+
+
+def communication_points(t0: float, h: float, n: int) -> np.ndarray:
+    """t_0 .. t_n: the doubles nearest to the exact times ``t0 + k*h``.
+
+    When t0 and h are whole numbers of nanoseconds (1e-3 s is), t_k = (t0_ns + k*h_ns)/1e9,
+    one correctly rounded division of exact integers: the grid OSP libcosim steps on (its
+    times are integer nanoseconds), so that the same FMUs give bit-identical results in both.
+    Otherwise t_k = t0 + k*h. Either way the master steps ``fmi2DoStep(t_k, t_{k+1} - t_k)``,
+    whose end is exactly the next communication point; ``t_k + h`` with a constant h would
+    drift from ``t0 + (k+1)*h`` by an ulp, which the closed loop amplifies (SPEC 4)."""
+    t0_ns, h_ns = round(t0 * 1e9), round(h * 1e9)
+    whole = (h_ns > 0 and abs(h_ns - h * 1e9) <= 1e-3 and abs(t0_ns - t0 * 1e9) <= 1e-3
+             and abs(t0_ns) + n * h_ns < 2**53)
+    if whole:
+        return (t0_ns + np.arange(n + 1, dtype=np.int64) * h_ns) / 1e9
+    return t0 + np.arange(n + 1, dtype=np.float64) * h
 
 
 def simulate(scenario: Scenario, **run_options: Any) -> Result:

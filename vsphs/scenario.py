@@ -35,6 +35,15 @@ Format (all times in seconds, all values in the FMUs' SI units)::
     energy = "plant.pump_energy"        # reported at the end of the run
     paper_case = 1                      # compare with the paper's rig figures (SPEC 7)
 
+    [sweep]                             # optional: Monte Carlo samples (python -m vsphs sweep)
+    samples = 64                        # number of parameter samples, >= 1
+    seed = 1                            # seed of numpy's default_rng, >= 0
+    controllers = ["deso", "seso", "pid"]   # optional, default all three
+    [sweep.parameters]                  # Real parameters or inputs, one distribution each:
+    "plant.J_A" = { uniform = [0.12, 0.18] }      # uniform on [low, high]
+    "plant.load_mass" = { normal = [10.0, 1.0] }  # normal with mean and standard deviation
+    "plant.beta_e" = { scale = [0.8, 1.2] }       # nominal value times a uniform factor
+
 The FMU directory is, in this order: the ``fmu_dir`` argument (CLI ``--fmu-dir``), the
 environment variable ``VSPHS_FMU_DIR``, ``<repository>/build``.
 
@@ -70,6 +79,8 @@ __all__ = [
     "MetricsSpec",
     "Scenario",
     "ScenarioError",
+    "SweepParameter",
+    "SweepSpec",
     "Value",
     "controller_mode",
     "controller_name",
@@ -161,6 +172,28 @@ class MetricsSpec:
     paper_case: int | None = None
 
 
+@dataclass(frozen=True)
+class SweepParameter:
+    """One sampled parameter: ``kind`` "uniform" (a, b = low, high), "normal" (a, b = mean,
+    standard deviation) or "scale" (nominal times a uniform factor on [a, b])."""
+
+    name: str           # "fmu.variable"
+    kind: str
+    a: float
+    b: float
+    nominal: float      # the scenario's value (or the start value) without sampling
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """The [sweep] table: ``samples`` parameter sets drawn with ``seed`` (see vsphs.sweep)."""
+
+    samples: int
+    seed: int
+    parameters: tuple[SweepParameter, ...]
+    controllers: tuple[str, ...] = ("deso", "seso", "pid")
+
+
 @dataclass
 class FmuSpec:
     """One FMU instance of the scenario."""
@@ -208,6 +241,7 @@ class Scenario:
     record: list[str]
     metrics: MetricsSpec
     order_notes: list[str] = field(default_factory=list)
+    sweep: SweepSpec | None = None
 
     @property
     def controller_mode(self) -> int | None:
@@ -313,7 +347,9 @@ def parse_value_for(var: ScalarVariable, value: Any) -> Value:
 # the loader
 
 _TOP_KEYS = ("name", "description", "start_time", "stop_time", "step", "coupling", "order",
-             "metric_window", "connections", "fmus", "events", "record", "metrics")
+             "metric_window", "connections", "fmus", "events", "record", "metrics", "sweep")
+_SWEEP_KEYS = ("samples", "seed", "controllers", "parameters")
+_SWEEP_KINDS = ("uniform", "normal", "scale")
 _FMU_KEYS = ("fmu", "parameters")
 _EVENT_KEYS = ("time", "set")
 _RECORD_KEYS = ("variables",)
@@ -383,11 +419,13 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
     events = _read_events(r, data, fmus, connections, start_time, stop_time)
     metrics = _read_metrics(r, data, fmus, start_time, stop_time)
     record = _read_record(r, data, fmus, metrics)
+    sweep = _read_sweep(r, data, fmus, connections)
 
     return Scenario(path=path, name=name, description=description, start_time=start_time,
                     stop_time=stop_time, step=step, n_steps=n_steps, coupling=coupling,
                     order=order, order_explicit=explicit, fmus=fmus, connections=connections,
-                    events=events, record=record, metrics=metrics, order_notes=notes)
+                    events=events, record=record, metrics=metrics, order_notes=notes,
+                    sweep=sweep)
 
 
 def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, FmuSpec]:
@@ -678,3 +716,68 @@ def _read_record(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
         if needed not in names:
             names.append(needed)
     return names
+
+
+def _read_sweep(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
+                connections: list[Connection]) -> SweepSpec | None:
+    table = r.get(data, "sweep", dict, "", "a table ([sweep])", default=None)
+    if table is None:
+        return None
+    r.check_keys(table, _SWEEP_KEYS, "sweep")
+    samples = r.get(table, "samples", int, "sweep", "an integer >= 1", required=True)
+    if samples < 1:
+        raise r.fail("sweep.samples", f"expected an integer >= 1, got {samples}")
+    seed = r.get(table, "seed", int, "sweep", "an integer >= 0", required=True)
+    if seed < 0:
+        raise r.fail("sweep.seed", f"expected an integer >= 0, got {seed}")
+    raw_ctrl = r.get(table, "controllers", list, "sweep", "a list of controller names",
+                     default=list(CONTROLLERS))
+    controllers = []
+    for i, c in enumerate(raw_ctrl):
+        try:
+            short = controller_name(controller_mode(c))
+        except ValueError as exc:
+            raise r.fail(f"sweep.controllers[{i}]", str(exc)) from None
+        if short in controllers:
+            raise r.fail(f"sweep.controllers[{i}]", f"{short} is listed twice")
+        controllers.append(short)
+    if not controllers:
+        raise r.fail("sweep.controllers", "expected at least one controller")
+    raw = r.get(table, "parameters", dict, "sweep", "a table of \"fmu.variable\" = {kind ="
+                " [a, b]}", required=True)
+    if not raw:
+        raise r.fail("sweep.parameters", "expected at least one \"fmu.variable\" = {kind = [a, b]}")
+    connected = {c.dst for c in connections}
+    params = []
+    for qualified, spec in raw.items():
+        key = f"sweep.parameters.{qualified}"
+        fmu_name, var = _split(r, qualified, fmus, key)
+        if var.causality not in ("parameter", "input") or var.variability == "constant":
+            raise r.fail(key, f"{qualified} is an {var.causality} ({var.variability}); expected"
+                         " a parameter or an unconnected input")
+        if qualified in connected:
+            raise r.fail(key, f"{qualified} is a connected input; expected a parameter or an"
+                         " unconnected input")
+        if var.type != "Real":
+            raise r.fail(key, f"{qualified} is {var.type}; only Real variables can be sampled")
+        if qualified == "controller.mode":
+            raise r.fail(key, "the controller is chosen by sweep.controllers")
+        if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in _SWEEP_KINDS:
+            raise r.fail(key, f"expected one of {{ uniform = [low, high] }}, {{ normal = [mean,"
+                         f" sd] }}, {{ scale = [low, high] }}, got {spec!r}")
+        kind, pair = next(iter(spec.items()))
+        if (not isinstance(pair, list) or len(pair) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                           and math.isfinite(x) for x in pair)):
+            raise r.fail(f"{key}.{kind}", f"expected two finite numbers, got {pair!r}")
+        a, b = float(pair[0]), float(pair[1])
+        if kind == "normal" and not b > 0.0:
+            raise r.fail(f"{key}.{kind}", f"expected a standard deviation > 0, got {b:g}")
+        if kind != "normal" and not a < b:
+            raise r.fail(f"{key}.{kind}", f"expected low < high, got [{a:g}, {b:g}]")
+        nominal = fmus[fmu_name].start_value(var.name)
+        if nominal is None:
+            raise r.fail(key, f"{qualified} has no start value to scale")
+        params.append(SweepParameter(qualified, kind, a, b, float(nominal)))
+    return SweepSpec(samples=samples, seed=seed, parameters=tuple(params),
+                     controllers=tuple(controllers))

@@ -31,6 +31,8 @@ typedef enum {
 
 typedef struct ModelInstance {
     char *instance_name;
+    char guid[40];         /* core_guid(), computed once at fmi2Instantiate */
+    unsigned long long state_tag; /* marks this FMU's FMU states (fmi2_core.c) */
     fmi2CallbackFunctions cb;
     fmi2Boolean logging_on_at_instantiate;
     fmi2Boolean logging_on;
@@ -50,7 +52,11 @@ enum { LOG_EVENTS, LOG_WARNING, LOG_ERROR, LOG_CALLS, N_LOG_CATEGORIES };
 extern const char *const LOG_CATEGORY_NAMES[N_LOG_CATEGORIES];
 extern const char *const LOG_CATEGORY_DESCRIPTIONS[N_LOG_CATEGORIES];
 
-#if defined(__GNUC__)
+#if defined(__MINGW32__)
+/* mingw's "printf" is msvcrt's (no %zu); the build selects its C99 printf with
+ * __USE_MINGW_ANSI_STDIO (CMakeLists.txt), which gnu_printf describes */
+#define VSPHS_PRINTF(f, a) __attribute__((format(gnu_printf, f, a)))
+#elif defined(__GNUC__)
 #define VSPHS_PRINTF(f, a) __attribute__((format(printf, f, a)))
 #else
 #define VSPHS_PRINTF(f, a)

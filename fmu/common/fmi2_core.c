@@ -1,6 +1,11 @@
 /* The FMI 2.0 co-simulation interface, shared by all models of the project.  Every fmi2
  * function checks the call sequence against the table of states in which it is allowed, and
- * answers an illegal call with fmi2Error and a logged reason, leaving the instance as it was. */
+ * answers an illegal call with fmi2Error and a logged reason, leaving the instance as it was.
+ * Any other fmi2Error (a refused argument or value, a failed computation) is logged and moves
+ * the instance to the Error state (FMI 2.0.x section 2.1.3: the instance cannot go on; from
+ * Error only fmi2Get*, fmi2SetFMUstate & co, fmi2Reset and fmi2FreeInstance are allowed).
+ * No output ever holds a non-finite value: one that came out non-finite keeps its last value
+ * and the call fails. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -110,6 +115,18 @@ static fmi2Status fail(ModelInstance *m) {
     return fmi2Error;
 }
 
+/* Logs a refusal and moves the instance to the Error state. */
+static fmi2Status refuse(ModelInstance *m, const char *fmt, ...) VSPHS_PRINTF(2, 3);
+static fmi2Status refuse(ModelInstance *m, const char *fmt, ...) {
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    core_log(m, LOG_ERROR, "%s", msg);
+    return fail(m);
+}
+
 static int null_array(ModelInstance *m, const char *fn, size_t n, const void *a, const void *b) {
     if (n > 0 && (!a || !b)) {
         core_log(m, LOG_ERROR, "%s: NULL array with nvr = %zu.", fn, n);
@@ -120,16 +137,22 @@ static int null_array(ModelInstance *m, const char *fn, size_t n, const void *a,
 
 /* ---------------------------------------------------------------- memory via callbacks */
 
+/* The importer's allocateMemory/freeMemory when it gives both, else calloc/free: memory is
+ * never allocated by one and freed by the other. */
+static int own_memory(const fmi2CallbackFunctions *cb) {
+    return !cb || !cb->allocateMemory || !cb->freeMemory;
+}
+
 static void *mem_alloc(const fmi2CallbackFunctions *cb, size_t n) {
-    return cb && cb->allocateMemory ? cb->allocateMemory(n, 1) : calloc(n, 1);
+    return own_memory(cb) ? calloc(n, 1) : cb->allocateMemory(n, 1);
 }
 
 static void mem_free(const fmi2CallbackFunctions *cb, void *p) {
     if (!p) return;
-    if (cb && cb->freeMemory)
-        cb->freeMemory(p);
-    else
+    if (own_memory(cb))
         free(p);
+    else
+        cb->freeMemory(p);
 }
 
 /* ----------------------------------------------------------------------- version, types */
@@ -142,9 +165,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[]) {
     CHECK_STATE(fmi2SetDebugLogging, ALLOW_SetDebugLogging);
     if (nCategories > 0 && !categories) {
-        core_log(m, LOG_ERROR, "fmi2SetDebugLogging: categories is NULL with nCategories = %zu.",
-                 nCategories);
-        return fmi2Error;
+        return refuse(m, "fmi2SetDebugLogging: categories is NULL with nCategories = %zu.",
+                      nCategories);
     }
     unsigned int mask = 0;
     for (size_t i = 0; i < nCategories; i++) {
@@ -152,10 +174,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
         while (k < N_LOG_CATEGORIES && (!categories[i] || strcmp(categories[i], LOG_CATEGORY_NAMES[k])))
             k++;
         if (k == N_LOG_CATEGORIES) {
-            core_log(m, LOG_ERROR, "fmi2SetDebugLogging: unknown log category \"%s\"; expected "
-                     "logEvents, logStatusWarning, logStatusError or logCalls.",
-                     categories[i] ? categories[i] : "(null)");
-            return fmi2Error;
+            return refuse(m, "fmi2SetDebugLogging: unknown log category \"%s\"; expected "
+                          "logEvents, logStatusWarning, logStatusError or logCalls.",
+                          categories[i] ? categories[i] : "(null)");
         }
         mask |= 1u << k;
     }
@@ -183,7 +204,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
-    (void)fmuResourceLocation; /* the models need no resources */
+    (void)fmuResourceLocation; /* the models need no resources: any value, NULL too, is accepted */
     (void)visible;
     if (!functions || !functions->logger) return NULL; /* nowhere to say what went wrong */
     const char *who = instanceName ? instanceName : "(null)";
@@ -194,7 +215,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!instanceName || !instanceName[0]) {
         reason = "fmi2Instantiate: instanceName is missing; expected a non-empty string.";
     } else if (fmuType != fmi2CoSimulation) {
-        reason = "fmi2Instantiate: fmuType is fmi2ModelExchange; this FMU supports only fmi2CoSimulation.";
+        snprintf(why, sizeof why, "fmi2Instantiate: fmuType is %s (%d); this FMU supports only "
+                 "fmi2CoSimulation.", fmuType == fmi2ModelExchange ? "fmi2ModelExchange" : "unknown",
+                 (int)fmuType);
+        reason = why;
     } else if (!fmuGUID || strcmp(fmuGUID, guid) != 0) {
         snprintf(why, sizeof why, "fmi2Instantiate: expected GUID %s but was %s.", guid,
                  fmuGUID ? fmuGUID : "(null)");
@@ -215,6 +239,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     strcpy(m->instance_name, instanceName);
+    memcpy(m->guid, guid, sizeof guid);
+    /* the GUID's first 8 hex digits as a number: differs between the FMUs */
+    m->state_tag = strtoull(guid + 1, NULL, 16) ^ 0x5653504853534e50ULL;
     m->logging_on_at_instantiate = loggingOn;
     to_instantiated(m);
     core_log(m, LOG_EVENTS, "Instantiated %s (%s).", MODEL_IDENTIFIER, guid);
@@ -235,9 +262,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     CHECK_STATE(fmi2SetupExperiment, ALLOW_SetupExperiment);
     if (!isfinite(startTime) || (stopTimeDefined && !(isfinite(stopTime) && stopTime >= startTime))) {
-        core_log(m, LOG_ERROR, "fmi2SetupExperiment: expected finite startTime <= stopTime but "
-                 "was startTime = %.16g, stopTime = %.16g.", startTime, stopTime);
-        return fmi2Error;
+        return refuse(m, "fmi2SetupExperiment: expected finite startTime <= stopTime but was "
+                      "startTime = %.16g, stopTime = %.16g.", startTime, stopTime);
     }
     if (toleranceDefined)
         core_log(m, LOG_EVENTS, "fmi2SetupExperiment: tolerance %g ignored; the FMU's own "
@@ -255,10 +281,35 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
+/* 1 if every Real output is finite; else logs the first that is not, gives every output its
+ * value from `before` back and returns 0. */
+static int outputs_finite(ModelInstance *m, const Vars *before, const char *fn) {
+    const VarInfo *bad = NULL;
+    for (int i = 0; i < N_VARS && !bad; i++) {
+        const VarInfo *x = &VAR_TABLE[i];
+        if (x->causality == CA_output && x->type == VT_Real &&
+            !isfinite(*(const double *)((const char *)&m->v + x->offset)))
+            bad = x;
+    }
+    if (!bad) return 1;
+    core_log(m, LOG_ERROR, "%s at t = %.16g: output %s = %g is not finite; every output keeps its "
+             "previous value.", fn, m->time, bad->name,
+             *(const double *)((const char *)&m->v + bad->offset));
+    for (int i = 0; i < N_VARS; i++) {
+        const VarInfo *x = &VAR_TABLE[i];
+        if (x->causality == CA_output)
+            memcpy((char *)&m->v + x->offset, (const char *)before + x->offset,
+                   x->type == VT_Real ? sizeof(double) : sizeof(int));
+    }
+    return 0;
+}
+
 /* Parameters checked, then the model initialized (outputs up to date). */
 static fmi2Status initialize_now(ModelInstance *m) {
+    Vars before = m->v;
     fmi2Status st = model_check(m);
     if (st <= fmi2Warning) st = model_initialize(m);
+    if (!outputs_finite(m, &before, "Initialization") && st <= fmi2Warning) st = fmi2Error;
     if (st <= fmi2Warning) m->outputs_stale = 0;
     return st;
 }
@@ -315,11 +366,12 @@ static fmi2Status refresh_outputs(ModelInstance *m) {
                              CTYPE value[]) {                                              \
         CHECK_STATE(fmi2Get##TYPE, ALLOW_Get);                                             \
         if (null_array(m, "fmi2Get" #TYPE, nvr, vr, value)) return fail(m);                \
+        for (size_t i = 0; i < nvr; i++) /* all checked before any is written */           \
+            if (!lookup(m, "fmi2Get" #TYPE, vr[i], VT_##TYPE)) return fail(m);             \
         fmi2Status st = refresh_outputs(m);                                                \
         if (st > fmi2Warning) return fail(m);                                              \
         for (size_t i = 0; i < nvr; i++) {                                                 \
-            const VarInfo *x = lookup(m, "fmi2Get" #TYPE, vr[i], VT_##TYPE);               \
-            if (!x) return fail(m);                                                        \
+            const VarInfo *x = &VAR_TABLE[var_index(vr[i])];                               \
             value[i] = *(const VSPHS_CTYPE_##TYPE *)((const char *)&m->v + x->offset);     \
         }                                                                                  \
         return st;                                                                         \
@@ -384,24 +436,20 @@ DEFINE_SET(Boolean, fmi2Boolean, 1, "%d")
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
     CHECK_STATE(fmi2GetString, ALLOW_Get);
-    if (null_array(m, "fmi2GetString", nvr, vr, value)) return fmi2Error;
-    if (nvr > 0) {
-        core_log(m, LOG_ERROR, "fmi2GetString: unknown value reference %u (this FMU has no "
-                 "String variables).", vr[0]);
-        return fmi2Error;
-    }
+    if (null_array(m, "fmi2GetString", nvr, vr, value)) return fail(m);
+    if (nvr > 0)
+        return refuse(m, "fmi2GetString: unknown value reference %u (this FMU has no String "
+                      "variables).", vr[0]);
     return fmi2OK;
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     CHECK_STATE(fmi2SetString, ALLOW_Set);
-    if (null_array(m, "fmi2SetString", nvr, vr, value)) return fmi2Error;
-    if (nvr > 0) {
-        core_log(m, LOG_ERROR, "fmi2SetString: unknown value reference %u (this FMU has no "
-                 "String variables).", vr[0]);
-        return fmi2Error;
-    }
+    if (null_array(m, "fmi2SetString", nvr, vr, value)) return fail(m);
+    if (nvr > 0)
+        return refuse(m, "fmi2SetString: unknown value reference %u (this FMU has no String "
+                      "variables).", vr[0]);
     return fmi2OK;
 }
 
@@ -413,18 +461,19 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK_STATE(fmi2DoStep, ALLOW_DoStep);
     double t = currentCommunicationPoint, h = communicationStepSize;
-    if (!(h > 0.0) || !isfinite(h)) {
-        core_log(m, LOG_ERROR, "fmi2DoStep: expected communicationStepSize > 0 but was %.16g.", h);
-        return fmi2Error;
-    }
+    if (!(h > 0.0) || !isfinite(h))
+        return refuse(m, "fmi2DoStep: expected communicationStepSize > 0 but was %.16g.", h);
     /* rounding of a master's accumulated time is accepted, a real mismatch is not */
-    if (!(fabs(t - m->time) <= 1e-9 * fmax(1.0, fabs(m->time)))) {
-        core_log(m, LOG_ERROR, "fmi2DoStep: expected currentCommunicationPoint = %.16g but was "
-                 "%.16g.", m->time, t);
-        return fmi2Error;
-    }
+    if (!(fabs(t - m->time) <= 1e-9 * fmax(1.0, fabs(m->time))))
+        return refuse(m, "fmi2DoStep: expected currentCommunicationPoint = %.16g but was %.16g.",
+                      m->time, t);
+    if (!(t + h > t))
+        return refuse(m, "fmi2DoStep: communicationStepSize = %.16g is below the resolution of "
+                      "the time %.16g; expected a step that advances the time.", h, t);
     m->time = t;
+    Vars before = m->v;
     fmi2Status st = model_do_step(m, h);
+    if (!outputs_finite(m, &before, "fmi2DoStep") && st <= fmi2Warning) st = fmi2Error;
     if (st > fmi2Warning) {
         m->state = st == fmi2Discard ? ST_StepFailed : ST_Error;
         return st;
@@ -438,16 +487,18 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error;
 }
 
-static fmi2Status no_status(ModelInstance *m, const char *fn, fmi2StatusKind s) {
-    core_log(m, LOG_ERROR, "%s: status kind %d is not provided (fmi2DoStep never returns "
+/* fmi2Discard: "the slave is not able to return the required status information" (FMI 2.0.x
+ * section 4.2.3); a NULL value pointer is refused. */
+static fmi2Status no_status(ModelInstance *m, const char *fn, fmi2StatusKind s, const void *value) {
+    if (!value) return refuse(m, "%s: value is NULL.", fn);
+    core_log(m, LOG_WARNING, "%s: status kind %d is not provided (fmi2DoStep never returns "
              "fmi2Pending).", fn, (int)s);
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     CHECK_STATE(fmi2GetStatus, ALLOW_GetStatus);
-    (void)value;
-    return no_status(m, "fmi2GetStatus", s);
+    return no_status(m, "fmi2GetStatus", s, value);
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
@@ -456,13 +507,12 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
         *value = m->time;
         return fmi2OK;
     }
-    return no_status(m, "fmi2GetRealStatus", s);
+    return no_status(m, "fmi2GetRealStatus", s, value);
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     CHECK_STATE(fmi2GetIntegerStatus, ALLOW_GetStatus);
-    (void)value;
-    return no_status(m, "fmi2GetIntegerStatus", s);
+    return no_status(m, "fmi2GetIntegerStatus", s, value);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
@@ -471,13 +521,12 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
         *value = fmi2False;
         return fmi2OK;
     }
-    return no_status(m, "fmi2GetBooleanStatus", s);
+    return no_status(m, "fmi2GetBooleanStatus", s, value);
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     CHECK_STATE(fmi2GetStringStatus, ALLOW_GetStatus);
-    (void)value;
-    return no_status(m, "fmi2GetStringStatus", s);
+    return no_status(m, "fmi2GetStringStatus", s, value);
 }
 
 /* ------------------------------------------------------- capabilities declared as false */
@@ -488,9 +537,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         fmi2Real dvUnknown[]) {
     (void)vUnknown, (void)nUnknown, (void)vKnown, (void)nKnown, (void)dvKnown, (void)dvUnknown;
     CHECK_STATE(fmi2GetDirectionalDerivative, ALLOW_GetDirectionalDerivative);
-    core_log(m, LOG_ERROR, "fmi2GetDirectionalDerivative: not provided "
-             "(providesDirectionalDerivative = false).");
-    return fmi2Error;
+    return refuse(m, "fmi2GetDirectionalDerivative: not provided "
+                  "(providesDirectionalDerivative = false).");
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
@@ -498,9 +546,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Real value[]) {
     (void)vr, (void)nvr, (void)order, (void)value;
     CHECK_STATE(fmi2SetRealInputDerivatives, ALLOW_SetRealInputDerivatives);
-    core_log(m, LOG_ERROR, "fmi2SetRealInputDerivatives: not provided "
-             "(canInterpolateInputs = false).");
-    return fmi2Error;
+    return refuse(m, "fmi2SetRealInputDerivatives: not provided (canInterpolateInputs = false).");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
@@ -508,9 +554,8 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         fmi2Real value[]) {
     (void)vr, (void)nvr, (void)order, (void)value;
     CHECK_STATE(fmi2GetRealOutputDerivatives, ALLOW_GetRealOutputDerivatives);
-    core_log(m, LOG_ERROR, "fmi2GetRealOutputDerivatives: not provided "
-             "(maxOutputDerivativeOrder = 0).");
-    return fmi2Error;
+    return refuse(m, "fmi2GetRealOutputDerivatives: not provided "
+                  "(maxOutputDerivativeOrder = 0).");
 }
 
 /* ------------------------------------------------------------------------- FMU state */
@@ -518,6 +563,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 /* The state is plain numbers: the variable values, the model's internal state, the time and
  * the FMI state.  Serialized, it is preceded by a header that identifies it. */
 typedef struct Snapshot {
+    uint64_t tag;  /* the instance's state_tag: refuses pointers that are not a state of this FMU */
     double time, start_time, stop_time;
     int32_t stop_time_defined, state, outputs_stale;
     Vars v;
@@ -532,10 +578,12 @@ typedef struct SerialHeader {
     char guid[40];
 } SerialHeader;
 
-#define SERIAL_VERSION 1u
+#define SERIAL_VERSION 2u
+
 
 static void take_snapshot(const ModelInstance *m, Snapshot *p) {
     memset(p, 0, sizeof *p);
+    p->tag = m->state_tag;
     p->time = m->time;
     p->start_time = m->start_time;
     p->stop_time = m->stop_time;
@@ -559,15 +607,11 @@ static void restore_snapshot(ModelInstance *m, const Snapshot *p) {
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     CHECK_STATE(fmi2GetFMUstate, ALLOW_GetFMUstate);
-    if (!FMUstate) {
-        core_log(m, LOG_ERROR, "fmi2GetFMUstate: FMUstate is NULL.");
-        return fmi2Error;
-    }
+    if (!FMUstate) return refuse(m, "fmi2GetFMUstate: FMUstate is NULL.");
+    if (*FMUstate && ((const Snapshot *)*FMUstate)->tag != m->state_tag)
+        return refuse(m, "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU.");
     Snapshot *p = *FMUstate ? (Snapshot *)*FMUstate : mem_alloc(&m->cb, sizeof *p);
-    if (!p) {
-        core_log(m, LOG_ERROR, "fmi2GetFMUstate: out of memory.");
-        return fmi2Error;
-    }
+    if (!p) return refuse(m, "fmi2GetFMUstate: out of memory.");
     take_snapshot(m, p);
     *FMUstate = p;
     return fmi2OK;
@@ -581,16 +625,18 @@ static int state_ok(int32_t state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     CHECK_STATE(fmi2SetFMUstate, ALLOW_SetFMUstate);
-    if (!FMUstate) {
-        core_log(m, LOG_ERROR, "fmi2SetFMUstate: FMUstate is NULL.");
-        return fmi2Error;
-    }
-    restore_snapshot(m, (const Snapshot *)FMUstate);
+    if (!FMUstate) return refuse(m, "fmi2SetFMUstate: FMUstate is NULL.");
+    const Snapshot *p = FMUstate;
+    if (p->tag != m->state_tag || !state_ok(p->state))
+        return refuse(m, "fmi2SetFMUstate: FMUstate is not a state of this FMU.");
+    restore_snapshot(m, p);
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     CHECK_STATE(fmi2FreeFMUstate, ALLOW_FreeFMUstate);
+    if (FMUstate && *FMUstate && ((const Snapshot *)*FMUstate)->tag != m->state_tag)
+        return refuse(m, "fmi2FreeFMUstate: *FMUstate is not a state of this FMU.");
     if (FMUstate && *FMUstate) {
         mem_free(&m->cb, *FMUstate);
         *FMUstate = NULL;
@@ -600,34 +646,32 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     CHECK_STATE(fmi2SerializedFMUstateSize, ALLOW_SerializedFMUstateSize);
-    if (!FMUstate || !size) {
-        core_log(m, LOG_ERROR, "fmi2SerializedFMUstateSize: FMUstate or size is NULL.");
-        return fmi2Error;
-    }
+    if (!FMUstate || !size)
+        return refuse(m, "fmi2SerializedFMUstateSize: FMUstate or size is NULL.");
     *size = sizeof(SerialHeader) + sizeof(Snapshot);
     return fmi2OK;
 }
 
-static void make_header(SerialHeader *h) {
+static void make_header(const ModelInstance *m, SerialHeader *h) {
     memset(h, 0, sizeof *h);
     memcpy(h->magic, "VSPHSFMU", 8);
     h->version = SERIAL_VERSION;
     h->model_state_version = MODEL_STATE_VERSION;
     h->size = sizeof(SerialHeader) + sizeof(Snapshot);
-    core_guid(h->guid);
+    memcpy(h->guid, m->guid, sizeof h->guid);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
                                  fmi2Byte serializedState[], size_t size) {
     CHECK_STATE(fmi2SerializeFMUstate, ALLOW_SerializeFMUstate);
     size_t need = sizeof(SerialHeader) + sizeof(Snapshot);
-    if (!FMUstate || !serializedState || size < need) {
-        core_log(m, LOG_ERROR, "fmi2SerializeFMUstate: expected a state and a buffer of %zu "
-                 "bytes but got %s, %zu bytes.", need, FMUstate ? "a state" : "NULL", size);
-        return fmi2Error;
-    }
+    if (!FMUstate || !serializedState || size < need)
+        return refuse(m, "fmi2SerializeFMUstate: expected a state and a buffer of %zu bytes but "
+                      "got %s, %zu bytes.", need, FMUstate ? "a state" : "NULL", size);
+    if (((const Snapshot *)FMUstate)->tag != m->state_tag)
+        return refuse(m, "fmi2SerializeFMUstate: FMUstate is not a state of this FMU.");
     SerialHeader h;
-    make_header(&h);
+    make_header(m, &h);
     memcpy(serializedState, &h, sizeof h);
     memcpy(serializedState + sizeof h, FMUstate, sizeof(Snapshot));
     return fmi2OK;
@@ -637,17 +681,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    size_t size, fmi2FMUstate *FMUstate) {
     CHECK_STATE(fmi2DeSerializeFMUstate, ALLOW_DeSerializeFMUstate);
     size_t need = sizeof(SerialHeader) + sizeof(Snapshot);
-    if (!serializedState || !FMUstate) {
-        core_log(m, LOG_ERROR, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL.");
-        return fmi2Error;
-    }
+    if (!serializedState || !FMUstate)
+        return refuse(m, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL.");
     SerialHeader want, got;
-    make_header(&want);
-    if (size < sizeof got) {
-        core_log(m, LOG_ERROR, "fmi2DeSerializeFMUstate: expected %zu bytes but got %zu.", need,
-                 size);
-        return fmi2Error;
-    }
+    make_header(m, &want);
+    if (size < sizeof got)
+        return refuse(m, "fmi2DeSerializeFMUstate: expected %zu bytes but got %zu.", need, size);
     memcpy(&got, serializedState, sizeof got);
     const char *what = memcmp(got.magic, want.magic, 8) ? "not a serialized state of this project"
                        : got.version != want.version ? "serialization version differs"
@@ -656,24 +695,20 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                        : memcmp(got.guid, want.guid, sizeof got.guid) ? "state of a different FMU (GUID differs)"
                        : got.size != need || size != need ? "size differs"
                        : NULL;
-    if (what) {
-        core_log(m, LOG_ERROR, "fmi2DeSerializeFMUstate: %s; expected %zu bytes of %s state "
-                 "version %u.%u, got %zu bytes.", what, need, MODEL_IDENTIFIER, SERIAL_VERSION,
-                 (unsigned)MODEL_STATE_VERSION, size);
-        return fmi2Error;
-    }
+    if (what)
+        return refuse(m, "fmi2DeSerializeFMUstate: %s; expected %zu bytes of %s state version "
+                      "%u.%u, got %zu bytes.", what, need, MODEL_IDENTIFIER, SERIAL_VERSION,
+                      (unsigned)MODEL_STATE_VERSION, size);
     Snapshot snap;
     memcpy(&snap, serializedState + sizeof got, sizeof snap);
-    if (!state_ok(snap.state)) {
-        core_log(m, LOG_ERROR, "fmi2DeSerializeFMUstate: invalid FMI state %d in the buffer.",
-                 (int)snap.state);
-        return fmi2Error;
-    }
+    if (snap.tag != m->state_tag || !state_ok(snap.state))
+        return refuse(m, "fmi2DeSerializeFMUstate: invalid FMI state %d in the buffer.",
+                      (int)snap.state);
+    if (*FMUstate && ((const Snapshot *)*FMUstate)->tag != m->state_tag)
+        return refuse(m, "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of "
+                      "this FMU.");
     Snapshot *p = *FMUstate ? (Snapshot *)*FMUstate : mem_alloc(&m->cb, sizeof *p);
-    if (!p) {
-        core_log(m, LOG_ERROR, "fmi2DeSerializeFMUstate: out of memory.");
-        return fmi2Error;
-    }
+    if (!p) return refuse(m, "fmi2DeSerializeFMUstate: out of memory.");
     *p = snap;
     *FMUstate = p;
     return fmi2OK;

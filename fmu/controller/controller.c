@@ -57,6 +57,38 @@ static int check_euler(const char *name, double w, double Ts, double w_Ts_max, c
                         name, w, name, w_Ts_max, name, w_Ts_max / Ts, what, Ts);
 }
 
+/* Generous bounds (orders of magnitude around any hydraulic drive) that keep every product in
+ * the law and the observers finite, so that an absurd value is refused by name up front. */
+static int check_range(const char *name, double x, double lo, double hi, char *msg, size_t len) {
+    return x >= lo && x <= hi
+               ? 0
+               : report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
+}
+
+static int check_bounds(const Vars *v, char *msg, size_t len) {
+    return check_range("Ts", v->Ts, 1e-6, 1.0, msg, len)
+           || check_range("tau1", v->tau1, 0.0, 1e3, msg, len)
+           || check_range("tau2", v->tau2, 0.0, 1e3, msg, len)
+           || check_range("u_max", v->u_max, 0.0, 1e9, msg, len)
+           || check_range("k1", v->k1, -1e6, 1e6, msg, len)
+           || check_range("k2", v->k2, -1e6, 1e6, msg, len)
+           || check_range("k3", v->k3, -1e6, 1e6, msg, len)
+           || check_range("KP", v->KP, -1e12, 1e12, msg, len)
+           || check_range("KI", v->KI, -1e12, 1e12, msg, len)
+           || check_range("KD", v->KD, -1e12, 1e12, msg, len)
+           || check_range("KV", v->KV, -1e12, 1e12, msg, len)
+           || check_range("v_s", v->v_s, 1e-9, 1e3, msg, len)
+           || check_range("nom_J_A", v->nom_J_A, 1e-9, 1e6, msg, len)
+           || check_range("nom_D_A", v->nom_D_A, 1e-12, 1e-1, msg, len)
+           || check_range("nom_B", v->nom_B, 0.0, 1e7, msg, len)
+           || check_range("nom_A_f", v->nom_A_f, 0.0, 1e7, msg, len)
+           || check_range("nom_beta_e", v->nom_beta_e, 1e5, 1e11, msg, len)
+           || check_range("nom_C_t", v->nom_C_t, 0.0, 1e-6, msg, len)
+           || check_range("nom_V01", v->nom_V01, 1e-12, 1.0, msg, len)
+           || check_range("nom_V02", v->nom_V02, 1e-12, 1.0, msg, len)
+           || check_range("nom_D_P", v->nom_D_P, 1e-15, 1e-2, msg, len);
+}
+
 static int check_sampling(const Vars *v, char *msg, size_t len) {
     if (v->mode < 1 || v->mode > 3)
         return report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
@@ -94,7 +126,8 @@ static int check_nominal(const Vars *v, char *msg, size_t len) {
 }
 
 int controller_check_params(const Vars *v, char *msg, size_t len) {
-    return check_sampling(v, msg, len) || check_gains(v, msg, len) || check_nominal(v, msg, len);
+    return check_sampling(v, msg, len) || check_gains(v, msg, len) || check_nominal(v, msg, len)
+           || check_bounds(v, msg, len);
 }
 
 /* ---- one sample ---- */
@@ -142,11 +175,13 @@ static int outputs_finite(const ControllerOutputs *o) {
 
 ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, double x1d,
                                    double dx1d, char *msg, size_t len) {
-    if (!isfinite(y) || !isfinite(x1d) || !isfinite(dx1d)) {
+    /* the bounds keep e1 and every product of the laws finite (NaN fails them too) */
+    if (!(fabs(y) <= CONTROLLER_MAX_ANGLE && fabs(x1d) <= CONTROLLER_MAX_ANGLE &&
+          fabs(dx1d) <= CONTROLLER_MAX_SPEED)) {
         report(msg, len,
                "angle_meas = %.16g, angle_ref = %.16g, angle_ref_der = %.16g: expected finite "
-               "numbers",
-               y, x1d, dx1d);
+               "numbers, |angles| <= %g rad, |angle_ref_der| <= %g rad/s",
+               y, x1d, dx1d, CONTROLLER_MAX_ANGLE, CONTROLLER_MAX_SPEED);
         return CONTROLLER_BAD_INPUT;
     }
     ControllerState n = *s; /* committed only on success */

@@ -48,7 +48,18 @@ fmi2Status model_initialize(ModelInstance *m) {
 }
 
 fmi2Status model_do_step(ModelInstance *m, double h) {
-    const double t_end = m->time + h, slack = 1e-9 * m->v.Ts;
+    /* every sample costs ~0.1 us: a step of more than 1e7 samples would hold the importer for
+     * seconds to days, so it is refused (a master wanting it can split the step) */
+    if (h > 1e7 * m->v.Ts) {
+        core_log(m, LOG_ERROR, "fmi2DoStep: communicationStepSize = %.16g would need %.3g samples "
+                 "of Ts = %.16g; expected at most 1e7 samples per step.", h, h / m->v.Ts, m->v.Ts);
+        return fmi2Error;
+    }
+    /* A sample within the core's tolerance for a master's rounded time (1e-9*max(1, |t|), see
+     * fmi2DoStep) of t_end belongs to the next step; 1e-9*Ts alone is below the rounding of
+     * t = t0 + k*h beyond t ~ 1e4 s and of an accumulated t += h after a few seconds. */
+    const double t_end = m->time + h;
+    const double slack = fmin(1e-9 * fmax(1.0, fabs(t_end)), 1e-3 * m->v.Ts);
     for (;;) {
         double t_sample = m->s.t0 + (double)m->s.c.n_samples * m->v.Ts;
         if (!(t_sample < t_end - slack)) break;

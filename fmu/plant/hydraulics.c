@@ -14,6 +14,10 @@ typedef struct PlantCoeffs {
     double beta_e, C_t, V01, V02, D_P;
     double p_cv;                    /* p_tank - p_crack: the check valves open below it [Pa] */
     double p_relief, K_cv, K_rv, dp_smooth, inv_dp_smooth;
+    double p_cav, K_cav;            /* vapour release below p_cav [Pa], its gain [m^3/(s*Pa)] */
+    double phi_min, phi_max;        /* end stops [rad] */
+    double K_stop, C_stop;          /* contact stiffness [N*m/rad] and damping [N*m*s/rad] */
+    double stop_smooth, inv_stop_smooth, v_s; /* onset width [rad]; damping onset in w [rad/s] */
     double u_sat, inv_tau_m;        /* sat(u, w_max); 1/tau_m, 0 for the ideal motor */
     int n;                          /* length of x: PLANT_NX, or PLANT_NX - 1 without w_p */
 } PlantCoeffs;                      /* (ideal motor in plant_advance: w_p = u_sat) */
@@ -44,6 +48,15 @@ static void coeffs_from_vars(const Vars *v, PlantCoeffs *c) {
     c->K_rv = v->K_rv;
     c->dp_smooth = v->dp_smooth;
     c->inv_dp_smooth = 1.0 / v->dp_smooth;
+    c->p_cav = v->p_cav;
+    c->K_cav = v->K_cav;
+    c->phi_min = v->phi_min;
+    c->phi_max = v->phi_max;
+    c->K_stop = v->K_stop;
+    c->C_stop = v->C_stop;
+    c->stop_smooth = v->stop_smooth;
+    c->inv_stop_smooth = 1.0 / v->stop_smooth;
+    c->v_s = v->v_s;
     c->u_sat = sat(v->pump_speed_cmd, v->w_max);
     c->inv_tau_m = v->tau_m > 0.0 ? 1.0 / v->tau_m : 0.0;
     c->n = PLANT_NX;
@@ -54,12 +67,60 @@ static inline double tanh_sat(double z) {
     return z > 19.1 ? 1.0 : (z < -19.1 ? -1.0 : tanh(z));
 }
 
-/* C1 smoothing of max(0, x), exactly 0 for x <= 0; *slope = its derivative. */
-static inline double ramp(const PlantCoeffs *c, double x, double *slope) {
+/* C1 smoothing of max(0, x) over [0, width], exactly 0 for x <= 0; *slope = its derivative. */
+static inline double ramp_w(double x, double width, double inv_width, double *slope) {
     if (x <= 0.0) { *slope = 0.0; return 0.0; }
-    if (x < c->dp_smooth) { *slope = x * c->inv_dp_smooth; return 0.5 * x * *slope; }
+    if (x < width) { *slope = x * inv_width; return 0.5 * x * *slope; }
     *slope = 1.0;
-    return x - 0.5 * c->dp_smooth;
+    return x - 0.5 * width;
+}
+
+/* The valve corner: width dp_smooth. */
+static inline double ramp(const PlantCoeffs *c, double x, double *slope) {
+    return ramp_w(x, c->dp_smooth, c->inv_dp_smooth, slope);
+}
+
+/* C1 step from 0 (d <= 0) to 1 (d >= width): 3z^2 - 2z^3, z = d/width; *slope = d/dd. */
+static inline double onset(double d, double inv_width, double *slope) {
+    double z = d * inv_width;
+    if (z <= 0.0) { *slope = 0.0; return 0.0; }
+    if (z >= 1.0) { *slope = 0.0; return 1.0; }
+    *slope = 6.0 * z * (1.0 - z) * inv_width;
+    return z * z * (3.0 - 2.0 * z);
+}
+
+/* Contact torque of one stop at penetration d >= 0 [rad], with v [rad/s] the speed into the stop:
+ * K_stop*ramp(d) + C_stop*onset(d)*ramp(v), C1 in d and v and zero at d <= 0.  The damper
+ * pushes only while the vane moves into the stop (ramp(v) with the friction's v_s as width), so
+ * the stop never pulls.  *dd and *dv are the derivatives with respect to d and v. */
+static double stop_torque(const PlantCoeffs *c, double d, double v, double *dd, double *dv) {
+    double sk, so, sv;
+    double spring = c->K_stop * ramp_w(d, c->stop_smooth, c->inv_stop_smooth, &sk);
+    double o = onset(d, c->inv_stop_smooth, &so);
+    double rv = ramp_w(v, c->v_s, c->inv_v_s, &sv);
+    *dd = c->K_stop * sk + c->C_stop * so * rv;
+    *dv = c->C_stop * o * sv;
+    return spring + c->C_stop * o * rv;
+}
+
+/* Torque of the end stops on the vane [N*m] (positive opens, i.e. increases phi), 0 between
+ * them; *dphi and *dw its derivatives. */
+static inline double stops(const PlantCoeffs *c, double phi, double w, double *dphi, double *dw) {
+    double dd, dv, tau;
+    if (phi < c->phi_min) {
+        tau = stop_torque(c, c->phi_min - phi, -w, &dd, &dv);
+        *dphi = -dd;
+        *dw = -dv;
+        return tau;
+    }
+    if (phi > c->phi_max) {
+        tau = stop_torque(c, phi - c->phi_max, w, &dd, &dv);
+        *dphi = -dd;
+        *dw = -dv;
+        return -tau;
+    }
+    *dphi = *dw = 0.0;
+    return 0.0;
 }
 
 /* Intermediate values shared by f and its Jacobian. */
@@ -67,7 +128,8 @@ typedef struct PlantLocal {
     double th;      /* tanh(w/v_s) */
     double k1, k2;  /* beta_e/V1, beta_e/V2 [Pa/m^3] */
     double iV1, iV2;
-    double g1, g2;  /* d(Q_v5 - Q_v3)/dp1, d(Q_v6 - Q_v4)/dp2 [m^3/(s*Pa)] */
+    double g1, g2;  /* d(Q_v5 + Q_c1 - Q_v3)/dp1, d(Q_v6 + Q_c2 - Q_v4)/dp2 [m^3/(s*Pa)] */
+    double ts_phi, ts_w; /* derivatives of the end-stop torque [N*m/rad, N*m*s/rad] */
 } PlantLocal;
 
 /* Jacobian in the layout c->n (stride n; E is the last component). */
@@ -77,7 +139,8 @@ static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f
     for (int i = 0; i < n * n; i++) jac[i] = 0.0;
     double dSf = (1.0 - l->th * l->th) * c->inv_v_s;
     jac[X_PHI * n + X_W] = 1.0;
-    jac[X_W * n + X_W] = -c->inv_J * (c->B + c->A_f * dSf);
+    jac[X_W * n + X_PHI] = c->inv_J * l->ts_phi;
+    jac[X_W * n + X_W] = c->inv_J * (l->ts_w - c->B - c->A_f * dSf);
     jac[X_W * n + X_P1] = c->inv_J * c->D_A;
     jac[X_W * n + X_P2] = -c->inv_J * c->D_A;
     jac[X_P1 * n + X_PHI] = -f[X_P1] * c->D_A * l->iV1;
@@ -98,7 +161,10 @@ static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f
     }
 }
 
-/* The RosFun of the plant: ctx is a PlantCoeffs.  Refuses states with a chamber volume <= 0. */
+/* The RosFun of the plant: ctx is a PlantCoeffs.  Refuses states with a chamber volume <= 0.
+ * Beyond SPEC section 1: the end-stop torque tau_s in the torque balance and the vapour-release
+ * flows Q_c1 = K_cav*ramp(p_cav - p1), Q_c2 likewise, into the chambers (README, "Modelling
+ * assumptions"); both are exactly 0 between the stops and above p_cav. */
 static int plant_eval(const void *ctx, const double *x, double *f, double *jac) {
     const PlantCoeffs *c = ctx;
     const int full = c->n == PLANT_NX;
@@ -111,17 +177,19 @@ static int plant_eval(const void *ctx, const double *x, double *f, double *jac) 
     l.k1 = c->beta_e * l.iV1;
     l.k2 = c->beta_e * l.iV2;
     l.th = tanh_sat(w * c->inv_v_s);
-    double s5, s3, s6, s4;
+    double s5, s3, s6, s4, sc1, sc2;
     double Q5 = c->K_cv * ramp(c, c->p_cv - p1, &s5), Q3 = c->K_rv * ramp(c, p1 - c->p_relief, &s3);
     double Q6 = c->K_cv * ramp(c, c->p_cv - p2, &s6), Q4 = c->K_rv * ramp(c, p2 - c->p_relief, &s4);
-    l.g1 = -c->K_cv * s5 - c->K_rv * s3;
-    l.g2 = -c->K_cv * s6 - c->K_rv * s4;
+    double Qc1 = c->K_cav * ramp(c, c->p_cav - p1, &sc1), Qc2 = c->K_cav * ramp(c, c->p_cav - p2, &sc2);
+    l.g1 = -c->K_cv * s5 - c->K_rv * s3 - c->K_cav * sc1;
+    l.g2 = -c->K_cv * s6 - c->K_rv * s4 - c->K_cav * sc2;
+    double tau_s = stops(c, x[X_PHI], w, &l.ts_phi, &l.ts_w);
     double dp = p1 - p2;
     double q_p = c->D_P * wp - c->C_t * dp;
     f[X_PHI] = w;
-    f[X_W] = c->inv_J * (c->D_A * dp - c->B * w - c->A_f * l.th - c->tau_l);
-    f[X_P1] = l.k1 * (q_p + Q5 - Q3 - c->D_A * w);
-    f[X_P2] = l.k2 * (-q_p + Q6 - Q4 + c->D_A * w);
+    f[X_W] = c->inv_J * (c->D_A * dp - c->B * w - c->A_f * l.th - c->tau_l + tau_s);
+    f[X_P1] = l.k1 * (q_p + Q5 + Qc1 - Q3 - c->D_A * w);
+    f[X_P2] = l.k2 * (-q_p + Q6 + Qc2 - Q4 + c->D_A * w);
     if (full) f[X_WP] = (c->u_sat - wp) * c->inv_tau_m;
     f[c->n - 1] = wp * c->D_P * dp;
     if (jac) fill_jacobian(c, x, f, wp, &l, jac);
@@ -158,48 +226,97 @@ static int check_finite(const Vars *v, char *msg, size_t len) {
     return 0;
 }
 
-typedef struct Bound {
+/* Every Real parameter's accepted range.  The bounds are generous (orders of magnitude around
+ * any hydraulic drive); they exist so that no product in the right-hand side can overflow and
+ * an absurd value is refused by name before the first step. */
+typedef struct Range {
     const char *name;
-    double value;
-    int strict; /* 1: > 0, 0: >= 0 */
-} Bound;
+    double value, lo, hi;
+    int lo_open; /* 1: value > lo, 0: value >= lo */
+} Range;
 
-static int check_signs(const Vars *v, char *msg, size_t len) {
-    const Bound b[] = {
-        {"J_A + load_mass*drum_radius^2", v->J_A + v->load_mass * v->drum_radius * v->drum_radius, 1},
-        {"D_A", v->D_A, 1}, {"beta_e", v->beta_e, 1}, {"V01", v->V01, 1}, {"V02", v->V02, 1},
-        {"D_P", v->D_P, 1}, {"v_s", v->v_s, 1}, {"dp_smooth", v->dp_smooth, 1},
-        {"w_max", v->w_max, 1}, {"atol", v->atol, 1},
-        {"B", v->B, 0}, {"A_f", v->A_f, 0}, {"C_t", v->C_t, 0}, {"load_mass", v->load_mass, 0},
-        {"drum_radius", v->drum_radius, 0}, {"K_cv", v->K_cv, 0}, {"K_rv", v->K_rv, 0},
-        {"tau_m", v->tau_m, 0}, {"p_crack", v->p_crack, 0}, {"encoder_ppr", v->encoder_ppr, 0},
-        {"V01 + D_A*phi0 (chamber 1 volume at phi0)", v->V01 + v->D_A * v->phi0, 1},
-        {"V02 - D_A*phi0 (chamber 2 volume at phi0)", v->V02 - v->D_A * v->phi0, 1},
+static int check_ranges(const Vars *v, char *msg, size_t len) {
+    const Range r[] = {
+        {"J_A", v->J_A, 0.0, 1e6, 0},          {"D_A", v->D_A, 0.0, 1e-1, 1},
+        {"B", v->B, 0.0, 1e7, 0},              {"A_f", v->A_f, 0.0, 1e7, 0},
+        {"beta_e", v->beta_e, 1e5, 1e11, 0},   {"C_t", v->C_t, 0.0, 1e-6, 0},
+        {"V01", v->V01, 0.0, 1.0, 1},          {"V02", v->V02, 0.0, 1.0, 1},
+        {"D_P", v->D_P, 0.0, 1e-2, 1},         {"v_s", v->v_s, 1e-9, 1e3, 0},
+        {"load_mass", v->load_mass, 0.0, 1e6, 0}, {"drum_radius", v->drum_radius, 0.0, 10.0, 0},
+        {"g", v->g, -100.0, 100.0, 0},         {"p_tank", v->p_tank, -1e5, 1e8, 0},
+        {"p_crack", v->p_crack, 0.0, 1e8, 0},  {"p_relief", v->p_relief, -1e5, 1e9, 0},
+        {"K_cv", v->K_cv, 0.0, 1e-3, 0},       {"K_rv", v->K_rv, 0.0, 1e-3, 0},
+        {"dp_smooth", v->dp_smooth, 1e-3, 1e7, 0}, {"tau_m", v->tau_m, 0.0, 1e3, 0},
+        {"w_max", v->w_max, 0.0, 1e6, 1},      {"p_base", v->p_base, -1e5, 1e9, 0},
+        {"rtol", v->rtol, 1e-14, 1e-1, 0},     {"atol", v->atol, 1e-14, 1.0, 0},
+        {"phi_min", v->phi_min, -1e3, 1e3, 0}, {"phi_max", v->phi_max, -1e3, 1e3, 0},
+        {"K_stop", v->K_stop, 0.0, 1e10, 1},   {"C_stop", v->C_stop, 0.0, 1e8, 0},
+        {"stop_smooth", v->stop_smooth, 1e-9, 1.0, 0}, {"p_cav", v->p_cav, -1e6, 1e8, 0},
+        {"K_cav", v->K_cav, 0.0, 1e-3, 0},
     };
-    for (size_t i = 0; i < sizeof b / sizeof b[0]; i++) {
-        if (b[i].strict ? !(b[i].value > 0.0) : !(b[i].value >= 0.0))
-            return fail(msg, len, b[i].name, b[i].value, b[i].strict ? "> 0" : ">= 0");
+    for (size_t i = 0; i < sizeof r / sizeof r[0]; i++) {
+        const Range *x = &r[i];
+        int ok = (x->lo_open ? x->value > x->lo : x->value >= x->lo) && x->value <= x->hi;
+        if (!ok) {
+            char expected[96];
+            snprintf(expected, sizeof expected, "%s %.3g and <= %.3g", x->lo_open ? ">" : ">=",
+                     x->lo, x->hi);
+            return fail(msg, len, x->name, x->value, expected);
+        }
+    }
+    if (v->encoder_ppr < 0) return fail(msg, len, "encoder_ppr", v->encoder_ppr, ">= 0");
+    return 0;
+}
+
+/* A value that must exceed another parameter: "<name> = <value>: expected > <other> = <x>". */
+static int above(char *msg, size_t len, const char *name, double value, const char *other,
+                 double bound) {
+    if (value > bound) return 0;
+    char expected[96];
+    snprintf(expected, sizeof expected, "> %s = %.17g", other, bound);
+    return fail(msg, len, name, value, expected);
+}
+
+/* The end stops lie inside the travel that keeps both chamber volumes positive, phi0 between
+ * them; the pressures are ordered p_cav <= p_base <= p_relief, p_tank < p_relief. */
+static int check_geometry(const Vars *v, char *msg, size_t len) {
+    double J = v->J_A + v->load_mass * v->drum_radius * v->drum_radius;
+    if (!(J > 0.0)) return fail(msg, len, "J_A + load_mass*drum_radius^2", J, "> 0");
+    if (above(msg, len, "V01 + D_A*phi_min (chamber 1 volume at the lower end stop)",
+              v->V01 + v->D_A * v->phi_min, "0", 0.0) ||
+        above(msg, len, "V02 - D_A*phi_max (chamber 2 volume at the upper end stop)",
+              v->V02 - v->D_A * v->phi_max, "0", 0.0) ||
+        above(msg, len, "phi_max", v->phi_max, "phi_min", v->phi_min) ||
+        above(msg, len, "p_relief", v->p_relief, "p_tank", v->p_tank))
+        return 1;
+    if (!(v->phi0 >= v->phi_min && v->phi0 <= v->phi_max)) {
+        char expected[96];
+        snprintf(expected, sizeof expected, "in [phi_min, phi_max] = [%.9g, %.9g]", v->phi_min,
+                 v->phi_max);
+        return fail(msg, len, "phi0", v->phi0, expected);
+    }
+    if (!(v->p_base >= v->p_cav && v->p_base <= v->p_relief)) {
+        char expected[96];
+        snprintf(expected, sizeof expected, "in [p_cav, p_relief] = [%.9g, %.9g]", v->p_cav,
+                 v->p_relief);
+        return fail(msg, len, "p_base", v->p_base, expected);
     }
     return 0;
 }
 
 int plant_check_params(const Vars *v, char *msg, size_t len) {
-    if (check_finite(v, msg, len) || check_signs(v, msg, len)) return 1;
-    if (!(v->p_relief > v->p_tank)) {
-        char expected[64];
-        snprintf(expected, sizeof expected, "> p_tank = %.17g", v->p_tank);
-        return fail(msg, len, "p_relief", v->p_relief, expected);
-    }
-    if (!(v->rtol >= 1e-14 && v->rtol < 1.0)) return fail(msg, len, "rtol", v->rtol, "in [1e-14, 1)");
+    if (check_finite(v, msg, len) || check_ranges(v, msg, len) || check_geometry(v, msg, len))
+        return 1;
     if (msg && len) msg[0] = '\0';
     return 0;
 }
 
 void plant_initial_state(const Vars *v, double x[PLANT_NX]) {
+    double dp = v->init_equilibrium ? load_torque(v) / v->D_A : 0.0; /* p1 - p2 holding it */
     x[X_PHI] = v->phi0;
     x[X_W] = 0.0;
-    x[X_P2] = v->p_base;
-    x[X_P1] = v->init_equilibrium ? v->p_base + load_torque(v) / v->D_A : v->p_base;
+    x[X_P1] = fmin(v->p_base + fmax(dp, 0.0), v->p_relief);
+    x[X_P2] = fmin(v->p_base + fmax(-dp, 0.0), v->p_relief);
     x[X_WP] = v->tau_m > 0.0 ? 0.0 : sat(v->pump_speed_cmd, v->w_max);
     x[X_E] = 0.0;
 }
@@ -213,7 +330,7 @@ static int advance_failed(const Vars *v, const double *x, RosStatus st, double h
              "phi = %.9g rad, w = %.9g rad/s, p1 = %.9g Pa, p2 = %.9g Pa, V1 = %.6g m3, V2 = %.6g m3)%s",
              ros_status_string(st), r->t_reached, h, r->steps, r->rejected, x[X_PHI], x[X_W],
              x[X_P1], x[X_P2], V1, V2,
-             end_stop ? ": a chamber is empty, the actuator reached the end of its stroke (no end stops are modelled)" : "");
+             end_stop ? ": a chamber is empty, the vane went through its end stop (load or pressure beyond what K_stop holds)" : "");
     return (int)st;
 }
 
@@ -244,7 +361,7 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     int n = pack(&c, x, y);
     /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
     RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol,
-                    PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1e6))};
+                    PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1.0))};
     RosResult r;
     double h_next = integ->h_next;
     RosStatus st = ros_integrate(&p, y, h, &h_next, &r);

@@ -2,6 +2,12 @@
  * load, check valves V5/V6 and relief valves V3/V4, optional first-order motor lag.  Plain C,
  * no FMI dependency; parameters and inputs come from the plant's Vars (variables.def).
  *
+ * Beyond SPEC (README, "Modelling assumptions"): end stops at phi_min and phi_max, a contact
+ * torque K_stop*ramp(d) + C_stop*onset(d)*ramp(speed into the stop) at penetration d (ramp
+ * with width stop_smooth, onset the C1 step 3z^2 - 2z^3 over it; the damper never pulls); and
+ * a vapour-release flow K_cav*ramp(p_cav - p_i) into a chamber below the cavitation pressure
+ * p_cav, which keeps the pressures above p_cav - Q/K_cav instead of below absolute vacuum.
+ *
  * State vector x[PLANT_NX]:
  *   X_PHI  phi  [rad]      actuator angle
  *   X_W    w    [rad/s]    actuator velocity
@@ -35,7 +41,8 @@ enum { X_PHI, X_W, X_P1, X_P2, X_WP, X_E, PLANT_NX };
 #define PLANT_SCALE_P 1e6   /* Pa */
 #define PLANT_SCALE_WP 1e3  /* rad/s */
 
-/* plant_advance allows PLANT_MAX_STEPS_BASE + PLANT_MAX_STEPS_PER_S*h step attempts. */
+/* plant_advance allows PLANT_MAX_STEPS_BASE + PLANT_MAX_STEPS_PER_S*min(h, 1 s) step attempts
+ * (at most 1.1e6, a fraction of a second of wall time): no call can run away. */
 #define PLANT_MAX_STEPS_BASE 100000L
 #define PLANT_MAX_STEPS_PER_S 1e6
 
@@ -47,12 +54,17 @@ typedef struct PlantIntegrator {
     double last_steps; /* accepted internal steps in the last plant_advance call */
 } PlantIntegrator;
 
-/* 0 if the parameters are physical; else nonzero, and msg = "<name> = <value>: expected <range>". */
+/* 0 if the parameters are physical; else nonzero, and msg = "<name> = <value>: expected <range>".
+ * Every Real parameter has a generous range (hydraulics.c, check_ranges); the end stops lie
+ * where both chamber volumes are positive, phi_min <= phi0 <= phi_max, p_cav <= p_base <=
+ * p_relief and p_tank < p_relief. */
 int plant_check_params(const Vars *v, char *msg, size_t len);
 
-/* Initial state: at rest at phi0; p2 = p_base, p1 = p_base + tau_l/D_A with init_equilibrium
- * (tau_l = m*g*r_d + tau_ext), else p1 = p2 = p_base; w_p = sat(pump_speed_cmd) if tau_m = 0,
- * else 0 (motor at rest); E = 0. */
+/* Initial state: at rest at phi0; with init_equilibrium (tau_l = m*g*r_d + tau_ext)
+ * p2 = p_base, p1 = p_base + tau_l/D_A for tau_l >= 0, the mirror image p1 = p_base,
+ * p2 = p_base - tau_l/D_A for tau_l < 0, each capped at p_relief (a heavier load than the relief
+ * valve holds starts to sink at once); else p1 = p2 = p_base; w_p = sat(pump_speed_cmd) if
+ * tau_m = 0, else 0 (motor at rest); E = 0. */
 void plant_initial_state(const Vars *v, double x[PLANT_NX]);
 
 /* Advances x over a span h > 0 with the inputs in v (pump_speed_cmd, tau_ext) held constant,

@@ -5,13 +5,14 @@
 
 #define MODEL_IDENTIFIER "vsphs_plant"
 #define MODEL_NAME_DESCRIPTION "Variable-speed pump-controlled hydraulic rotary actuator with gravitational load (Nguyen & Ahn 2023)"
-#define MODEL_STATE_VERSION 1
+#define MODEL_STATE_VERSION 2
 #define MODEL_DEFAULT_STOP_TIME 40.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
 
 typedef struct ModelState {
     double x[PLANT_NX];
     PlantIntegrator integ;
+    int clipping; /* the command exceeded w_max in the last step (warned once per episode) */
 } ModelState;
 
 #endif

@@ -171,12 +171,19 @@ static void test_jacobian(Tally *t) {
         {1.0, 2.0, 3e6, -2.5e4, -2600.0, 1.0},      /* check valve V6 open */
         {1.0, 2.0, 3e6, -2.0006e4, -2600.0, 1.0},   /* check valve V6 in its corner */
         {0.2, -0.1, -3e4, 1.65e7, 100.0, 1.0},      /* V5 and V4 open */
+        {0.5, 0.3, 2e6, -1.2e5, -2600.0, 1.0},      /* chamber 2 below p_cav: vapour release */
+        {0.5, 0.3, -1.0004e5, 2e6, 2600.0, 1.0},    /* chamber 1 in the p_cav corner */
+        {-1.6004, -0.5, 3e6, 1e5, 0.0, 1.0},        /* lower stop, in its onset, moving in */
+        {-1.6004, 0.004, 3e6, 1e5, 0.0, 1.0},       /* lower stop, onset, leaving (damper ramp) */
+        {-1.605, -2.0, 1.7e7, -2.5e4, 0.0, 1.0},    /* lower stop beyond the onset, moving in */
+        {2.9003, 0.2, 1e5, 1.7e7, 2600.0, 1.0},     /* upper stop, onset, moving in */
+        {2.903, -0.003, 1e5, 1.7e7, 2600.0, 1.0},   /* upper stop, leaving slowly */
     };
     double worst = 0.0;
     for (size_t k = 0; k < sizeof states / sizeof states[0]; k++) worst = fmax(worst, jac_fd_error(&v, states[k]));
     v.tau_m = 0.02;
     worst = fmax(worst, jac_fd_error(&v, states[0]));
-    check(t, worst < 1e-6, "analytic Jacobian vs central differences (7 states, lag on/off)", worst);
+    check(t, worst < 1e-6, "analytic Jacobian vs central differences (14 states, lag on/off)", worst);
 }
 
 static void test_params(Tally *t) {
@@ -304,7 +311,7 @@ static void test_timing(Tally *t) {
     check(t, s.rc == 0 && us < 5.0, "case 1 closed loop, rtol 1e-6 atol 1e-7: wall time per 1 ms step [us]", us);
 }
 
-typedef struct Profile { int rc; double pmin, pmax, steps_per_ms; } Profile;
+typedef struct Profile { int rc; double pmin, pmax, steps_per_ms, phi; } Profile;
 
 /* Constant (or, alternate, sign-flipping every step) command u0 for T s in steps of h. */
 static Profile run_profile(Vars *v, double u0, int alternate, double h, double T, const char *what) {
@@ -312,7 +319,7 @@ static Profile run_profile(Vars *v, double u0, int alternate, double h, double T
     PlantIntegrator in = {0.0, 0.0, 0.0, 0.0};
     char msg[400] = "";
     long n = lround(T / h);
-    Profile r = {0, 1e300, -1e300, 0.0};
+    Profile r = {0, 1e300, -1e300, 0.0, 0.0};
     double t0 = now_s(), t_end = 0.0;
     v->pump_speed_cmd = u0;
     plant_initial_state(v, x);
@@ -325,6 +332,7 @@ static Profile run_profile(Vars *v, double u0, int alternate, double h, double T
     }
     double wall = now_s() - t0;
     r.steps_per_ms = in.n_steps / (t_end > 0 ? t_end * 1e3 : 1);
+    r.phi = x[X_PHI];
     printf("      %s, rtol %g: rc %d, reached %.4g s, %.1f steps/ms, %.0f rejected, %.2f us per call, "
            "phi %.5g rad, p in [%.4g, %.4g] Pa%s%s\n", what, v->rtol, r.rc, t_end, r.steps_per_ms,
            in.n_rejected, 1e6 * wall / (double)n, x[X_PHI], r.pmin, r.pmax, r.rc ? "\n        " : "",
@@ -340,9 +348,10 @@ static void robustness_at(Tally *t, double rtol, double atol) {
     Profile r = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "relief V3 open 3 s (m = 200 kg, u = 5000)");
     check(t, r.rc == 0 && r.pmax > v.p_relief, "relief open for seconds: runs, p1 > p_relief", r.pmax);
     RESET();
-    v.load_mass = 2000.0; /* 981 N*m needs 168 MPa: the load falls until chamber 1 is empty */
+    v.load_mass = 2000.0; /* 981 N*m needs 168 MPa: the load falls onto the lower end stop */
     r = run_profile(&v, 5000.0, 0, 1e-3, 3.0, "heavy load falling (m = 2000 kg, u = 5000)");
-    check(t, r.rc != 0, "heavy load: clean error when chamber 1 empties (no end stops)", (double)r.rc);
+    check(t, r.rc == 0 && fabs(r.phi - v.phi_min) < 0.05 && r.pmin >= v.p_cav - 1e4,
+          "heavy load: sinks onto the end stop, runs, p >= p_cav - 10 kPa [steps/ms]", r.steps_per_ms);
     RESET();
     r = run_profile(&v, 1e4, 1, 1e-3, 2.0, "command +-1e4 reversing every ms (tau_m = 0)");
     check(t, r.rc == 0 && r.pmin < v.p_tank - v.p_crack && r.pmax > v.p_relief,

@@ -1,0 +1,112 @@
+/* The plant model alone (bench/native/plant_np.c, no FMI layer) driven by a recorded command
+ * profile: the integrator's cost and accuracy at given tolerances.
+ *
+ *   plant_replay COMMANDS.bin STEP REPEAT OUT.bin [plant.var=value ...]
+ *
+ * COMMANDS.bin: n doubles, the pump speed command held over each step [t_k, t_(k+1)], on the
+ * master's communication points from t0 = 0 (vsphs.master.communication_points);
+ * OUT.bin gets (n + 1) rows of 4 doubles (angle, velocity, p1, p2; row 0 the initial state)
+ * from the last run.  Prints one JSON object: the wall time of each run (initialization and n
+ * steps) and the accepted internal steps. */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+void *np_plant_new(void);
+void np_plant_free(void *p);
+int np_plant_set(void *p, const char *name, double value);
+const double *np_plant_real(void *p, const char *name);
+int np_plant_init(void *p, char *msg, size_t len);
+int np_plant_step(void *p, double pump_speed_cmd, double h, char *msg, size_t len);
+long np_plant_internal_steps(void *p);
+
+/* Communication point k from t0 = 0, as vsphs.master.communication_points. */
+static double point(double h, long k) {
+    const double h_ns = round(h * 1e9);
+    if (h_ns > 0 && fabs(h_ns - h * 1e9) <= 1e-3) return ((double)k * h_ns) / 1e9;
+    return (double)k * h;
+}
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void die(const char *what, const char *msg) {
+    fprintf(stderr, "plant_replay: %s: %s\n", what, msg);
+    exit(1);
+}
+
+static double *read_commands(const char *path, long *n) {
+    FILE *f = fopen(path, "rb");
+    if (!f) die(path, "cannot open");
+    fseek(f, 0, SEEK_END);
+    long bytes = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    *n = bytes / (long)sizeof(double);
+    double *u = malloc(sizeof(double) * (size_t)(*n > 0 ? *n : 1));
+    if (!u || *n < 1 || fread(u, sizeof(double), (size_t)*n, f) != (size_t)*n) die(path, "cannot read");
+    fclose(f);
+    return u;
+}
+
+static void *make_plant(int argc, char **argv) {
+    void *p = np_plant_new();
+    if (!p) die("plant", "out of memory");
+    for (int i = 5; i < argc; i++) {
+        const char *eq = strchr(argv[i], '=');
+        if (strncmp(argv[i], "plant.", 6) != 0 || !eq) die(argv[i], "expected plant.var=value");
+        char var[128];
+        size_t len = (size_t)(eq - argv[i] - 6);
+        if (len >= sizeof var) die(argv[i], "name too long");
+        memcpy(var, argv[i] + 6, len);
+        var[len] = '\0';
+        if (np_plant_set(p, var, strtod(eq + 1, NULL))) die(argv[i], "no such plant variable");
+    }
+    return p;
+}
+
+int main(int argc, char **argv) {
+    if (argc < 5) {
+        fprintf(stderr, "usage: %s COMMANDS.bin STEP REPEAT OUT.bin [plant.var=value ...]\n", argv[0]);
+        return 2;
+    }
+    long n;
+    double *u = read_commands(argv[1], &n);
+    const double h = strtod(argv[2], NULL);
+    const int repeat = atoi(argv[3]);
+    double *rows = malloc(sizeof(double) * 4 * (size_t)(n + 1));
+    if (!rows || repeat < 1 || !(h > 0.0)) die("arguments", "expected STEP > 0 and REPEAT >= 1");
+    char msg[512];
+    long steps = 0;
+    printf("{\"macro_steps\": %ld, \"wall_s\": [", n);
+    for (int r = 0; r < repeat; r++) {
+        void *p = make_plant(argc, argv);
+        const double *x[4] = {np_plant_real(p, "angle"), np_plant_real(p, "velocity"),
+                              np_plant_real(p, "p1"), np_plant_real(p, "p2")};
+        double wall0 = now();
+        np_plant_set(p, "pump_speed_cmd", 0.0);
+        if (np_plant_init(p, msg, sizeof msg)) die("plant", msg);
+        for (int j = 0; j < 4; j++) rows[j] = *x[j];
+        for (long k = 0; k < n; k++) {
+            const double hk = point(h, k + 1) - point(h, k);
+            if (np_plant_step(p, u[k], hk, msg, sizeof msg)) die("plant step", msg);
+            for (int j = 0; j < 4; j++) rows[4 * (k + 1) + j] = *x[j];
+        }
+        double wall = now() - wall0;
+        printf("%s%.6f", r ? ", " : "", wall);
+        steps = np_plant_internal_steps(p);
+        np_plant_free(p);
+    }
+    printf("], \"internal_steps\": %ld}\n", steps);
+    FILE *f = fopen(argv[4], "wb");
+    if (!f || fwrite(rows, sizeof(double), 4 * (size_t)(n + 1), f) != 4 * (size_t)(n + 1)) die(argv[4], "cannot write");
+    fclose(f);
+    free(rows);
+    free(u);
+    return 0;
+}

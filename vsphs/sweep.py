@@ -1,0 +1,427 @@
+"""Monte Carlo robustness sweeps: ``python -m vsphs sweep SCENARIO``.
+
+A scenario's ``[sweep]`` table (see :mod:`vsphs.scenario`) states how many parameter samples to
+draw, the seed, the controllers and one distribution per sampled parameter. Every sample is
+run once per controller; each run is scored with the scenario's metrics (SPEC section 6).
+
+Reproducibility: all samples are drawn up front, sample after sample (row i of
+``rng.random((N, P))`` with ``rng = numpy.random.default_rng(seed)``, mapped through each
+parameter's distribution), so sample i has the same values whatever the number of samples
+after it, the number of workers or the cluster; every run starts from fmi2Reset, so its result
+does not depend on which runs a worker did before.
+
+Where the runs execute:
+
+* local processes (default: one per core; ``workers = 0`` runs them in this process): each
+  worker extracts and instantiates the FMUs once, in its initializer, and resets them between
+  runs;
+* a Dask distributed cluster (``scheduler = "tcp://host:8786"``): the scenario and the bytes of
+  its FMU files are scattered to every worker once, so the workers need no shared file system
+  (only Python with this package and its requirements); each worker writes the FMUs to a local
+  temporary folder and keeps one :class:`~vsphs.master.System` per worker thread until the
+  sweep ends.
+
+Failed runs (:class:`~vsphs.master.SimulationError`) do not stop the sweep: they are rows with
+``completed = False``, NaN metrics and the error message.
+"""
+
+from __future__ import annotations
+
+import atexit
+import csv
+import math
+import multiprocessing
+import os
+import shutil
+import sys
+import tempfile
+import threading
+import time as _time
+import uuid
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from statistics import NormalDist
+from typing import Any, Iterable, Iterator, Sequence
+
+import numpy as np
+
+from .master import SimulationError, System
+from .metrics import metrics_of
+from .scenario import CONTROLLERS, Scenario, SweepParameter, SweepSpec, controller_mode
+
+__all__ = ["METRICS", "PERCENTILES", "SweepResult", "draw_samples", "run_sweep", "same_rows"]
+
+METRICS = ("M_e", "sigma_e", "mu_e", "energy")
+PERCENTILES = (5, 50, 95)
+
+
+# ---------------------------------------------------------------------------------------------
+# samples
+
+
+def _from_uniform(p: SweepParameter, u: np.ndarray) -> np.ndarray:
+    if p.kind == "uniform":
+        return p.a + (p.b - p.a) * u
+    if p.kind == "scale":
+        return p.nominal * (p.a + (p.b - p.a) * u)
+    if p.kind == "normal":
+        dist = NormalDist(p.a, p.b)
+        return np.array([dist.inv_cdf(x) for x in u.tolist()], dtype=np.float64)
+    raise ValueError(f"{p.name}: unknown distribution {p.kind!r}")
+
+
+def draw_samples(spec: SweepSpec, samples: int | None = None, seed: int | None = None
+                 ) -> np.ndarray:
+    """The (samples, parameters) matrix of parameter values; row i is sample i."""
+    n = spec.samples if samples is None else samples
+    rng = np.random.default_rng(spec.seed if seed is None else seed)
+    u = rng.random((n, len(spec.parameters)))
+    u = np.clip(u, 2.0 ** -53, 1.0 - 2.0 ** -53)  # inside (0, 1) for the normal's quantile
+    out = np.empty_like(u)
+    for j, p in enumerate(spec.parameters):
+        out[:, j] = _from_uniform(p, u[:, j])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# what a worker does
+
+
+@dataclass(frozen=True)
+class _Task:
+    sample: int
+    controller: str
+    values: tuple[float, ...]
+
+
+@dataclass
+class _Job:
+    """Everything a worker needs, picklable: the scenario, the sampled names, the coupling and,
+    for remote workers, the bytes of the FMU files keyed by the path the scenario names."""
+
+    key: str
+    scenario: Scenario
+    names: tuple[str, ...]
+    coupling: str | None
+    fmu_bytes: dict[str, bytes] | None = None
+
+
+# one System per (job, thread) in each worker process; closed at exit or by _forget
+_SYSTEMS: dict[tuple[str, int], tuple[System, str | None]] = {}
+_SYSTEMS_LOCK = threading.Lock()
+_LOCAL_JOB: list[_Job] = []   # the job of a local pool worker (set by its initializer)
+
+
+def _local_scenario(job: _Job) -> tuple[Scenario, str | None]:
+    """The job's scenario with its FMUs written to a temporary folder (remote workers)."""
+    if job.fmu_bytes is None:
+        return job.scenario, None
+    folder = tempfile.mkdtemp(prefix="vsphs_sweep_")
+    local: dict[str, Path] = {}
+    for i, (original, data) in enumerate(job.fmu_bytes.items()):
+        path = Path(folder) / f"{i}_{Path(original).name}"
+        path.write_bytes(data)
+        local[original] = path
+    fmus = {name: replace(spec, path=local[str(spec.path)])
+            for name, spec in job.scenario.fmus.items()}
+    return replace(job.scenario, fmus=fmus), folder
+
+
+def _system(job: _Job) -> System:
+    key = (job.key, threading.get_ident())
+    with _SYSTEMS_LOCK:
+        entry = _SYSTEMS.get(key)
+    if entry is None:
+        scenario, folder = _local_scenario(job)
+        entry = (System(scenario), folder)
+        with _SYSTEMS_LOCK:
+            _SYSTEMS[key] = entry
+    return entry[0]
+
+
+def _forget(job_key: str | None = None) -> int:
+    """Close the cached systems of one job (all jobs: None); returns how many."""
+    with _SYSTEMS_LOCK:
+        keys = [k for k in _SYSTEMS if job_key is None or k[0] == job_key]
+        entries = [_SYSTEMS.pop(k) for k in keys]
+    for system, folder in entries:
+        system.close()
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
+    return len(entries)
+
+
+atexit.register(_forget)
+
+
+def _run_task(job: _Job, task: _Task) -> dict[str, Any]:
+    parameters: dict[str, Any] = dict(zip(job.names, task.values))
+    parameters["controller.mode"] = controller_mode(task.controller)
+    row: dict[str, Any] = {"sample": task.sample, "controller": task.controller,
+                           **dict(zip(job.names, task.values))}
+    try:
+        res = _system(job).run(parameters=parameters, coupling=job.coupling, progress=False)
+    except SimulationError as err:   # also an FMU that cannot be instantiated: every row says so
+        row.update({m: math.nan for m in METRICS})
+        row.update(completed=False, error=str(err))
+        return row
+    m = metrics_of(res)
+    row.update(M_e=m.M_e, sigma_e=m.sigma_e, mu_e=m.mu_e,
+               energy=m.energy if m.energy is not None else math.nan, completed=True, error="")
+    return row
+
+
+def _init_local_worker(job: _Job) -> None:
+    _LOCAL_JOB[:] = [job]
+    try:
+        _system(job)      # extract and instantiate once, before the first task
+    except SimulationError:
+        pass              # each task tries again and reports the error in its row
+
+
+def _local_task(task: _Task) -> dict[str, Any]:
+    return _run_task(_LOCAL_JOB[0], task)
+
+
+def _dask_task(job: _Job, task: _Task) -> dict[str, Any]:
+    return _run_task(job, task)
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass
+class SweepResult:
+    """One row per (sample, controller), in that order, plus how the sweep ran."""
+
+    scenario: str
+    names: tuple[str, ...]
+    controllers: tuple[str, ...]
+    samples: int
+    seed: int
+    rows: list[dict[str, Any]]
+    wall_time: float = 0.0
+    workers: int = 0
+    backend: str = "local"
+    files: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def runs(self) -> int:
+        return len(self.rows)
+
+    @property
+    def failures(self) -> list[dict[str, Any]]:
+        return [r for r in self.rows if not r["completed"]]
+
+    @property
+    def samples_per_second(self) -> float:
+        return self.samples / self.wall_time if self.wall_time > 0 else math.nan
+
+    def values(self, controller: str, metric: str) -> np.ndarray:
+        """The metric over the completed runs of one controller."""
+        return np.array([r[metric] for r in self.rows
+                         if r["controller"] == controller and r["completed"]], dtype=float)
+
+    def percentiles(self) -> dict[str, dict[str, dict[str, float]]]:
+        """{controller: {"M_e": {"p5": .., "p50": .., "p95": ..}, "sigma_e": {...}}} [deg]."""
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        for c in self.controllers:
+            out[c] = {}
+            for metric in ("M_e", "sigma_e"):
+                v = self.values(c, metric)
+                out[c][metric] = {f"p{q}": (float(np.percentile(v, q)) if v.size else math.nan)
+                                  for q in PERCENTILES}
+        return out
+
+    def write_csv(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        header = ["sample", "controller", *self.names, *METRICS, "completed", "error"]
+        with path.open("w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for r in self.rows:
+                w.writerow([repr(r[h]) if isinstance(r[h], float) else r[h] for h in header])
+        return path
+
+    def plot(self, path: str | Path) -> Path:
+        """Box plots of M_e and sigma_e per controller (PNG)."""
+        from matplotlib.figure import Figure
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig = Figure(figsize=(9, 4))
+        labels = [CONTROLLERS[c][1] for c in self.controllers]
+        for i, (metric, label) in enumerate((("M_e", "M_e [deg]"),
+                                             ("sigma_e", "sigma_e [deg]"))):
+            ax = fig.add_subplot(1, 2, i + 1)
+            data = [self.values(c, metric) for c in self.controllers]
+            ax.boxplot([d if d.size else [math.nan] for d in data], whis=(5, 95))
+            ax.set_xticks(range(1, len(labels) + 1), labels)
+            ax.set(ylabel=label, title=f"{label.split()[0]} over {self.samples} samples")
+            ax.grid(alpha=0.3, axis="y")
+        fig.suptitle(f"{self.scenario}: Monte Carlo sweep (whiskers 5-95 %)", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        return path
+
+    def format_text(self) -> str:
+        speed = (f": {self.samples_per_second:.3g} samples/s, {self.runs / self.wall_time:.3g}"
+                 " runs/s" if self.wall_time > 0 else "")
+        lines = [f"{self.scenario}: {self.samples} samples x {len(self.controllers)} controllers"
+                 f" = {self.runs} runs in {self.wall_time:.2f} s on {self.workers} worker(s)"
+                 f" ({self.backend}){speed}",
+                 f"sampled: {', '.join(self.names)} (seed {self.seed})", "",
+                 f"{'controller':<12} {'runs ok':>7} | {'M_e p5':>8} {'p50':>8} {'p95':>8} |"
+                 f" {'sigma_e p5':>10} {'p50':>8} {'p95':>8}   [deg]"]
+        pct = self.percentiles()
+        for c in self.controllers:
+            ok = int(self.values(c, "M_e").size)
+            n = sum(1 for r in self.rows if r["controller"] == c)
+            m, s = pct[c]["M_e"], pct[c]["sigma_e"]
+            lines.append(f"{CONTROLLERS[c][1]:<12} {ok:>3}/{n:<3} | {m['p5']:>8.4f}"
+                         f" {m['p50']:>8.4f} {m['p95']:>8.4f} | {s['p5']:>10.4f}"
+                         f" {s['p50']:>8.4f} {s['p95']:>8.4f}")
+        for r in self.failures[:5]:
+            lines.append(f"failed: sample {r['sample']} {r['controller']}: {r['error']}")
+        if len(self.failures) > 5:
+            lines.append(f"... and {len(self.failures) - 5} more failed runs (see the CSV)")
+        return "\n".join(lines)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"scenario": self.scenario, "samples": self.samples, "seed": self.seed,
+                "parameters": list(self.names), "controllers": list(self.controllers),
+                "runs": self.runs, "failed_runs": len(self.failures),
+                "wall_time": self.wall_time, "workers": self.workers, "backend": self.backend,
+                "samples_per_second": self.samples_per_second,
+                "percentiles_deg": self.percentiles(), "files": self.files}
+
+
+# ---------------------------------------------------------------------------------------------
+# running
+
+
+def _tasks(values: np.ndarray, controllers: Sequence[str]) -> list[_Task]:
+    return [_Task(i, c, tuple(float(x) for x in values[i]))
+            for i in range(values.shape[0]) for c in controllers]
+
+
+def _bar(total: int, progress: bool | None, desc: str):
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit="run", desc=desc, file=sys.stderr, mininterval=0.25)
+
+
+def _collect(results: Iterable[dict[str, Any]], total: int, progress: bool | None,
+             desc: str) -> list[dict[str, Any]]:
+    bar = _bar(total, progress, desc)
+    rows = []
+    try:
+        for row in results:
+            rows.append(row)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rows
+
+
+def _local(job: _Job, tasks: list[_Task], workers: int, progress: bool | None
+           ) -> list[dict[str, Any]]:
+    if workers == 0:
+        try:
+            return _collect((_run_task(job, t) for t in tasks), len(tasks), progress,
+                            job.scenario.name)
+        finally:
+            _forget(job.key)
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process with loaded FMUs
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                             initializer=_init_local_worker, initargs=(job,)) as pool:
+        futures = [pool.submit(_local_task, t) for t in tasks]
+        try:
+            return _collect((f.result() for f in as_completed(futures)), len(tasks), progress,
+                            job.scenario.name)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _dask(job: _Job, tasks: list[_Task], scheduler: str, progress: bool | None
+          ) -> tuple[list[dict[str, Any]], int]:
+    try:
+        from distributed import Client, as_completed as dask_completed
+    except ImportError as exc:
+        raise RuntimeError(f"--scheduler needs dask's distributed package ({exc}); pip install"
+                           " -r requirements.txt") from None
+    remote = replace(job, fmu_bytes={str(p): Path(p).read_bytes()
+                                     for p in {spec.path for spec in job.scenario.fmus.values()}})
+    with Client(scheduler, timeout="30s") as client:
+        workers = len(client.scheduler_info()["workers"])
+        shared = client.scatter(remote, broadcast=True)
+        futures = [client.submit(_dask_task, shared, t, pure=False) for t in tasks]
+        try:
+            rows = _collect((f.result() for f in dask_completed(futures)), len(tasks), progress,
+                            job.scenario.name)
+        finally:
+            client.cancel(futures)
+            client.run(_forget, job.key)
+    return rows, workers
+
+
+def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | None = None,
+              controllers: Sequence[str] | None = None, workers: int | None = None,
+              scheduler: str | None = None, coupling: str | None = None,
+              progress: bool | None = None) -> SweepResult:
+    """Run the scenario's sweep. ``samples``, ``seed`` and ``controllers`` override its [sweep]
+    table; ``workers`` local processes (default: one per core; 0: in this process), or the
+    Dask cluster whose scheduler is at ``scheduler``. Raises ValueError for a scenario without
+    a [sweep] table."""
+    spec = scenario.sweep
+    if spec is None:
+        raise ValueError(f"{scenario.path}: no [sweep] table; add one (see scenarios/README.md)")
+    ctrl = tuple(controllers) if controllers else spec.controllers
+    n = spec.samples if samples is None else samples
+    s = spec.seed if seed is None else seed
+    if n < 1:
+        raise ValueError(f"samples must be >= 1, not {n}")
+    values = draw_samples(spec, n, s)
+    names = tuple(p.name for p in spec.parameters)
+    # the runs are scored only: record just what the metrics read
+    needed = [q for q in (*(scenario.metrics.error or ("reference.angle_ref", "plant.angle")),
+                          scenario.metrics.energy) if q]
+    lean = replace(scenario, record=[q for q in scenario.record if q in needed] or needed)
+    job = _Job(key=uuid.uuid4().hex, scenario=lean, names=names, coupling=coupling)
+    tasks = _tasks(values, ctrl)
+    wall = _time.perf_counter()
+    if scheduler:
+        rows, used = _dask(job, tasks, scheduler, progress)
+        backend = f"dask {scheduler}"
+    else:
+        used = (os.cpu_count() or 1) if workers is None else workers
+        rows = _local(job, tasks, used, progress)
+        backend = "local processes" if used else "this process"
+    wall = _time.perf_counter() - wall
+    order = {c: i for i, c in enumerate(ctrl)}
+    rows.sort(key=lambda r: (r["sample"], order[r["controller"]]))
+    return SweepResult(scenario=scenario.name, names=names, controllers=ctrl, samples=n, seed=s,
+                       rows=rows, wall_time=wall, workers=used, backend=backend)
+
+
+def same_rows(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> Iterator[str]:
+    """Differences between two sweeps' rows (empty: equal sample for sample, bit for bit)."""
+    if len(a) != len(b):
+        yield f"{len(a)} rows against {len(b)}"
+        return
+    for ra, rb in zip(a, b):
+        for k in ra:
+            x, y = ra[k], rb.get(k)
+            both_nan = isinstance(x, float) and isinstance(y, float) and math.isnan(x) \
+                and math.isnan(y)
+            if x != y and not both_nan:
+                yield f"sample {ra['sample']} {ra['controller']}: {k} {x!r} != {y!r}"

@@ -7,8 +7,9 @@
      FMUs, FMI layer included, with no Python around them;
    - the vsphs master (Gauss-Seidel and Jacobi);
    - OSP libcosim (libcosimpy), the same FMUs, parameters, connections and step, built
-     programmatically, timing ``simulate_until`` (Jacobi: its coupling), without an observer
-     and with a time-series observer of the variables the master records;
+     programmatically, timing ``simulate_until`` (Jacobi: its coupling): as it comes (its
+     worker threads step the FMUs in parallel on all cores), pinned to one core (its best
+     figure on this VM), and pinned with a time-series observer of what the master records;
    with wall times (median of --repeat runs, interleaved), the ratios master/native and
    master/libcosim, the master's overhead per macro step and the share of its time inside the
    FMUs;
@@ -116,7 +117,21 @@ def libcosim_execution(sc: Scenario, observe: list[str] | None):
     return execution, index, observer
 
 
-def libcosim_run(sc: Scenario, observe: list[str] | None) -> tuple[float, Any]:
+def libcosim_run(sc: Scenario, observe: list[str] | None, one_core: bool = False
+                 ) -> tuple[float, Any]:
+    """Wall time of ``simulate_until(stop)``. ``one_core``: this thread and the threads libcosim
+    starts for the execution (its worker pool steps the FMUs in parallel) on one core only; on
+    this VM, handing each step across idle cores costs more than the FMUs' work."""
+    cpus = os.sched_getaffinity(0)
+    if one_core:
+        os.sched_setaffinity(0, {min(cpus)})
+    try:
+        return _timed_libcosim(sc, observe)
+    finally:
+        os.sched_setaffinity(0, cpus)
+
+
+def _timed_libcosim(sc: Scenario, observe: list[str] | None) -> tuple[float, Any]:
     execution, index, observer = libcosim_execution(sc, observe)
     t = time.perf_counter()
     if not execution.simulate_until(round(sc.stop_time * 1e9)):
@@ -153,7 +168,8 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
     mode = int(sc.fmus["controller"].parameters.get("mode", 1))
     observed = [q for q in sc.record if sc.variable(q).type in ("Real", "Integer")]
     times: dict[str, list[float]] = {k: [] for k in (
-        "native", "fmus_from_c", "master_gs", "master_jacobi", "libcosim", "libcosim_observed")}
+        "native", "fmus_from_c", "master_gs", "master_jacobi", "libcosim", "libcosim_one_core",
+        "libcosim_observed")}
     with System(sc) as system:
         system.run(progress=False)                       # warm up (first-touch, caches)
         for _ in range(repeat):
@@ -167,13 +183,15 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
             times["master_jacobi"].append(system.run(progress=False,
                                                      coupling="jacobi").wall_time)
             times["libcosim"].append(libcosim_run(sc, None)[0])
-            times["libcosim_observed"].append(libcosim_run(sc, observed)[0])
+            times["libcosim_one_core"].append(libcosim_run(sc, None, one_core=True)[0])
+            times["libcosim_observed"].append(libcosim_run(sc, observed, one_core=True)[0])
         gs = system.run(progress=False)
         ja = system.run(progress=False, coupling="jacobi")
     _, rows = run_native_loop(native, sc.start_time, sc.stop_time, sc.step, "gauss-seidel",
                               params, rows=True)
     cosim_angle = libcosim_angle(sc)
     med = {k: statistics.median(v) for k, v in times.items()}
+    best_cosim = min(med["libcosim"], med["libcosim_one_core"])
     n = sc.n_steps
     return {
         "scenario": sc.name, "controller": CONTROLLERS[sc.controller][1], "steps": n,
@@ -181,8 +199,9 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
         "recorded_variables": len(observed),
         "ratio_master_gs_native": med["master_gs"] / med["native"],
         "ratio_master_jacobi_native": med["master_jacobi"] / med["native"],
-        "ratio_master_jacobi_libcosim": med["master_jacobi"] / med["libcosim"],
-        "ratio_master_gs_libcosim": med["master_gs"] / med["libcosim"],
+        # against libcosim's best figure here (one core, no observer)
+        "ratio_master_jacobi_libcosim": med["master_jacobi"] / best_cosim,
+        "ratio_master_gs_libcosim": med["master_gs"] / best_cosim,
         "ratio_master_jacobi_libcosim_observed": med["master_jacobi"] / med["libcosim_observed"],
         "overhead_us_per_step_gs": 1e6 * (med["master_gs"] - med["fmus_from_c"]) / n,
         "overhead_us_per_step_jacobi": 1e6 * (med["master_jacobi"] - med["fmus_from_c"]) / n,
@@ -256,22 +275,14 @@ def accuracy(sc: Scenario, profile: np.ndarray, closed_loop_angle: np.ndarray, r
 # 4. sweep throughput
 
 
-def _spin(n: int) -> int:
-    """Pure-Python CPU-bound work: what a pool of processes gets from the machine right now."""
-    s = 0
-    for i in range(n):
-        s += i * i
-    return s
-
-
-def pool_control(workers: int, tasks: int = 8, n: int = 3_000_000) -> float:
-    """Wall time of ``tasks`` _spin calls on a pool of ``workers`` spawned processes."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    t = time.perf_counter()
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        list(pool.map(_spin, [n] * tasks))
-    return time.perf_counter() - t
+def cpu_pressure() -> float:
+    """The share of the last 10 s in which some runnable task waited for a CPU (Linux PSI,
+    /proc/pressure/cpu "some avg10", in %); NaN where the kernel does not report it."""
+    try:
+        line = Path("/proc/pressure/cpu").read_text().splitlines()[0]
+        return float(line.split("avg10=")[1].split()[0])
+    except (OSError, IndexError, ValueError):
+        return float("nan")
 
 
 def sweep_throughput(samples: int, stop: float, fmu_dir: str | None) -> list[dict[str, Any]]:
@@ -279,7 +290,7 @@ def sweep_throughput(samples: int, stop: float, fmu_dir: str | None) -> list[dic
     sc = shortened(load_scenario(REPO / "scenarios" / "sweep_case1.toml", fmu_dir=fmu_dir), stop)
     out, first = [], None
     for workers in (1, 2):
-        load = os.getloadavg()[0]
+        load, pressure = os.getloadavg()[0], cpu_pressure()
         cpu = os.times()
         res = run_sweep(sc, samples=samples, workers=workers, progress=False)
         cpu_s = os.times().children_user - cpu.children_user \
@@ -289,7 +300,7 @@ def sweep_throughput(samples: int, stop: float, fmu_dir: str | None) -> list[dic
                     "wall_s": res.wall_time, "samples_per_s": res.samples_per_second,
                     "runs_per_s": res.runs / res.wall_time, "worker_cpu_s": cpu_s,
                     "cores_busy": cpu_s / res.wall_time, "load_average_before": load,
-                    "control_wall_s": pool_control(workers),
+                    "cpu_pressure_before_pct": pressure,
                     "equal_to_1_worker": not list(same_rows(first.rows, res.rows))})
     return out
 
@@ -310,17 +321,19 @@ def print_closed_loop(c: dict[str, Any]) -> None:
         ("2", "vsphs master (Python, fmpy-loaded FMUs), Gauss-Seidel", "master_gs"),
         ("2", "vsphs master, Jacobi (libcosim's coupling)", "master_jacobi"),
         ("3", "OSP libcosim (libcosimpy 0.0.6), Jacobi, no observer", "libcosim"),
-        ("3", f"OSP libcosim, observing the master's {c['recorded_variables']} recorded variables",
-         "libcosim_observed"),
+        ("3", "OSP libcosim, no observer, pinned to one core", "libcosim_one_core"),
+        ("3", f"OSP libcosim, one core, observing the master's {c['recorded_variables']}"
+              " variables", "libcosim_observed"),
     ]
     for num, label, key in lines:
         print(f"{num:<2} {label:<66} {w[key]:>9.3f} {1e6 * w[key] / n:>8.2f}"
               f" {w[key] / w['native']:>9.2f}")
     print(f"ratio 2/1 (master / native): {c['ratio_master_gs_native']:.2f} Gauss-Seidel,"
           f" {c['ratio_master_jacobi_native']:.2f} Jacobi   [target < 4]")
-    print(f"ratio 2/3 (master Jacobi / libcosim): {c['ratio_master_jacobi_libcosim']:.2f} (no"
-          f" observer), {c['ratio_master_jacobi_libcosim_observed']:.2f} (observer);"
-          f" Gauss-Seidel / libcosim {c['ratio_master_gs_libcosim']:.2f}   [target < 1]")
+    print(f"ratio 2/3 (master Jacobi / libcosim at its best, no observer):"
+          f" {c['ratio_master_jacobi_libcosim']:.2f}; against libcosim observing:"
+          f" {c['ratio_master_jacobi_libcosim_observed']:.2f}; Gauss-Seidel / libcosim"
+          f" {c['ratio_master_gs_libcosim']:.2f}   [target < 1]")
     print(f"master overhead per macro step (master - FMUs from C): "
           f"{c['overhead_us_per_step_gs']:.2f} us Gauss-Seidel,"
           f" {c['overhead_us_per_step_jacobi']:.2f} us Jacobi; share of the master's time inside"
@@ -374,13 +387,9 @@ def print_sweep(rows: list[dict[str, Any]], stop: float) -> None:
               f" {r['worker_cpu_s']:>13.2f} {r['cores_busy']:>11.2f}"
               f" {r['load_average_before']:>12.2f} {'yes' if r['equal_to_1_worker'] else 'NO':>10}")
     print("  cores busy = the workers' CPU time / wall time; below the number of workers when"
-          " other processes share the cores (1-minute load average before each sweep)")
-    if len(rows) == 2:
-        control = rows[0]["control_wall_s"] / rows[1]["control_wall_s"]
-        speedup = rows[1]["samples_per_s"] / rows[0]["samples_per_s"]
-        print(f"  control: the same pools running pure-Python CPU-bound work speed up"
-              f" {control:.2f}x from 1 to 2 workers (what the machine gives now); the sweep"
-              f" {speedup:.2f}x, {100 * speedup / control:.0f} % of it")
+          " other processes share the cores. Before each sweep: 1-minute load average, and CPU"
+          " pressure " + ", ".join(f"{r['cpu_pressure_before_pct']:.0f} %" for r in rows)
+          + " (share of time something waited for a CPU)")
 
 
 def main() -> int:

@@ -9,7 +9,7 @@ CMAKE_BUILD := build/cmake
 CMAKE_WIN64 := build/cmake-win64
 CMAKE_SANITIZE := build/cmake-sanitize
 SANITIZE_FMUS := build/sanitize
-SANITIZERS ?= address,undefined
+SANITIZERS ?= address,undefined,float-cast-overflow
 MINGW_CC := x86_64-w64-mingw32-gcc
 JOBS ?= 2
 
@@ -44,14 +44,16 @@ test-fast: fmus
 
 # The whole test suite against FMUs built with AddressSanitizer and UndefinedBehaviorSanitizer
 # into build/sanitize (the tests read $$VSPHS_FMU_DIR). The Python process gets gcc's ASan
-# runtime preloaded and ignores its own leaks; any ASan or UBSan report aborts the run.
+# runtime preloaded (with libstdc++, so that ASan can intercept C++ exceptions of extension
+# modules) and ignores its own leaks; any ASan or UBSan report aborts the run. tests/conftest.py
+# passes the preload on to Python subprocesses only.
 test-sanitize: fmus
 	cmake -S . -B $(CMAKE_SANITIZE) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_SANITIZE=$(SANITIZERS) \
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFMU_OUTPUT_DIR=$(abspath $(SANITIZE_FMUS)) \
 	  -DVSPHS_WIN64_DIR=$(abspath $(CMAKE_WIN64)) > /dev/null
 	cmake --build $(CMAKE_SANITIZE) -j $(JOBS)
 	VSPHS_SANITIZE=$(SANITIZERS) VSPHS_FMU_DIR=$(abspath $(SANITIZE_FMUS)) \
-	  LD_PRELOAD=$$(gcc -print-file-name=libasan.so) \
+	  LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libstdc++.so.6)" \
 	  ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:halt_on_error=1 \
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	  $(PY) -m pytest -p no:cacheprovider

@@ -18,6 +18,29 @@ sys.path.insert(0, str(REPO))
 
 from fakefmu import write_fake_fmus  # noqa: E402
 
+
+def _sanitizer_subprocesses() -> None:
+    """`make test-sanitize` runs this process with the ASan runtime in LD_PRELOAD, which the
+    sanitized FMUs need. Tools the tests start (cmake, gcc, nm) must not inherit it (`cmake -E
+    tar` hangs under it); Python subprocesses, which may load the FMUs, get it back through a
+    wrapper that sys.executable (and multiprocessing) now name."""
+    preload = os.environ.get("LD_PRELOAD")
+    if not (os.environ.get("VSPHS_SANITIZE") and preload):
+        return
+    import multiprocessing
+    import shlex
+    import tempfile
+    del os.environ["LD_PRELOAD"]
+    wrapper = Path(tempfile.mkdtemp(prefix="vsphs_sanitize_")) / "python"
+    wrapper.write_text(f"#!/bin/sh\nLD_PRELOAD={shlex.quote(preload)} exec "
+                       f"{shlex.quote(sys.executable)} \"$@\"\n")
+    wrapper.chmod(0o755)
+    sys.executable = str(wrapper)
+    multiprocessing.set_executable(str(wrapper))
+
+
+_sanitizer_subprocesses()
+
 BUILD = Path(os.environ.get("VSPHS_FMU_DIR") or REPO / "build")
 SCENARIOS = REPO / "scenarios"
 FMU_NAMES = ("vsphs_plant.fmu", "vsphs_controller.fmu", "vsphs_reference.fmu")

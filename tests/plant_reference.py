@@ -28,7 +28,7 @@ DEFAULT_PARAMS: dict[str, float] = {
     "encoder_ppr": 5000, "phi0": np.deg2rad(5.0), "p_base": 1e5, "init_equilibrium": 1,
     # beyond SPEC (README, "Modelling assumptions"): end stops and cavitation
     "phi_min": -1.6, "phi_max": 2.9, "K_stop": 1e6, "C_stop": 1e3, "stop_smooth": 1e-3,
-    "p_cav": -1e5, "K_cav": 1e-7,
+    "p_cav": -1e5, "K_cav": 1e-6,
 }
 
 Signal = Union[float, Sequence[float], np.ndarray, Callable[[float], float]]

@@ -9,6 +9,7 @@
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -272,7 +273,7 @@ int main(void) {
     test_params();
     test_euler_bounds();
     test_closed_loop();
-    test_timing();
+    if (!getenv("VSPHS_NO_TIMING")) test_timing(); /* set by tests/test_c_cores.py */
     printf("%s (%d failures)\n", failures ? "FAILED" : "PASSED", failures);
     return failures != 0;
 }

@@ -478,7 +478,7 @@ int main(int argc, char **argv) {
     test_initial_and_outputs(&t);
     test_robustness(&t);
     test_step_independence(&t);
-    test_timing(&t);
+    if (!getenv("VSPHS_NO_TIMING")) test_timing(&t); /* set by tests/test_c_cores.py */
     printf("%d passed, %d failed\n", t.passed, t.failed);
     return t.failed != 0;
 }

@@ -25,6 +25,8 @@ $(VENV)/.installed: requirements.txt
 venv: $(VENV)/.installed
 
 # The win64 DLLs (cross-compiled with mingw-w64), which the host build packages into each FMU.
+# Without mingw-w64 the FMUs carry the linux64 binary and their sources only (with a note);
+# CI (.ci/run) installs mingw-w64, and there the DLLs are required.
 win64: venv
 	@command -v $(MINGW_CC) >/dev/null 2>&1 || { echo "make: $(MINGW_CC) not found. The FMUs carry"\
 	  "binaries/win64/*.dll cross-compiled with mingw-w64; install it (Debian/Ubuntu, as root):"\
@@ -32,8 +34,14 @@ win64: venv
 	cmake -S . -B $(CMAKE_WIN64) -DCMAKE_TOOLCHAIN_FILE=cmake/mingw-w64.cmake -DVSPHS_PYTHON=$(abspath $(PY)) > /dev/null
 	cmake --build $(CMAKE_WIN64) -j $(JOBS)
 
-fmus: win64
-	cmake -S . -B $(CMAKE_BUILD) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_WIN64_DIR=$(abspath $(CMAKE_WIN64)) > /dev/null
+fmus: venv
+	@if command -v $(MINGW_CC) >/dev/null 2>&1; then \
+	  $(MAKE) --no-print-directory win64 && win64_dir=$(abspath $(CMAKE_WIN64)); \
+	else \
+	  echo "note: $(MINGW_CC) not found: building the FMUs without binaries/win64" \
+	    "(apt-get install gcc-mingw-w64-x86-64 adds them)"; win64_dir=; \
+	fi; \
+	cmake -S . -B $(CMAKE_BUILD) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_WIN64_DIR=$$win64_dir > /dev/null && \
 	cmake --build $(CMAKE_BUILD) -j $(JOBS)
 
 test: fmus

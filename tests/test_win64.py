@@ -36,6 +36,17 @@ def _cs_functions() -> set[str]:
     return declared - _ME_ONLY
 
 
+@pytest.fixture(scope="module", autouse=True)
+def built_with_mingw(fmu_dir):
+    """`make fmus` builds the DLLs when mingw-w64 is installed; CI installs it and requires them,
+    elsewhere FMUs built without it skip these tests (and say why)."""
+    with zipfile.ZipFile(fmu_dir / "vsphs_plant.fmu") as zf:
+        has_dll = any(n.startswith("binaries/win64/") for n in zf.namelist())
+    if not has_dll and not os.environ.get("CI"):
+        pytest.skip("FMUs built without mingw-w64 (no binaries/win64): "
+                    "apt-get install gcc-mingw-w64-x86-64, then make fmus")
+
+
 @pytest.fixture(scope="module")
 def dlls(fmu_dir):
     out = {}

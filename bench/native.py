@@ -34,7 +34,8 @@ def _run(cmd: Sequence[str]) -> None:
 def _model_object(model: str, work: Path) -> Path:
     src_dir = REPO / "fmu" / model
     sources = sorted(p for p in src_dir.glob("*.c") if p.name != "model.c")
-    sources += [REPO / "fmu" / "common" / "vartable.c", REPO / "bench" / "native" / f"{model}_np.c"]
+    sources += [REPO / "fmu" / "common" / "vartable.c", REPO / "fmu" / "common" / "checks.c",
+                REPO / "bench" / "native" / f"{model}_np.c"]
     includes = [f"-I{src_dir}", f"-I{REPO / 'fmu' / 'common'}", f"-I{REPO / 'bench' / 'native'}"]
     objects = []
     for src in sources:

@@ -37,7 +37,8 @@ def test_c_core_checks_pass(program, tmp_path):
     cmd = ["gcc", *flags, f"-I{REPO / 'fmu' / 'common'}", f"-I{REPO / 'fmu' / model}",
            f"-I{fmi2_headers()}", str(REPO / "tests" / "c" / f"{program}.c"),
            *[str(REPO / "fmu" / model / s) for s in sources],
-           str(REPO / "fmu" / "common" / "vartable.c"), "-lm", "-o", str(exe)]
+           str(REPO / "fmu" / "common" / "vartable.c"), str(REPO / "fmu" / "common" / "checks.c"),
+           "-lm", "-o", str(exe)]
     subprocess.run(cmd, check=True)
     env = {**os.environ, "VSPHS_NO_TIMING": "1", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
            "ASAN_OPTIONS": "abort_on_error=1:halt_on_error=1"}

@@ -1,20 +1,9 @@
 #include "controller.h"
 
 #include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
 
+#include "checks.h"
 #include "nominal.h"
-
-static int report(char *msg, size_t len, const char *fmt, ...) {
-    if (msg != NULL && len > 0) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(msg, len, fmt, ap);
-        va_end(ap);
-    }
-    return 1;
-}
 
 void controller_reset(ControllerState *s) {
     *s = (ControllerState){0};
@@ -22,27 +11,23 @@ void controller_reset(ControllerState *s) {
 
 /* ---- parameter checks ---- */
 
-static int check_finite(const char *name, double x, char *msg, size_t len) {
-    return isfinite(x) ? 0 : report(msg, len, "%s = %.16g: expected a finite number", name, x);
-}
-
 static int check_positive(const char *name, double x, char *msg, size_t len) {
     return isfinite(x) && x > 0.0
                ? 0
-               : report(msg, len, "%s = %.16g: expected a finite number > 0", name, x);
+               : check_report(msg, len, "%s = %.16g: expected a finite number > 0", name, x);
 }
 
 static int check_nonnegative(const char *name, double x, char *msg, size_t len) {
     return isfinite(x) && x >= 0.0
                ? 0
-               : report(msg, len, "%s = %.16g: expected a finite number >= 0", name, x);
+               : check_report(msg, len, "%s = %.16g: expected a finite number >= 0", name, x);
 }
 
 /* A forward-Euler filter needs tau >= Ts (SPEC 2.4). */
 static int check_filter(const char *name, double tau, double Ts, char *msg, size_t len) {
     return isfinite(tau) && tau >= Ts
                ? 0
-               : report(msg, len, "%s = %.16g: expected a finite number >= Ts = %.16g", name,
+               : check_report(msg, len, "%s = %.16g: expected a finite number >= Ts = %.16g", name,
                         tau, Ts);
 }
 
@@ -51,7 +36,7 @@ static int check_euler(const char *name, double w, double Ts, double w_Ts_max, c
                        char *msg, size_t len) {
     return w * Ts < w_Ts_max
                ? 0
-               : report(msg, len,
+               : check_report(msg, len,
                         "%s = %.16g: expected %s*Ts < %g, i.e. %s < %.16g (forward-Euler %s "
                         "stability at Ts = %.16g)",
                         name, w, name, w_Ts_max, name, w_Ts_max / Ts, what, Ts);
@@ -62,7 +47,7 @@ static int check_euler(const char *name, double w, double Ts, double w_Ts_max, c
 static int check_range(const char *name, double x, double lo, double hi, char *msg, size_t len) {
     return x >= lo && x <= hi
                ? 0
-               : report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
+               : check_report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
 }
 
 static int check_bounds(const Vars *v, char *msg, size_t len) {
@@ -91,10 +76,10 @@ static int check_bounds(const Vars *v, char *msg, size_t len) {
 
 static int check_sampling(const Vars *v, char *msg, size_t len) {
     if (v->mode < 1 || v->mode > 3)
-        return report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
+        return check_report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
                       v->mode);
     if (v->observer_substeps < 1 || v->observer_substeps > 1000)
-        return report(msg, len, "observer_substeps = %d: expected 1 to 1000", v->observer_substeps);
+        return check_report(msg, len, "observer_substeps = %d: expected 1 to 1000", v->observer_substeps);
     return check_positive("Ts", v->Ts, msg, len) || check_filter("tau1", v->tau1, v->Ts, msg, len)
            || check_filter("tau2", v->tau2, v->Ts, msg, len)
            || check_positive("u_max", v->u_max, msg, len);
@@ -142,7 +127,7 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
     NominalModel m;
     nominal_init(&m, v);
     if (!nominal_volumes_positive(&m, y)) {
-        report(msg, len,
+        check_report(msg, len,
                "angle_meas = %.16g: expected %.16g < angle_meas < %.16g rad (a nominal chamber "
                "volume is <= 0 outside, g3 undefined)",
                y, -m.V01 / m.D_A, m.V02 / m.D_A);
@@ -178,7 +163,7 @@ ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, 
     /* the bounds keep e1 and every product of the laws finite (NaN fails them too) */
     if (!(fabs(y) <= CONTROLLER_MAX_ANGLE && fabs(x1d) <= CONTROLLER_MAX_ANGLE &&
           fabs(dx1d) <= CONTROLLER_MAX_SPEED)) {
-        report(msg, len,
+        check_report(msg, len,
                "angle_meas = %.16g, angle_ref = %.16g, angle_ref_der = %.16g: expected finite "
                "numbers, |angles| <= %g rad, |angle_ref_der| <= %g rad/s",
                y, x1d, dx1d, CONTROLLER_MAX_ANGLE, CONTROLLER_MAX_SPEED);
@@ -194,11 +179,11 @@ ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, 
     } else if (v->mode == 3) {
         u = pid_law(&n.pid, v, first, y, x1d, dx1d);
     } else {
-        report(msg, len, "mode = %d: expected 1, 2 or 3", v->mode);
+        check_report(msg, len, "mode = %d: expected 1, 2 or 3", v->mode);
         return CONTROLLER_BAD_INPUT;
     }
     if (isnan(u) || !outputs_finite(&n.out)) {
-        report(msg, len,
+        check_report(msg, len,
                "pump_speed_cmd = %.16g, x2_hat = %.16g, x3_hat = %.16g, xe1_hat = %.16g, "
                "xe2_hat = %.16g at sample %llu: expected finite numbers (controller diverged)",
                u, n.out.x2_hat, n.out.x3_hat, n.out.xe1_hat, n.out.xe2_hat,

@@ -1,8 +1,8 @@
 #include "trajectory.h"
 
 #include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
+
+#include "checks.h"
 
 static void set(double out[3], double x, double dx, double d2x) {
     out[0] = x;
@@ -75,27 +75,13 @@ void trajectory_eval(const Vars *v, double t, double out[3]) {
     }
 }
 
-static int report(char *msg, size_t len, const char *fmt, ...) {
-    if (msg != NULL && len > 0) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(msg, len, fmt, ap);
-        va_end(ap);
-    }
-    return 1;
-}
-
-static int check_finite(const char *name, double x, char *msg, size_t len) {
-    return isfinite(x) ? 0 : report(msg, len, "%s = %.16g: expected a finite number", name, x);
-}
-
 static int check_positive(const char *name, double x, int shape, char *msg, size_t len) {
     return x > 0.0 ? 0
-                   : report(msg, len, "%s = %.16g: expected > 0 for shape %d", name, x, shape);
+                   : check_report(msg, len, "%s = %.16g: expected > 0 for shape %d", name, x, shape);
 }
 
 static int check_nonnegative(const char *name, double x, char *msg, size_t len) {
-    return x >= 0.0 ? 0 : report(msg, len, "%s = %.16g: expected >= 0", name, x);
+    return x >= 0.0 ? 0 : check_report(msg, len, "%s = %.16g: expected >= 0", name, x);
 }
 
 /* Bounds that keep every output finite: |A|*omega^2, |A|/t_rise^2, |A|/duration^2 and the
@@ -103,7 +89,7 @@ static int check_nonnegative(const char *name, double x, char *msg, size_t len) 
 static int check_range(const char *name, double x, double lo, double hi, char *msg, size_t len) {
     return x >= lo && x <= hi
                ? 0
-               : report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
+               : check_report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
 }
 
 static int check_bounds(const Vars *v, char *msg, size_t len) {
@@ -119,7 +105,7 @@ static int check_bounds(const Vars *v, char *msg, size_t len) {
 int trajectory_check_params(const Vars *v, char *msg, size_t len) {
     const int s = v->shape;
     if (s < 1 || s > 5)
-        return report(msg, len,
+        return check_report(msg, len,
                       "shape = %d: expected 1 (paper), 2 (smooth step), 3 (ramp), 4 (sine) or "
                       "5 (chirp)",
                       s);

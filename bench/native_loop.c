@@ -21,28 +21,7 @@
 #include <string.h>
 #include <time.h>
 
-/* bench/native/plant_np.c */
-void *np_plant_new(void);
-void np_plant_free(void *p);
-int np_plant_set(void *p, const char *name, double value);
-const double *np_plant_real(void *p, const char *name);
-int np_plant_init(void *p, char *msg, size_t len);
-int np_plant_step(void *p, double pump_speed_cmd, double h, char *msg, size_t len);
-/* bench/native/controller_np.c */
-void *np_controller_new(void);
-void np_controller_free(void *c);
-int np_controller_set(void *c, const char *name, double value);
-const double *np_controller_real(void *c, const char *name);
-int np_controller_init(void *c, double t0, char *msg, size_t len);
-int np_controller_step(void *c, double y, double x1d, double dx1d, double t, double h,
-                       char *msg, size_t len);
-/* bench/native/reference_np.c */
-void *np_reference_new(void);
-void np_reference_free(void *r);
-int np_reference_set(void *r, const char *name, double value);
-const double *np_reference_real(void *r, const char *name);
-int np_reference_init(void *r, double t0, char *msg, size_t len);
-void np_reference_step(void *r, double t, double h);
+#include "native/np_models.h"
 
 typedef struct Loop {
     void *plant, *ctl, *ref;
@@ -117,13 +96,6 @@ static void record(const Loop *L, double *row) {
 }
 
 /* Communication point k, as vsphs.master.communication_points. */
-static double point(double t0, double h, long k) {
-    const double t0_ns = round(t0 * 1e9), h_ns = round(h * 1e9);
-    if (h_ns > 0 && fabs(h_ns - h * 1e9) <= 1e-3 && fabs(t0_ns - t0 * 1e9) <= 1e-3)
-        return (t0_ns + (double)k * h_ns) / 1e9;
-    return t0 + (double)k * h;
-}
-
 /* One run; returns its wall time.  rows: (n + 1)*3 doubles. */
 static double run(Loop *L, double t0, double h, long n, int jacobi, double *rows) {
     char msg[512];
@@ -131,7 +103,7 @@ static double run(Loop *L, double t0, double h, long n, int jacobi, double *rows
     initialize(L, t0);
     record(L, rows);
     for (long k = 0; k < n; k++) {
-        const double t = point(t0, h, k), hk = point(t0, h, k + 1) - t;
+        const double t = np_point(t0, h, k), hk = np_point(t0, h, k + 1) - t;
         const double u_held = *L->cmd; /* Jacobi: the plant steps on the command of t_k */
         if (np_controller_step(L->ctl, *L->angle_meas, *L->x1d, *L->dx1d, t, hk, msg, sizeof msg)) {
             fprintf(stderr, "native_loop: controller at t = %.17g: %s\n", t, msg);

@@ -15,20 +15,7 @@
 #include <string.h>
 #include <time.h>
 
-void *np_plant_new(void);
-void np_plant_free(void *p);
-int np_plant_set(void *p, const char *name, double value);
-const double *np_plant_real(void *p, const char *name);
-int np_plant_init(void *p, char *msg, size_t len);
-int np_plant_step(void *p, double pump_speed_cmd, double h, char *msg, size_t len);
-long np_plant_internal_steps(void *p);
-
-/* Communication point k from t0 = 0, as vsphs.master.communication_points. */
-static double point(double h, long k) {
-    const double h_ns = round(h * 1e9);
-    if (h_ns > 0 && fabs(h_ns - h * 1e9) <= 1e-3) return ((double)k * h_ns) / 1e9;
-    return (double)k * h;
-}
+#include "native/np_models.h"
 
 static double now(void) {
     struct timespec ts;
@@ -93,7 +80,7 @@ int main(int argc, char **argv) {
         if (np_plant_init(p, msg, sizeof msg)) die("plant", msg);
         for (int j = 0; j < 4; j++) rows[j] = *x[j];
         for (long k = 0; k < n; k++) {
-            const double hk = point(h, k + 1) - point(h, k);
+            const double hk = np_point(0.0, h, k + 1) - np_point(0.0, h, k);
             if (np_plant_step(p, u[k], hk, msg, sizeof msg)) die("plant step", msg);
             for (int j = 0; j < 4; j++) rows[4 * (k + 1) + j] = *x[j];
         }

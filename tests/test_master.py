@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ from fmpy.util import read_csv
 
 from conftest import SCENARIOS, shortened
 from vsphs import SimulationError, System, load_scenario, metrics_of
+from vsphs.engine import Event
 
 CONTROLLERS = ("deso", "seso", "pid")
 CASES = ("case1_slow", "case2_fast")
@@ -221,17 +223,17 @@ def test_event_changes_input_at_its_time(tmp_path, fmu_dir):
     assert with_event["plant.p1"][k + 1] != without["plant.p1"][k + 1]
 
 
-@pytest.mark.parametrize("setting, fragment", [
-    ('"plant.load_mass" = -1.0', "load_mass"),
-    ('"plant.tau_ext" = nan', "tau_ext"),
+@pytest.mark.parametrize("variable, value, fragment", [
+    ("plant.load_mass", -1.0, "load_mass"),
+    ("plant.tau_ext", math.nan, "tau_ext"),
 ])
-def test_fmu_error_mid_run(tmp_path, fmu_dir, setting, fragment):
+def test_fmu_error_mid_run(tmp_path, fmu_dir, variable, value, fragment):
     """An FMU that rejects a value mid-run stops the run with SimulationError naming the FMU,
-    the time and its log message; the rows up to that time are kept and written."""
+    the time and its log message; the rows up to that time are kept and written. (The
+    scenario loader refuses such values already; the event is built in code to reach the FMU.)"""
     path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 2.0, (1.0, 2.0))
-    path.write_text(path.read_text().replace(
-        "[metrics]", f"[[events]]\ntime = 0.5\nset = {{ {setting} }}\n\n[metrics]"))
     sc = load_scenario(path, controller="deso", fmu_dir=fmu_dir)
+    sc = dataclasses.replace(sc, events=[Event(0.5, variable, value)])
     csv = tmp_path / "partial.csv"
     with System(sc) as system:
         for _ in range(2):                       # the system can be reset after an error

@@ -9,8 +9,10 @@ from typing import Any
 import numpy as np
 
 from .results import Result
+from .study import DEFAULT_ENERGY, DEFAULT_ERROR
 
-__all__ = ["Metrics", "tracking_error", "compute_metrics", "metrics_of"]
+__all__ = ["Metrics", "NoMetrics", "tracking_error", "compute_metrics", "metrics_of",
+           "has_metrics"]
 
 _DEG = 180.0 / math.pi
 
@@ -51,17 +53,40 @@ def compute_metrics(time: np.ndarray, error_deg: np.ndarray, window: tuple[float
                    window=(float(a), float(b)), energy=energy, completed=completed)
 
 
+class NoMetrics(KeyError):
+    """The result lacks the signals the paper's metrics need."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else "no metrics"
+
+
+def _error_pair(result: Result) -> tuple[str, str] | None:
+    pair = result.metric_error or DEFAULT_ERROR
+    return pair if all(c in result for c in pair) else None
+
+
+def has_metrics(result: Result) -> bool:
+    """Whether the paper's metrics apply: the result has its error pair's signals."""
+    return _error_pair(result) is not None
+
+
 def metrics_of(result: Result) -> Metrics:
     """The scenario's metrics for a result: its [metrics] error pair over its metric_window
-    (default ``reference.angle_ref`` - ``plant.angle``), energy = last ``metrics.energy``."""
-    ref, act = result.metric_error or ("reference.angle_ref", "plant.angle")
-    for col in (ref, act):
-        if col not in result:
-            raise KeyError(f"the result of {result.scenario} has no column {col!r}")
+    (default ``reference.angle_ref`` - ``plant.angle``), energy = last ``metrics.energy``.
+    Raises NoMetrics when the result lacks those signals."""
+    pair = _error_pair(result)
+    if pair is None:
+        wanted = result.metric_error or DEFAULT_ERROR
+        missing = [c for c in wanted if c not in result]
+        raise NoMetrics(f"the result of {result.scenario} has no column"
+                        f" {', '.join(repr(c) for c in missing)}: the tracking metrics need"
+                        " [metrics] error = [\"fmu.reference\", \"fmu.actual\"] naming"
+                        " recorded signals")
+    ref, act = pair
     window = result.metric_window or (result.start_time, result.stop_time)
     energy_col = result.metric_energy
-    if energy_col is None and "plant.pump_energy" in result:
-        energy_col = "plant.pump_energy"
+    if energy_col is None and DEFAULT_ENERGY in result:
+        energy_col = DEFAULT_ENERGY
     energy = None
     if energy_col is not None and energy_col in result and len(result.data):
         energy = float(result[energy_col][-1])

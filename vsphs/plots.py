@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .results import Result
-from .scenario import CONTROLLERS
+from .study import CONTROLLERS
 
 __all__ = ["plot_results", "true_x3"]
 

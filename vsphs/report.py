@@ -8,7 +8,7 @@ from typing import Any, Sequence
 
 from .metrics import Metrics, metrics_of
 from .results import Result
-from .scenario import CONTROLLERS, controller_name
+from .study import CONTROLLERS, controller_name
 
 __all__ = ["PAPER_RIG", "Comparison", "Row", "compare_results", "format_text",
            "format_markdown", "to_json"]

@@ -34,6 +34,14 @@ class Result:
     completed: bool = True
     error: str | None = None
     wall_time: float = 0.0
+    #: "completed", "failed" (SimulationError), "discarded" (an FMU's doStep returned
+    #: Discard: the run stopped cleanly at ``stopped_at``), "terminated" (an FMI 3.0 FMU asked
+    #: to stop), "interrupted" (Ctrl-C)
+    status: str = "completed"
+    stopped_at: float | None = None
+    record_every: int = 1
+    #: FMU messages at warning level and above, one per kind with its count
+    messages: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def time(self) -> np.ndarray:

@@ -22,6 +22,7 @@ Format (all times in seconds, all values in the FMUs' SI units)::
     [fmus.NAME]                         # one table per FMU instance; NAME is the instance name
     fmu = "vsphs_plant.fmu"             # relative to the FMU directory, or absolute
     parameters = { load_mass = 10.0 }   # parameters or input start values, by variable name
+    substeps = 1                        # optional: this FMU makes n equal steps per macro step
 
     [[events]]                          # optional, any number
     time = 15.0
@@ -29,6 +30,7 @@ Format (all times in seconds, all values in the FMUs' SI units)::
 
     [record]                            # optional; default: every output of every FMU
     variables = ["plant.angle", "plant.p1"]
+    every = 1                           # optional: keep every n-th communication point
 
     [metrics]                           # optional
     error = ["reference.angle_ref", "plant.angle"]  # e = first - second, in degrees (SPEC 6)
@@ -45,14 +47,26 @@ Format (all times in seconds, all values in the FMUs' SI units)::
     "plant.beta_e" = { scale = [0.8, 1.2] }       # nominal value times a uniform factor
 
 The FMU directory is, in this order: the ``fmu_dir`` argument (CLI ``--fmu-dir``), the
-environment variable ``VSPHS_FMU_DIR``, ``<repository>/build``.
+environment variable ``VSPHS_FMU_DIR``, ``<repository>/build`` when it has FMUs, else the FMUs
+installed with the package (``vsphs/fmus``).
 
-Without ``order`` the Gauss-Seidel order is implied by the connections: an output of variability
-``discrete`` is a sampled-and-held value valid over the coming step, so its consumer steps after
-its producer; a ``continuous`` output's post-step value belongs to the end of the step, so its
-consumer steps before its producer (it must read the value at the start). A cycle is an error. An
-explicit ``order`` overrides these constraints; those it breaks are listed in
-``Scenario.order_notes``.
+Values are checked against the FMUs' modelDescription.xml: type, finiteness (no nan or inf),
+the declared min/max of the variable or its declared type, and an enumeration's items.
+Events must take effect before the last step begins (an event at stop_time, or inside the last
+step, would never be applied: it is refused). The result must fit in memory: a run whose rows
+times columns exceed ``VSPHS_MAX_RESULT_MB`` (default 1024 MiB) is refused, naming the size and
+the ways out ([record] every, fewer variables).
+
+Without ``order`` the Gauss-Seidel order is implied by the connections (vsphs.engine.ordering):
+an output of variability ``discrete`` is a sampled-and-held value valid over the coming step, so
+its consumer steps after its producer; a ``continuous`` output's post-step value belongs to the
+end of the step, so its consumer steps before its producer (it must read the value at the
+start). A cycle is an error. An explicit ``order`` overrides these constraints; those it breaks
+are listed in ``Scenario.order_notes``.
+
+The generic part of a scenario is the engine's :class:`~vsphs.engine.SystemDescription`; the
+study's parts (controller choice, default step from ``Ts``, [metrics], [sweep]) are defined in
+:mod:`vsphs.study`.
 
 The controller (``controller`` argument of :func:`load_scenario`) sets the Integer parameter
 ``mode`` of the FMU instance named ``controller``: ``deso`` = 1 (DESO-OFRBC), ``seso`` = 2
@@ -71,6 +85,16 @@ from typing import Any, Mapping, Sequence
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+from .engine.description import (Connection, DescriptionError, Event, FmuSpec, SystemDescription,
+                                 Value, check_value, is_supported, kind_of, parse_start)
+from .engine.execution import COUPLINGS, communication_points
+from .engine.manipulators import event_step
+from .engine.ordering import broken_constraints, implied_order
+from .engine.ordering import order_constraints as _constraints
+from .study import (CONTROLLER_INSTANCE, CONTROLLER_PARAMETER, CONTROLLERS, SWEEP_KINDS,
+                    MetricsSpec, SweepParameter, SweepSpec, controller_mode, controller_name,
+                    default_step, finite_pair)
+
 __all__ = [
     "CONTROLLERS",
     "Connection",
@@ -85,170 +109,52 @@ __all__ = [
     "controller_mode",
     "controller_name",
     "default_fmu_dir",
+    "implied_order",
     "load_scenario",
+    "order_constraints",
     "parse_value_for",
 ]
 
-Value = bool | int | float
-
-#: short name -> (mode, long name); SPEC section 2.4
-CONTROLLERS: dict[str, tuple[int, str]] = {
-    "deso": (1, "DESO-OFRBC"),
-    "seso": (2, "SESO-OFRBC"),
-    "pid": (3, "VF-PID"),
-}
-
-COUPLINGS = ("gauss-seidel", "jacobi")
 _SUPPORTED_TYPES = ("Real", "Integer", "Boolean")
+#: default largest result kept in memory [MiB] (environment: VSPHS_MAX_RESULT_MB)
+MAX_RESULT_MB = 1024
 
 
-class ScenarioError(Exception):
+class ScenarioError(DescriptionError):
     """A scenario file that cannot be used; the message names the file and the key."""
 
 
-def controller_mode(choice: str | int) -> int:
-    """Map "deso"/"seso"/"pid" (or 1/2/3, or the long names) to the controller's `mode`."""
-    if isinstance(choice, bool):
-        raise ValueError(f"controller must be one of deso, seso, pid or 1, 2, 3, not {choice!r}")
-    if isinstance(choice, int):
-        if choice in (1, 2, 3):
-            return choice
-    else:
-        key = str(choice).strip().lower()
-        if key in CONTROLLERS:
-            return CONTROLLERS[key][0]
-        for mode, long_name in CONTROLLERS.values():
-            if key in (str(mode), long_name.lower()):
-                return mode
-    raise ValueError(f"controller must be one of deso, seso, pid or 1, 2, 3, not {choice!r}")
-
-
-def controller_name(mode: int, long: bool = False) -> str:
-    """The short (or long) name of a controller mode."""
-    for short, (m, long_name) in CONTROLLERS.items():
-        if m == mode:
-            return long_name if long else short
-    return f"mode{mode}"
+def _has_fmus(folder: Path) -> bool:
+    return folder.is_dir() and any(folder.glob("*.fmu"))
 
 
 def default_fmu_dir() -> Path:
-    """``$VSPHS_FMU_DIR`` if set, else ``<repository>/build``."""
+    """``$VSPHS_FMU_DIR`` if set, else ``<repository>/build`` when it holds FMUs (a checkout),
+    else the FMUs installed with the package (``vsphs/fmus``)."""
     env = os.environ.get("VSPHS_FMU_DIR")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent / "build"
-
-
-@dataclass(frozen=True)
-class Connection:
-    """Output ``src`` of one FMU feeds input ``dst`` of another (names "fmu.variable")."""
-
-    src: str
-    dst: str
-
-    @property
-    def src_fmu(self) -> str:
-        return self.src.split(".", 1)[0]
-
-    @property
-    def dst_fmu(self) -> str:
-        return self.dst.split(".", 1)[0]
-
-
-@dataclass(frozen=True)
-class Event:
-    """At the first communication point t_k >= time, set ``variable`` ("fmu.variable")."""
-
-    time: float
-    variable: str
-    value: Value
-
-
-@dataclass(frozen=True)
-class MetricsSpec:
-    error: tuple[str, str] | None = None
-    energy: str | None = None
-    window: tuple[float, float] = (0.0, 0.0)
-    paper_case: int | None = None
-
-
-@dataclass(frozen=True)
-class SweepParameter:
-    """One sampled parameter: ``kind`` "uniform" (a, b = low, high), "normal" (a, b = mean,
-    standard deviation) or "scale" (nominal times a uniform factor on [a, b])."""
-
-    name: str           # "fmu.variable"
-    kind: str
-    a: float
-    b: float
-    nominal: float      # the scenario's value (or the start value) without sampling
-
-
-@dataclass(frozen=True)
-class SweepSpec:
-    """The [sweep] table: ``samples`` parameter sets drawn with ``seed`` (see vsphs.sweep)."""
-
-    samples: int
-    seed: int
-    parameters: tuple[SweepParameter, ...]
-    controllers: tuple[str, ...] = ("deso", "seso", "pid")
+    build = Path(__file__).resolve().parent.parent / "build"
+    installed = Path(__file__).resolve().parent / "fmus"
+    if not _has_fmus(build) and _has_fmus(installed):
+        return installed
+    return build
 
 
 @dataclass
-class FmuSpec:
-    """One FMU instance of the scenario."""
+class Scenario(SystemDescription):
+    """A validated scenario (see the module docstring for the file format): the engine's
+    system description plus the study's metrics and sweep."""
 
-    name: str
-    path: Path
-    parameters: dict[str, Value]
-    model: ModelDescription = field(repr=False)
-    variables: dict[str, ScalarVariable] = field(repr=False)
-
-    @property
-    def model_identifier(self) -> str:
-        return self.model.coSimulation.modelIdentifier
-
-    def outputs(self) -> list[str]:
-        return [v.name for v in self.model.modelVariables if v.causality == "output"]
-
-    def start_value(self, name: str) -> Value | None:
-        """The scenario's value of a parameter/input, else the modelDescription start value."""
-        if name in self.parameters:
-            return self.parameters[name]
-        var = self.variables.get(name)
-        if var is None or var.start is None:
-            return None
-        return _parse_start(var)
-
-
-@dataclass
-class Scenario:
-    """A validated scenario (see the module docstring for the file format)."""
-
-    path: Path
-    name: str
-    description: str
-    start_time: float
-    stop_time: float
-    step: float
-    n_steps: int
-    coupling: str
-    order: list[str]
-    order_explicit: bool
-    fmus: dict[str, FmuSpec]
-    connections: list[Connection]
-    events: list[Event]
-    record: list[str]
-    metrics: MetricsSpec
-    order_notes: list[str] = field(default_factory=list)
+    metrics: MetricsSpec = field(default_factory=MetricsSpec)
     sweep: SweepSpec | None = None
 
     @property
     def controller_mode(self) -> int | None:
-        ctrl = self.fmus.get("controller")
-        if ctrl is None or "mode" not in ctrl.variables:
+        ctrl = self.fmus.get(CONTROLLER_INSTANCE)
+        if ctrl is None or CONTROLLER_PARAMETER not in ctrl.variables:
             return None
-        mode = ctrl.start_value("mode")
+        mode = ctrl.start_value(CONTROLLER_PARAMETER)
         return int(mode) if mode is not None else None
 
     @property
@@ -257,9 +163,19 @@ class Scenario:
         mode = self.controller_mode
         return None if mode is None else controller_name(mode)
 
-    def variable(self, qualified: str) -> ScalarVariable:
-        fmu, name = qualified.split(".", 1)
-        return self.fmus[fmu].variables[name]
+
+def order_constraints(fmus: Mapping[str, FmuSpec], connections: Sequence[Connection]
+                      ) -> list[tuple[str, str, str]]:
+    """(first, then, reason) pairs for the Gauss-Seidel order (vsphs.engine.ordering)."""
+    variability = {c.src: fmus[c.src_fmu].variables[c.src.split(".", 1)[1]].variability
+                   for c in connections}
+    return _constraints(variability, [(c.src, c.dst) for c in connections])
+
+
+def parse_value_for(var: ScalarVariable, value: Any) -> Value:
+    """Check a TOML value against a variable (type, finite, declared range, enumeration
+    items); return it converted (Real -> float). Raises ValueError with what was expected."""
+    return check_value(var, value)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -314,45 +230,16 @@ def _as_tuple(types: type | tuple[type, ...]) -> tuple[type, ...]:
     return types if isinstance(types, tuple) else (types,)
 
 
-def _parse_start(var: ScalarVariable) -> Value:
-    if var.type == "Real":
-        return float(var.start)
-    if var.type == "Integer":
-        return int(var.start)
-    if var.type == "Boolean":
-        return var.start.strip().lower() in ("true", "1")
-    raise TypeError(f"unsupported type {var.type}")
-
-
-def parse_value_for(var: ScalarVariable, value: Any) -> Value:
-    """Check a TOML value against a variable's type; return it converted (Real -> float).
-
-    Raises ValueError with what was expected."""
-    if var.type == "Real":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"expected a number (Real), got {type(value).__name__} {value!r}")
-        return float(value)
-    if var.type == "Integer":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"expected an integer (Integer), got {type(value).__name__} {value!r}")
-        return value
-    if var.type == "Boolean":
-        if isinstance(value, bool):
-            return value
-        raise ValueError(f"expected true or false (Boolean), got {type(value).__name__} {value!r}")
-    raise ValueError(f"variables of type {var.type} are not supported")
-
-
 # ---------------------------------------------------------------------------------------------
 # the loader
 
 _TOP_KEYS = ("name", "description", "start_time", "stop_time", "step", "coupling", "order",
              "metric_window", "connections", "fmus", "events", "record", "metrics", "sweep")
 _SWEEP_KEYS = ("samples", "seed", "controllers", "parameters")
-_SWEEP_KINDS = ("uniform", "normal", "scale")
-_FMU_KEYS = ("fmu", "parameters")
+_SWEEP_KINDS = SWEEP_KINDS
+_FMU_KEYS = ("fmu", "parameters", "substeps")
 _EVENT_KEYS = ("time", "set")
-_RECORD_KEYS = ("variables",)
+_RECORD_KEYS = ("variables", "every")
 _METRICS_KEYS = ("error", "energy", "paper_case")
 
 
@@ -398,14 +285,17 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
         fmu_name, var = _split(r, qualified, fmus, "parameters (override)")
         fmus[fmu_name].parameters[var.name] = _check_settable(r, f"override {qualified}", var, value)
     if controller is not None:
-        ctrl = fmus.get("controller")
-        if ctrl is None or "mode" not in ctrl.variables:
-            raise r.fail("fmus.controller", "a controller choice needs an FMU instance named"
-                         " 'controller' with a parameter 'mode'")
+        ctrl = fmus.get(CONTROLLER_INSTANCE)
+        if ctrl is None or CONTROLLER_PARAMETER not in ctrl.variables:
+            raise r.fail(f"fmus.{CONTROLLER_INSTANCE}", "a controller choice needs an FMU"
+                         f" instance named '{CONTROLLER_INSTANCE}' with a parameter"
+                         f" '{CONTROLLER_PARAMETER}'; this scenario has {', '.join(fmus)}")
         try:
-            ctrl.parameters["mode"] = controller_mode(controller)
+            mode = controller_mode(controller)
         except ValueError as exc:
             raise ScenarioError(f"{path}: controller: {exc}") from None
+        ctrl.parameters[CONTROLLER_PARAMETER] = _check_settable(
+            r, f"controller {controller!r}", ctrl.variables[CONTROLLER_PARAMETER], mode)
 
     step = _read_step(r, data, fmus)
     span = stop_time - start_time
@@ -416,16 +306,35 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
 
     connections = _read_connections(r, data, fmus)
     order, explicit, notes = _read_order(r, data, fmus, connections)
-    events = _read_events(r, data, fmus, connections, start_time, stop_time)
+    events = _read_events(r, data, fmus, connections, start_time, stop_time, step, n_steps)
     metrics = _read_metrics(r, data, fmus, start_time, stop_time)
-    record = _read_record(r, data, fmus, metrics)
+    record, every = _read_record(r, data, fmus, metrics)
     sweep = _read_sweep(r, data, fmus, connections)
 
-    return Scenario(path=path, name=name, description=description, start_time=start_time,
-                    stop_time=stop_time, step=step, n_steps=n_steps, coupling=coupling,
-                    order=order, order_explicit=explicit, fmus=fmus, connections=connections,
-                    events=events, record=record, metrics=metrics, order_notes=notes,
-                    sweep=sweep)
+    sc = Scenario(path=path, name=name, description=description, start_time=start_time,
+                  stop_time=stop_time, step=step, n_steps=n_steps, coupling=coupling,
+                  order=order, order_explicit=explicit, fmus=fmus, connections=connections,
+                  events=events, record=record, record_every=every, metrics=metrics,
+                  order_notes=notes, sweep=sweep)
+    _check_memory(r, sc)
+    return sc
+
+
+def _check_memory(r: _Reader, sc: Scenario) -> None:
+    """Refuse, at load, a result that would not fit the memory limit."""
+    try:
+        limit_mb = float(os.environ.get("VSPHS_MAX_RESULT_MB", MAX_RESULT_MB))
+    except ValueError:
+        limit_mb = float(MAX_RESULT_MB)
+    rows, cols = sc.recorded_rows, len(sc.record) + 1
+    size = rows * cols * 8
+    if size > limit_mb * 2**20:
+        need = math.ceil(size / (limit_mb * 2**20)) * sc.record_every
+        raise r.fail("stop_time", f"the result would take {size / 2**30:.3g} GiB in memory"
+                     f" ({rows} rows x {cols} columns of 8 bytes), more than the limit of"
+                     f" {limit_mb:g} MiB (VSPHS_MAX_RESULT_MB). Record every n-th point"
+                     f" ([record] every = {need} or more), fewer variables ([record] variables),"
+                     " or a shorter run")
 
 
 def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, FmuSpec]:
@@ -457,9 +366,12 @@ def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, Fmu
         model = models[fmu_path]
         if model.coSimulation is None:
             raise r.fail(f"{where}.fmu", f"{fmu_path} is not a co-simulation FMU")
-        if not model.fmiVersion.startswith("2."):
-            raise r.fail(f"{where}.fmu", f"expected an FMI 2.0 FMU, {fmu_path} is"
+        if not model.fmiVersion.startswith(("2.", "3.")):
+            raise r.fail(f"{where}.fmu", f"expected an FMI 2.0 or 3.0 FMU, {fmu_path} is"
                          f" FMI {model.fmiVersion}")
+        substeps = r.get(spec, "substeps", int, where, "an integer >= 1", default=1)
+        if substeps < 1:
+            raise r.fail(f"{where}.substeps", f"expected an integer >= 1, got {substeps}")
         variables = {v.name: v for v in model.modelVariables}
         raw = r.get(spec, "parameters", dict, where, "a table of name = value", default={})
         params: dict[str, Value] = {}
@@ -471,7 +383,7 @@ def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, Fmu
                              f" {_names(model, ('parameter', 'input'))}")
             params[pname] = _check_settable(r, key, var, value)
         fmus[inst] = FmuSpec(name=inst, path=fmu_path, parameters=params, model=model,
-                             variables=variables)
+                             variables=variables, substeps=substeps)
     return fmus
 
 
@@ -494,24 +406,9 @@ def _check_settable(r: _Reader, key: str, var: ScalarVariable, value: Any) -> Va
 def _read_step(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec]) -> float:
     step = r.number(data, "step", "")
     if step is None:
-        candidates = {}
-        for f in fmus.values():
-            var = f.variables.get("Ts")
-            if var is not None and var.causality == "parameter" and var.type == "Real":
-                candidates[f.name] = float(f.start_value("Ts"))
-        values = set(candidates.values())
-        if len(values) == 1:
-            step = values.pop()
-        elif len(values) > 1:
-            raise r.fail("step", f"missing, and the FMUs' Ts differ ({candidates}); give step")
-        else:
-            for f in fmus.values():
-                de = f.model.defaultExperiment
-                if de is not None and de.stepSize:
-                    step = float(de.stepSize)
-                    break
+        step, why = default_step(fmus)
         if step is None:
-            raise r.fail("step", "missing; expected the macro step in s (no FMU has a parameter Ts)")
+            raise r.fail("step", why)
     if not step > 0.0:
         raise r.fail("step", f"expected a step > 0, got {step:g}")
     return step
@@ -530,8 +427,9 @@ def _split(r: _Reader, qualified: Any, fmus: dict[str, FmuSpec], key: str
     if var is None:
         raise r.fail(key, f"{qualified}: no variable {var_name!r} in"
                      f" {fmus[fmu_name].path.name}")
-    if var.type not in _SUPPORTED_TYPES:
-        raise r.fail(key, f"{qualified}: type {var.type} is not supported (Real, Integer, Boolean)")
+    if not is_supported(var):
+        raise r.fail(key, f"{qualified}: type {var.type} is not supported (real, integer,"
+                     " enumeration and boolean types are)")
     return fmu_name, var
 
 
@@ -555,9 +453,9 @@ def _read_connections(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec]
             raise r.fail(label, f"{item[1]} is an {dst.causality}; expected an input to connect to")
         if src_fmu == dst_fmu:
             raise r.fail(label, "connects an FMU to itself; expected two different FMUs")
-        if src.type != dst.type:
+        if kind_of(src) != kind_of(dst):
             raise r.fail(label, f"types differ: {src.type} -> {dst.type}")
-        if src.type == "Real" and src.unit and dst.unit and src.unit != dst.unit:
+        if kind_of(src) == "real" and src.unit and dst.unit and src.unit != dst.unit:
             raise r.fail(label, f"units differ: {src.unit} -> {dst.unit}")
         if item[1] in fed:
             raise r.fail(label, f"input {item[1]} is already connected from {fed[item[1]]};"
@@ -565,49 +463,6 @@ def _read_connections(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec]
         fed[item[1]] = item[0]
         connections.append(Connection(item[0], item[1]))
     return connections
-
-
-def order_constraints(fmus: Mapping[str, FmuSpec], connections: Sequence[Connection]
-                      ) -> list[tuple[str, str, str]]:
-    """(first, then, reason) pairs for the Gauss-Seidel order (see the module docstring)."""
-    out = []
-    for c in connections:
-        var = fmus[c.src_fmu].variables[c.src.split(".", 1)[1]]
-        if var.variability == "continuous":
-            out.append((c.dst_fmu, c.src_fmu, f"{c.src} is continuous: {c.dst_fmu} reads it at"
-                        f" the start of the step, before {c.src_fmu} steps"))
-        else:
-            out.append((c.src_fmu, c.dst_fmu, f"{c.src} is {var.variability}: held over the"
-                        f" step, {c.dst_fmu} steps after {c.src_fmu}"))
-    return out
-
-
-def implied_order(names: Sequence[str], constraints: Sequence[tuple[str, str, str]]) -> list[str]:
-    """Topological order; ties broken by the order of ``names``. ValueError on a cycle."""
-    after: dict[str, set[str]] = {n: set() for n in names}
-    indegree = {n: 0 for n in names}
-    for first, then, _ in constraints:
-        if then not in after[first]:
-            after[first].add(then)
-            indegree[then] += 1
-    order: list[str] = []
-    ready = [n for n in names if indegree[n] == 0]
-    while ready:
-        n = ready.pop(0)
-        order.append(n)
-        for m in names:
-            if m in after[n]:
-                indegree[m] -= 1
-                if indegree[m] == 0:
-                    ready.append(m)
-        ready.sort(key=list(names).index)
-    if len(order) < len(names):
-        stuck = [n for n in names if n not in order]
-        reasons = [reason for first, then, reason in constraints
-                   if first in stuck and then in stuck]
-        raise ValueError(f"the connections imply a cycle among {', '.join(stuck)}: "
-                         + "; ".join(reasons))
-    return order
 
 
 def _read_order(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
@@ -626,14 +481,12 @@ def _read_order(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
             raise r.fail("order", f"unknown FMU {item!r}; expected names from {', '.join(names)}")
     if len(set(raw)) != len(raw) or set(raw) != set(names):
         raise r.fail("order", f"expected each of {', '.join(names)} exactly once, got {raw}")
-    pos = {n: i for i, n in enumerate(raw)}
-    notes = [f"order overrides: {reason}" for first, then, reason in constraints
-             if pos[first] > pos[then]]
-    return list(raw), True, notes
+    return list(raw), True, broken_constraints(raw, constraints)
 
 
 def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
-                 connections: list[Connection], t0: float, t1: float) -> list[Event]:
+                 connections: list[Connection], t0: float, t1: float, step: float,
+                 n_steps: int) -> list[Event]:
     raw = r.get(data, "events", list, "", "an array of tables ([[events]])", default=[])
     connected = {c.dst for c in connections}
     events: list[Event] = []
@@ -645,6 +498,12 @@ def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
         time = r.number(ev, "time", where, required=True)
         if not t0 <= time <= t1:
             raise r.fail(f"{where}.time", f"expected a time in [{t0:g}, {t1:g}], got {time:g}")
+        if event_step(time, t0, step) >= n_steps:
+            last = float(communication_points(t0, step, n_steps)[n_steps - 1])
+            raise r.fail(f"{where}.time", f"an event at t = {time:g} s would never be applied:"
+                         " events take effect at the first communication point at or after"
+                         " their time, before the FMUs step from it, and the last step begins"
+                         f" at t = {last:.9g} s; expected a time <= {last:.9g} s")
         sets = r.get(ev, "set", dict, where, "a table of \"fmu.variable\" = value", required=True)
         if not sets:
             raise r.fail(f"{where}.set", "expected at least one \"fmu.variable\" = value")
@@ -699,7 +558,7 @@ def _read_metrics(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
 
 
 def _read_record(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
-                 metrics: MetricsSpec) -> list[str]:
+                 metrics: MetricsSpec) -> tuple[list[str], int]:
     table = r.get(data, "record", dict, "", "a table", default={})
     r.check_keys(table, _RECORD_KEYS, "record")
     raw = r.get(table, "variables", list, "record", "a list of \"fmu.variable\"", default=None)
@@ -715,7 +574,10 @@ def _read_record(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
     for needed in (*(metrics.error or ()), *((metrics.energy,) if metrics.energy else ())):
         if needed not in names:
             names.append(needed)
-    return names
+    every = r.get(table, "every", int, "record", "an integer >= 1", default=1)
+    if every < 1:
+        raise r.fail("record.every", f"expected an integer >= 1, got {every}")
+    return names, every
 
 
 def _read_sweep(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],

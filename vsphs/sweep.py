@@ -48,7 +48,8 @@ import numpy as np
 
 from .master import SimulationError, System
 from .metrics import metrics_of
-from .scenario import CONTROLLERS, Scenario, SweepParameter, SweepSpec, controller_mode
+from .scenario import Scenario
+from .study import CONTROLLERS, SweepParameter, SweepSpec, controller_mode
 
 __all__ = ["METRICS", "PERCENTILES", "SweepResult", "draw_samples", "run_sweep", "same_rows"]
 

@@ -1,0 +1,435 @@
+"""The execution: a system's FMU units, an algorithm, observers and manipulators wired into
+one run; and :class:`Simulator`, which extracts and instantiates a system's FMUs once and runs
+it repeatedly (fmi2Reset/fmi3Reset between runs).
+
+One run: reset (or instantiate), initialize (:meth:`Algorithm.initialize`), record row 0, then
+advance in chunks from t_0 to t_n. A chunk ends at the next timed event, the next progress
+update or the end of the run; :meth:`Execution.advance` steps a chunk (the Python reference
+implementation; a compiled kernel can take its place for the fast path, doing the same work
+on the same arrays).
+
+Failures: an FMI call that returns Error or Fatal (or any status above Warning outside doStep),
+or a real output that is not finite, stops the run with :class:`SimulationError`, which names
+the FMU, the time, the function, the status and the FMU's last log message, and carries the
+rows recorded so far. A doStep that returns Discard (FMI: the FMU cannot complete this step)
+stops the run cleanly instead: every FMU is terminated, the result holds the rows up to the
+last communication point all FMUs reached, ``completed`` is False and ``status`` is
+"discarded", with the FMU's last successful time in ``stopped_at``. An FMI 3.0 FMU that asks
+to terminate (fmi3DoStep's terminateSimulation) ends the run the same way with status
+"terminated".
+"""
+
+from __future__ import annotations
+
+import shutil
+import time as _time
+from ctypes import c_double, c_int
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import fmpy
+
+from ..results import Result
+from .algorithms import ALGORITHMS, Algorithm
+from .description import (DescriptionError, FmuSpec, SystemDescription, Value, check_value,
+                          is_supported)
+from .fmu import (DISCARD, WARNING, Failure, FmuUnit, LogBook, bus_ctype, log_callbacks,
+                  status_label)
+from .manipulators import TimedEvents
+from .observers import FiniteCheck, ProgressBar, Recorder
+
+__all__ = ["COUPLINGS", "Execution", "Plan", "SimulationError", "Simulator",
+           "communication_points", "simulate"]
+
+COUPLINGS = tuple(ALGORITHMS)
+
+
+class SimulationError(Exception):
+    """An FMU failed during a run. ``result`` holds the rows recorded before the failure."""
+
+    def __init__(self, fmu: str, time: float, status: str, function: str,
+                 log_message: str | None, result: Result | None = None):
+        self.fmu = fmu
+        self.time = time
+        self.status = status
+        self.function = function
+        self.log_message = log_message
+        self.result = result
+        msg = f"FMU '{fmu}': {function} returned {status} at t = {time:.9g} s"
+        if log_message:
+            msg += f": {log_message}"
+        super().__init__(msg)
+
+
+def communication_points(t0: float, h: float, n: int) -> np.ndarray:
+    """t_0 .. t_n: the doubles nearest to the exact times ``t0 + k*h``.
+
+    When t0 and h are whole numbers of nanoseconds (1e-3 s is), t_k = (t0_ns + k*h_ns)/1e9,
+    one correctly rounded division of exact integers: the grid OSP libcosim steps on (its
+    times are integer nanoseconds), so that the same FMUs give bit-identical results in both.
+    Otherwise t_k = t0 + k*h. Either way the engine steps ``doStep(t_k, t_{k+1} - t_k)``,
+    whose end is exactly the next communication point; ``t_k + h`` with a constant h would
+    drift from ``t0 + (k+1)*h`` by an ulp, which a closed loop amplifies."""
+    t0_ns, h_ns = round(t0 * 1e9), round(h * 1e9)
+    whole = (h_ns > 0 and abs(h_ns - h * 1e9) <= 1e-3 and abs(t0_ns - t0 * 1e9) <= 1e-3
+             and abs(t0_ns) + n * h_ns < 2**53)
+    if whole:
+        return (t0_ns + np.arange(n + 1, dtype=np.int64) * h_ns) / 1e9
+    return t0 + np.arange(n + 1, dtype=np.float64) * h
+
+
+# ---------------------------------------------------------------------------------------------
+# the plan: buses, links, what is recorded
+
+
+class Plan:
+    """Which outputs are read (one bus per ctype, FMU after FMU), which inputs are set from
+    where, and which bus positions make which result columns."""
+
+    def __init__(self, desc: SystemDescription, units: Mapping[str, FmuUnit]):
+        fetch: dict[str, list[str]] = {n: [] for n in desc.fmus}
+        inputs: dict[str, list[str]] = {n: [] for n in desc.fmus}
+        for c in desc.connections:
+            sv = c.src.split(".", 1)[1]
+            dv = c.dst.split(".", 1)[1]
+            if sv not in fetch[c.src_fmu]:
+                fetch[c.src_fmu].append(sv)
+            inputs[c.dst_fmu].append(dv)
+        for q in desc.record:
+            f, v = q.split(".", 1)
+            if v not in fetch[f]:
+                fetch[f].append(v)
+        sizes: dict[type, int] = {c_double: 0}
+        for name, unit in units.items():
+            for _, ctype, sel in unit.by_family(fetch[name]):
+                sizes[ctype] = sizes.get(ctype, 0) + len(sel)
+        self.buses = {t: (t * max(n, 1))() for t, n in sizes.items()}
+        self.bus_arrays = {t: np.ctypeslib.as_array(b)[:sizes[t]] for t, b in self.buses.items()}
+        offsets = {t: 0 for t in sizes}
+        for name, unit in units.items():
+            unit.build_fetch(fetch[name], self.buses, offsets)
+            unit.build_inputs(inputs[name])
+            unit.bind()
+
+        def bus_position(qualified: str) -> tuple[type, int]:
+            fmu, var = qualified.split(".", 1)
+            buf = units[fmu].buffer_of(var)
+            return buf.ctype, buf.offset + buf.index[var]
+
+        sources = {c.dst: c.src for c in desc.connections}
+        for name, unit in units.items():
+            unit.links = []
+            for buf in unit.inputs.values():
+                pos = [bus_position(sources[f"{name}.{v}"]) for v in buf.names]
+                # one link per source bus (an input family may be fed from several ctypes)
+                by_bus: dict[type, tuple[list[int], list[int]]] = {}
+                for i, (ctype, p) in enumerate(pos):
+                    by_bus.setdefault(ctype, ([], []))[0].append(i)
+                    by_bus[ctype][1].append(p)
+                if len(by_bus) == 1:
+                    ctype = next(iter(by_bus))
+                    unit.links.append((buf.array, self.bus_arrays[ctype],
+                                       np.array(by_bus[ctype][1], np.intp)))
+                else:
+                    for ctype, (idx, p) in by_bus.items():
+                        unit.links.append((_View(buf.array, np.array(idx, np.intp)),
+                                           self.bus_arrays[ctype], np.array(p, np.intp)))
+        self.record = list(desc.record)
+        recorded: dict[type, tuple[list[int], list[int]]] = {}
+        for col, q in enumerate(desc.record, start=1):
+            ctype, pos = bus_position(q)
+            recorded.setdefault(ctype, ([], []))[0].append(pos)
+            recorded[ctype][1].append(col)
+        self.record_map = [(self.bus_arrays[t], np.array(pos, np.intp), np.array(cols, np.intp))
+                           for t, (pos, cols) in recorded.items()]
+        self.real_bus = self.bus_arrays[c_double]
+        self.ordered_units = [units[n] for n in desc.order]
+
+
+class _View:
+    """``view[:] = x`` writes x into ``array[index]`` (an input buffer fed from two buses)."""
+
+    def __init__(self, array: np.ndarray, index: np.ndarray):
+        self.array, self.index = array, index
+
+    def __setitem__(self, key: Any, value: Any) -> None:
+        self.array[self.index] = value
+
+
+# ---------------------------------------------------------------------------------------------
+# one run
+
+
+class Execution:
+    """One run of a planned system: algorithm + recorder + finite check + progress + events."""
+
+    def __init__(self, desc: SystemDescription, units: Mapping[str, FmuUnit], plan: Plan,
+                 coupling: str, *, progress: bool | None = None, check_finite: bool = True):
+        self.desc = desc
+        self.units = units
+        self.times = communication_points(desc.start_time, desc.step, desc.n_steps)
+        algorithm = ALGORITHMS[coupling]
+        self.algorithm: Algorithm = algorithm(plan.ordered_units, self.times)
+        self.algorithm._by_definition = list(units.values())
+        self.recorder = Recorder(plan, self.times, desc.record_every)
+        self.step_observers: list[Any] = []
+        self.finite = FiniteCheck(plan, self.times, self.recorder) if check_finite else None
+        if self.finite is not None:
+            self.step_observers.append(self.finite)
+        self.step_observers.append(self.recorder)
+        self.progress = ProgressBar(desc.n_steps, desc.name, progress)
+        self.events = TimedEvents(desc.events, units, desc.start_time, desc.step)
+        self.k = 0          # the last communication point reached
+        self.fmi3_units = [u for u in plan.ordered_units if u.version == 3]
+
+    def initialize(self, values: Mapping[str, Mapping[str, Value]]) -> None:
+        self.algorithm.initialize(values, self.desc.start_time, self.desc.stop_time)
+        for obs in self.step_observers:
+            obs.observe(0)
+
+    def run(self) -> None:
+        n = self.desc.n_steps
+        k = 0
+        try:
+            while k < n:
+                self.events.apply(k, self.times[k])
+                stops = [n] + [s for s in (self.events.next_stop(k), self.progress.next_stop(k))
+                               if s is not None]
+                k1 = min(stops)
+                self.advance(k, k1)
+                k = k1
+                self.progress.update(k)
+        finally:
+            self.progress.close()
+
+    def advance(self, k0: int, k1: int) -> None:
+        """Step from t_{k0} to t_{k1} (no event inside): the per-step work, in Python."""
+        step = self.algorithm.step
+        observers = self.step_observers
+        fmi3 = self.fmi3_units
+        for k in range(k0, k1):
+            step(k)
+            self.k = k + 1
+            for obs in observers:
+                obs.observe(k + 1)
+            if fmi3:
+                for unit in fmi3:
+                    if unit.terminate_requested:
+                        raise Failure(unit, "fmi3DoStep", "terminated", float(self.times[k]))
+
+
+# ---------------------------------------------------------------------------------------------
+# the simulator
+
+
+class Simulator:
+    """The FMUs of a system, extracted and instantiated once, ready to run repeatedly.
+
+    Use as a context manager so that instances are always freed::
+
+        with Simulator(description) as sim:
+            result = sim.run()
+            other = sim.run(parameters={"plant.load_mass": 15.0})
+
+    ``logging_on`` passes loggingOn to the FMUs (their debug categories), ``echo_log`` prints
+    every FMU message as it arrives, ``trace`` (a callable taking a line, e.g. ``print``) logs
+    every FMI call with its arguments and status (slower: the traced path)."""
+
+    def __init__(self, desc: SystemDescription, *, logging_on: bool = False,
+                 echo_log: bool = False, trace: Callable[[str], None] | None = None):
+        self.description = desc
+        self._dirs: dict[Path, str] = {}
+        self.units: dict[str, FmuUnit] = {}
+        try:
+            for spec in desc.fmus.values():
+                if spec.path not in self._dirs:
+                    self._dirs[spec.path] = fmpy.extract(spec.path)
+                unit = FmuUnit(spec, self._dirs[spec.path], logging_on=logging_on,
+                               echo_log=echo_log, trace=trace)
+                self.units[spec.name] = unit
+                unit.instantiate()
+            self.plan = Plan(desc, self.units)
+        except Failure as f:
+            self.close()
+            raise SimulationError(f.unit.name, desc.start_time, f.status, f.function,
+                                  f.detail) from None
+        except BaseException:
+            self.close()
+            raise
+
+    # compatibility with the former vsphs.System
+    @property
+    def scenario(self) -> SystemDescription:
+        return self.description
+
+    def __enter__(self) -> "Simulator":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def close(self) -> None:
+        for unit in self.units.values():
+            unit.free()
+        self.units = {}
+        for d in self._dirs.values():
+            shutil.rmtree(d, ignore_errors=True)
+        self._dirs = {}
+
+    def __del__(self) -> None:  # last resort; close() is the way
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def log_summary(self, min_status: int = WARNING) -> list[dict[str, Any]]:
+        """The FMU messages of the last run at or above ``min_status``, one per kind."""
+        return [e for u in self.units.values() for e in u.log.summary(min_status)]
+
+    # --- running
+    def run(self, *, parameters: Mapping[str, Any] | None = None, coupling: str | None = None,
+            progress: bool | None = None, csv: str | Path | None = None,
+            check_finite: bool = True) -> Result:
+        """One run from start_time to stop_time.
+
+        ``parameters`` ({"plant.load_mass": 12.0}) override the system's for this run only;
+        ``coupling`` overrides the system's; ``progress`` None = a bar on long runs in a
+        terminal; ``csv`` writes the result (also a partial one on failure); ``check_finite``
+        stops the run when a real variable read from an FMU is NaN or infinite.
+        Raises SimulationError, whose ``result`` holds the rows recorded before the failure."""
+        desc = self.description
+        coupling = (coupling or desc.coupling).lower()
+        if coupling not in COUPLINGS:
+            raise ValueError(f"coupling must be one of {', '.join(COUPLINGS)}, not {coupling!r}")
+        explicit, values = self._parameters(parameters or {})
+        ex = Execution(desc, self.units, self.plan, coupling, progress=progress,
+                       check_finite=check_finite)
+        result = self.new_result(ex, coupling, values)
+        wall = _time.perf_counter()
+        log_callbacks(None)  # reclaim fmpy's logger proxy for this run
+        try:
+            self._reset_units()
+            ex.initialize(explicit)
+            try:
+                ex.run()
+            except Failure as f:
+                if f.status not in ("discard", "terminated") or not f.function.endswith("DoStep"):
+                    raise
+                self._stop_cleanly(ex, f, result)
+            else:
+                for unit in self.units.values():
+                    unit.terminate(desc.stop_time)
+        except Failure as f:
+            err = self._fail(f, ex, result, wall)
+            if csv is not None:
+                err.result.write(csv)
+            raise err from None
+        result.data = ex.recorder.result_data()
+        result.wall_time = _time.perf_counter() - wall
+        result.messages = self.log_summary()
+        if csv is not None:
+            result.write(csv)
+        return result
+
+    def new_result(self, ex: Execution, coupling: str, values: dict[str, dict[str, Value]]
+                   ) -> Result:
+        """The result's metadata (a study layer adds its own in a subclass)."""
+        desc = self.description
+        return Result(scenario=desc.name, data=ex.recorder.data, description=desc.description,
+                      coupling=coupling, step=desc.step, start_time=desc.start_time,
+                      stop_time=desc.stop_time, parameters=values,
+                      record_every=desc.record_every)
+
+    def _reset_units(self) -> None:
+        t0 = self.description.start_time
+        for unit in self.units.values():
+            unit.log.clear()
+            if unit.state == "fatal" or unit.slave is None:
+                unit.free()
+                try:
+                    unit.instantiate()
+                except Failure as f:
+                    f.time = t0
+                    raise
+            elif unit.used:
+                unit.reset(t0)
+            unit.used = True
+            unit.bind()
+
+    def _stop_cleanly(self, ex: Execution, f: Failure, result: Result) -> None:
+        """A discarded step: terminate every FMU, keep the rows up to the last communication
+        point every FMU reached."""
+        unit = f.unit
+        t_k = float(ex.times[ex.k])
+        last = unit.last_successful_time(t_k)
+        for u in self.units.values():
+            try:
+                u.terminate(t_k)
+            except Failure:
+                u.state = "error"
+        ex.recorder.force(ex.k, t_k)
+        result.completed = False
+        result.stopped_at = t_k
+        msg = unit.log.last(1)
+        if f.status == "terminated":
+            result.status = "terminated"
+            result.error = (f"FMU '{unit.name}' asked to terminate the simulation at"
+                            f" t = {t_k:.9g} s" + (f": {msg}" if msg else ""))
+        else:
+            result.status = "discarded"
+            result.error = (f"FMU '{unit.name}': {f.function} returned discard at"
+                            f" t = {f.time:.9g} s (its last successful time {last:.9g} s);"
+                            f" the run stopped at t = {t_k:.9g} s" + (f": {msg}" if msg else ""))
+
+    def _fail(self, f: Failure, ex: Execution, result: Result, wall: float) -> SimulationError:
+        unit = f.unit
+        if unit.state != "fatal":
+            unit.state = "error"
+        log = f.detail or unit.log.last(min_status=1)
+        result.data = ex.recorder.result_data()
+        result.completed = False
+        result.status = "failed"
+        result.wall_time = _time.perf_counter() - wall
+        result.messages = self.log_summary()
+        err = SimulationError(unit.name, f.time, f.status, f.function, log, result)
+        result.error = str(err)
+        return err
+
+    def _parameters(self, overrides: Mapping[str, Any]
+                    ) -> tuple[dict[str, dict[str, Value]], dict[str, dict[str, Value]]]:
+        """(the values to set per FMU: the system's, then ``overrides``; every parameter's
+        value for this run, for the result's metadata)."""
+        desc = self.description
+        explicit = {name: dict(spec.parameters) for name, spec in desc.fmus.items()}
+        where = desc.path or desc.name
+        for qualified, value in overrides.items():
+            if not isinstance(qualified, str) or "." not in qualified:
+                raise DescriptionError(f"{where}: run parameter {qualified!r}: expected"
+                                       " \"fmu.variable\"")
+            fmu, name = qualified.split(".", 1)
+            spec = desc.fmus.get(fmu)
+            var = spec.variables.get(name) if spec else None
+            if var is None or var.causality not in ("parameter", "input"):
+                raise DescriptionError(f"{where}: run parameter {qualified}: expected a"
+                                       " parameter or input of one of the system's FMUs")
+            try:
+                explicit[fmu][name] = check_value(var, value)
+            except ValueError as exc:
+                raise DescriptionError(f"{where}: run parameter {qualified}: {exc}") from None
+        values: dict[str, dict[str, Value]] = {}
+        for name, spec in desc.fmus.items():
+            full: dict[str, Value] = {}
+            for var in spec.model.modelVariables:
+                if var.causality == "parameter" and var.start is not None and is_supported(var):
+                    full[var.name] = spec.start_value(var.name)
+            full.update(explicit[name])
+            values[name] = full
+        return explicit, values
+
+
+def simulate(desc: SystemDescription, **run_options: Any) -> Result:
+    """Run a system once (Simulator + run + close)."""
+    with Simulator(desc) as sim:
+        return sim.run(**run_options)

@@ -13,16 +13,34 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
+from .engine.description import DescriptionError
+from .engine.fmu import LEVELS
 from .master import SimulationError, System
-from .metrics import metrics_of
-from .report import compare_results, format_markdown, format_text, to_json
+from .metrics import NoMetrics, has_metrics, metrics_of
+from .report import (CASES_HEADER, compare_results, format_markdown, format_messages,
+                     format_text, run_json, run_summary, to_json)
 from .results import Result, read_result
-from .scenario import CONTROLLERS, Scenario, ScenarioError, controller_mode, controller_name, \
-    load_scenario
+from .scenario import Scenario, ScenarioError, load_scenario
+from .study import (CONTROLLERS, PAPER_CASES, StudyError, controller_mode, controller_name,
+                    needs_controller, parse_controller_list)
 
-REPO = Path(__file__).resolve().parent.parent
-SCENARIO_DIR = REPO / "scenarios"
-PAPER_CASES = ("case1_slow", "case2_fast")
+PACKAGE = Path(__file__).resolve().parent
+REPO = PACKAGE.parent
+
+
+def _scenario_dir() -> Path:
+    """The shipped scenarios: <repo>/scenarios in a checkout, else the installed copy."""
+    checkout = REPO / "scenarios"
+    return checkout if checkout.is_dir() else PACKAGE / "scenarios"
+
+
+def _results_dir() -> Path:
+    """Default output folder: <repo>/results in a checkout, else ./results."""
+    return REPO / "results" if (REPO / "scenarios").is_dir() and (REPO / "Makefile").is_file() \
+        else Path.cwd() / "results"
+
+
+SCENARIO_DIR = _scenario_dir()
 
 
 class _UsageError(Exception):
@@ -34,7 +52,7 @@ def _scenario_path(arg: str) -> Path:
     p = Path(arg)
     if p.exists() or p.suffix:
         return p
-    shipped = SCENARIO_DIR / f"{arg}.toml"
+    shipped = _scenario_dir() / f"{arg}.toml"
     return shipped if shipped.exists() else p
 
 
@@ -57,7 +75,83 @@ def _load(args: argparse.Namespace, path: str | Path, controller: str | None = N
 
 
 def _progress(args: argparse.Namespace) -> bool | None:
-    return args.progress
+    return getattr(args, "progress", None)
+
+
+def _min_level(args: argparse.Namespace) -> int | None:
+    """The lowest FMU message status reported (None: report none)."""
+    if getattr(args, "quiet", False):
+        return None
+    level = getattr(args, "log_level", None) or "warning"
+    return None if level == "none" else LEVELS[level]
+
+
+def _system(args: argparse.Namespace, scenario: Scenario) -> System:
+    """The System with the logging the arguments ask for: --fmi-log traces every FMI call to
+    stderr; --log-level debug/info switches the FMUs' debug logging on."""
+    trace = None
+    if getattr(args, "fmi_log", False):
+        def trace(line: str) -> None:
+            print(f"fmi: {line}", file=sys.stderr)
+    level = _min_level(args)
+    return System(scenario, logging_on=level is not None and level < 1, trace=trace)
+
+
+def _report_messages(args: argparse.Namespace, messages: Sequence[dict[str, Any]],
+                     label: str = "") -> list[dict[str, Any]]:
+    """Print the FMU messages at or above --log-level to stderr (one per kind, with its
+    count); return those reported."""
+    level = _min_level(args)
+    if level is None:
+        return []
+    shown = [m for m in messages if LEVELS.get(m["status"], 0) >= level]
+    for line in format_messages(shown):
+        print(f"vsphs: {label}{line}", file=sys.stderr)
+    return shown
+
+
+def _inputs_of(scenario: Scenario) -> list[Path]:
+    files = [scenario.path] if scenario.path else []
+    files += [spec.path for spec in scenario.fmus.values()]
+    return [Path(f).resolve() for f in files]
+
+
+def _check_output_file(path: str | Path, scenario: Scenario | None, what: str = "--out") -> Path:
+    """Before any simulation: the folder of ``path`` exists (or is created) and is writable,
+    ``path`` is not a folder and not one of the run's inputs (scenario, FMUs)."""
+    path = Path(path)
+    from .results import meta_path
+    if scenario is not None:
+        inputs = _inputs_of(scenario)
+        for candidate in (path, meta_path(path)):
+            if candidate.resolve() in inputs:
+                raise _UsageError(f"{what} {path}: that is one of the run's inputs"
+                                  f" ({candidate}); choose another output file")
+    if path.is_dir():
+        raise _UsageError(f"{what} {path}: is a folder; expected a CSV file name")
+    _check_output_dir(path.parent if str(path.parent) else Path("."), what, path)
+    return path
+
+
+def _check_output_dir(folder: str | Path, what: str = "--out-dir",
+                      shown: str | Path | None = None) -> Path:
+    folder = Path(folder)
+    shown = shown if shown is not None else folder
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _UsageError(f"{what} {shown}: cannot create the folder {folder}:"
+                          f" {exc.strerror or exc}")
+    if not folder.is_dir():
+        raise _UsageError(f"{what} {shown}: {folder} is not a folder")
+    import tempfile
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".vsphs-write-test-"):
+            pass
+    except OSError as exc:
+        raise _UsageError(f"{what} {shown}: the folder {folder} is not writable:"
+                          f" {exc.strerror or exc}")
+    return folder
 
 
 def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: Sequence[str],
@@ -65,18 +159,26 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
     """Run one scenario once per controller on one System (reset between runs)."""
     results: list[Result] = []
     failures: list[SimulationError] = []
-    with System(scenario) as system:
+    with _system(args, scenario) as system:
         for ctrl in controllers:
             csv = csv_dir / f"{ctrl}.csv" if csv_dir is not None else None
             try:
-                results.append(system.run(parameters={"controller.mode": controller_mode(ctrl)},
-                                          coupling=args.coupling, progress=_progress(args),
-                                          csv=csv))
+                res = system.run(parameters={"controller.mode": controller_mode(ctrl)},
+                                 coupling=args.coupling, progress=_progress(args), csv=csv)
+                results.append(res)
+                if not res.completed:
+                    print(f"vsphs: {scenario.name}/{ctrl}: incomplete: {res.error}",
+                          file=sys.stderr)
+                    failures.append(SimulationError(ctrl, res.stopped_at or 0.0, res.status,
+                                                    "run", res.error, res))
             except SimulationError as err:
                 print(f"vsphs: {scenario.name}/{ctrl}: {err}", file=sys.stderr)
                 failures.append(err)
                 if err.result is not None and len(err.result.data):
                     results.append(err.result)
+                res = err.result
+            if res is not None:
+                _report_messages(args, res.messages, f"{ctrl}: ")
     return results, failures
 
 
@@ -86,31 +188,36 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
 
 def cmd_run(args: argparse.Namespace) -> int:
     scenario = _load(args, args.scenario, args.controller)
+    if args.out:
+        _check_output_file(args.out, scenario)
     for note in scenario.order_notes if args.verbose else ():
         print(f"note: {note}", file=sys.stderr)
-    with System(scenario) as system:
-        res = system.run(coupling=args.coupling, progress=_progress(args), csv=args.out)
-    m = metrics_of(res)
+    with _system(args, scenario) as system:
+        try:
+            res = system.run(coupling=args.coupling, progress=_progress(args), csv=args.out)
+        except SimulationError as err:
+            if err.result is not None:
+                _report_messages(args, err.result.messages)
+            raise
+    shown = _report_messages(args, res.messages)
+    res_json_messages = shown
+    m = metrics_of(res) if has_metrics(res) else None
+    out = str(args.out) if args.out else None
     if args.json:
-        print(json.dumps({"scenario": res.scenario, "controller": res.controller,
-                          "coupling": res.coupling, "step": res.step, "steps": len(res.data) - 1,
-                          "wall_time": res.wall_time, "csv": str(args.out) if args.out else None,
-                          **m.as_dict()}, indent=2))
+        payload = run_json(res, m, out)
+        payload["messages"] = res_json_messages
+        print(json.dumps(payload, indent=2))
     else:
-        ctrl = controller_name(controller_mode(res.controller), True) if res.controller else "-"
-        print(f"{res.scenario} [{ctrl}, {res.coupling}, h = {res.step:g} s]:"
-              f" {len(res.data) - 1} steps in {res.wall_time:.2f} s")
-        print(f"  window {m.window[0]:g}-{m.window[1]:g} s: M_e = {m.M_e:.4f} deg,"
-              f" mu_e = {m.mu_e:.4f} deg, sigma_e = {m.sigma_e:.4f} deg"
-              + (f", pump energy = {m.energy:.1f} J" if m.energy is not None else ""))
-        if args.out:
-            print(f"  wrote {args.out}")
-    return 0
+        print(run_summary(res, m, out))
+    return 0 if res.completed else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     scenario = _load(args, args.scenario)
-    csv_dir = Path(args.out_dir) if args.out_dir else None
+    needs_controller(scenario, "compare")
+    csv_dir = _check_output_dir(args.out_dir) if args.out_dir else None
+    if args.plot_dir:
+        _check_output_dir(args.plot_dir, "--plot-dir")
     results, failures = _run_controllers(args, scenario, list(CONTROLLERS), csv_dir)
     if not results:
         return 1
@@ -144,17 +251,15 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_cases(args: argparse.Namespace) -> int:
-    out = Path(args.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _check_output_dir(args.out_dir or _results_dir())
     from .plots import plot_results
-    tables_md = ["# Simulated tracking errors beside the paper's rig figures", "",
-                 "Generated by `python -m vsphs cases`. Table 1 parameters as printed"
-                 " (D_P = 0.1544e-7 m^3/rad, SPEC section 8) unless a scenario says otherwise.",
-                 ""]
+    tables_md = list(CASES_HEADER)
     payload = []
     failed = False
-    for name in args.scenarios or PAPER_CASES:
-        scenario = _load(args, name)
+    scenarios = [_load(args, name) for name in args.scenarios or PAPER_CASES]
+    for scenario in scenarios:
+        needs_controller(scenario, "cases")
+    for scenario in scenarios:
         sdir = out / scenario.name
         results, failures = _run_controllers(args, scenario, list(CONTROLLERS), sdir)
         failed |= bool(failures)
@@ -196,26 +301,44 @@ def cmd_describe(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import run_sweep
+    from .sweep import SweepInterrupted, run_sweep, scheduler_address
+    controllers = None
+    if args.controllers is not None:
+        try:
+            controllers = parse_controller_list(args.controllers)
+        except ValueError as exc:
+            raise _UsageError(str(exc))
+    if args.samples is not None and args.samples < 1:
+        raise _UsageError(f"--samples {args.samples}: expected an integer >= 1")
+    if args.seed is not None and args.seed < 0:
+        raise _UsageError(f"--seed {args.seed}: expected an integer >= 0")
+    if args.workers is not None and args.workers < 0:
+        raise _UsageError(f"--workers {args.workers}: expected an integer >= 0")
+    if args.scheduler is not None:
+        try:
+            scheduler_address(args.scheduler)
+        except ValueError as exc:
+            raise _UsageError(f"--scheduler {exc}")
     scenario = _load(args, args.scenario)
     if scenario.sweep is None:
         raise _UsageError(f"{scenario.path}: no [sweep] table (see scenarios/README.md)")
-    controllers = None
-    if args.controllers:
-        try:
-            controllers = [controller_name(controller_mode(c.strip()))
-                           for c in args.controllers.split(",") if c.strip()]
-        except ValueError as exc:
-            raise _UsageError(f"--controllers: {exc}")
-    if args.samples is not None and args.samples < 1:
-        raise _UsageError(f"--samples {args.samples}: expected an integer >= 1")
-    if args.workers is not None and args.workers < 0:
-        raise _UsageError(f"--workers {args.workers}: expected an integer >= 0")
-    res = run_sweep(scenario, samples=args.samples, seed=args.seed, controllers=controllers,
-                    workers=args.workers, scheduler=args.scheduler, coupling=args.coupling,
-                    progress=_progress(args))
-    out = Path(args.out_dir) if args.out_dir else REPO / "results" / "sweep" / scenario.name
-    res.files["csv"] = str(res.write_csv(out / "samples.csv"))
+    needs_controller(scenario, "sweep")
+    out = Path(args.out_dir) if args.out_dir else _results_dir() / "sweep" / scenario.name
+    _check_output_dir(out)
+    try:
+        res = run_sweep(scenario, samples=args.samples, seed=args.seed, controllers=controllers,
+                        workers=args.workers, scheduler=args.scheduler, coupling=args.coupling,
+                        progress=_progress(args), out_csv=out / "samples.csv",
+                        resume=args.resume)
+    except SweepInterrupted as exc:
+        print(f"vsphs: sweep interrupted: {exc}", file=sys.stderr)
+        return 130
+    except ValueError as exc:
+        raise _UsageError(str(exc))
+    except RuntimeError as exc:
+        print(f"vsphs: sweep: {exc}", file=sys.stderr)
+        return 1
+    res.files["csv"] = str(out / "samples.csv")
     if not args.no_plot:
         res.files["boxplot"] = str(res.plot(out / "boxplot.png"))
     if args.json:
@@ -336,12 +459,10 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
                               "wall_time": res.wall_time, "csv": args.out}
     worst = 0.0
     if args.compare_master:
-        with System(scenario) as system:
+        from .compare import relative_differences
+        with _system(args, scenario) as system:
             ref = system.run(coupling="jacobi", progress=_progress(args))
-        diffs = {}
-        for name in res.columns[1:]:
-            scale = float(np.max(np.abs(ref[name]))) or 1.0
-            diffs[name] = float(np.max(np.abs(res[name] - ref[name]))) / scale
+        diffs = relative_differences(res.data, ref.data, list(res.columns[1:]))
         worst = max(diffs.values(), default=0.0)
         report["max_relative_difference_to_master_jacobi"] = worst
         report["relative_difference_per_signal"] = diffs
@@ -362,15 +483,26 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsphs",
+    p = argparse.ArgumentParser(prog="vsphs",
                                 description="Co-simulation of the pump-controlled hydraulic"
                                 " actuator (plant, controller and reference FMUs).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     def common(sp: argparse.ArgumentParser, runs: bool = True) -> None:
         sp.add_argument("--fmu-dir", metavar="DIR",
-                        help="directory of the FMUs (default $VSPHS_FMU_DIR or <repo>/build)")
+                        help="directory of the FMUs (default $VSPHS_FMU_DIR, <repo>/build, or"
+                        " the FMUs installed with the package)")
         if runs:
+            sp.add_argument("--fmi-log", action="store_true",
+                            help="trace every FMI call (arguments and status) to stderr"
+                            " (slower: the traced path)")
+            sp.add_argument("--log-level", choices=("debug", "info", "warning", "error",
+                                                    "none"),
+                            help="FMU messages reported on stderr: this level and above, once"
+                            " per kind with a count (default warning; debug/info switch the"
+                            " FMUs' debug logging on)")
+            sp.add_argument("-q", "--quiet", action="store_true",
+                            help="report no FMU messages")
             sp.add_argument("--coupling", choices=("gauss-seidel", "jacobi"),
                             help="override the scenario's coupling")
             sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
@@ -416,8 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
                         " the tables to OUT_DIR/summary.md.")
     sp.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                     help=f"scenarios to run instead of {', '.join(PAPER_CASES)}")
-    sp.add_argument("--out-dir", default=str(REPO / "results"), metavar="DIR",
-                    help="output directory (default <repo>/results)")
+    sp.add_argument("--out-dir", metavar="DIR",
+                    help="output directory (default <repo>/results in a checkout, else"
+                    " ./results)")
     sp.add_argument("--json", action="store_true", help="print the tables as JSON")
     common(sp)
     sp.set_defaults(func=cmd_cases)
@@ -442,6 +575,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out-dir", metavar="DIR", help="where to write samples.csv and"
                     " boxplot.png (default <repo>/results/sweep/<scenario>)")
     sp.add_argument("--no-plot", action="store_true", help="do not write the box plot")
+    sp.add_argument("--resume", action="store_true", help="continue an interrupted sweep:"
+                    " keep the runs already in OUT_DIR/samples.csv (same scenario, samples,"
+                    " seed) and run only the missing ones")
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
     common(sp)
     sp.set_defaults(func=cmd_sweep)
@@ -531,8 +667,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except DescriptionError as exc:
         print(f"vsphs: scenario error: {exc}", file=sys.stderr)
+        return 2
+    except StudyError as exc:
+        print(f"vsphs: {exc}", file=sys.stderr)
         return 2
     except _UsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)

@@ -276,3 +276,16 @@ def format_comparison(cmp: Comparison, verbose: bool = False) -> str:
                         if first is not None else "")
                      + (", and the time ranges differ" if cmp.time_problem else ""))
     return "\n".join(lines)
+
+
+def relative_differences(result: np.ndarray, reference: np.ndarray,
+                         signals: Sequence[str] | None = None) -> dict[str, float]:
+    """Per signal: max|result - reference| / max|reference| (1 where the reference is 0),
+    over the common time points: how a libcosim run compares with the master's Jacobi run."""
+    names = signals if signals is not None else [n for n in result.dtype.names[1:]
+                                                 if n in reference.dtype.names]
+    out = {}
+    for name in names:
+        scale = float(np.max(np.abs(reference[name]))) or 1.0
+        out[name] = float(np.max(np.abs(result[name] - reference[name]))) / scale
+    return out

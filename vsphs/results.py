@@ -1,11 +1,20 @@
 """Simulation results: a numpy structured array (``time`` first, columns "fmu.variable", as
 FMPy has it) plus the metadata needed to read it later (scenario, controller, coupling,
 parameters). CSV files are written and read with ``fmpy.util.write_csv``/``read_csv``; the
-metadata goes beside them as ``<name>.meta.json``."""
+metadata goes beside them as ``<name>.meta.json``.
+
+Writing is atomic: both files are written to temporary files in the same folder, then renamed
+over the old ones, CSV first, meta second, with SIGINT held back between the two renames; an
+interruption before that leaves the previous files untouched. The meta records the CSV's row
+count and :func:`read_result` refuses a pair whose rows differ (a CSV cut short, or a CSV
+and a meta of two different runs)."""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,13 +78,41 @@ class Result:
         return meta
 
     def write(self, csv_path: str | Path) -> Path:
-        """Write ``csv_path`` (fmpy's CSV format) and ``<stem>.meta.json`` beside it."""
+        """Write ``csv_path`` (fmpy's CSV format) and ``<stem>.meta.json`` beside it,
+        atomically (see the module docstring)."""
         csv_path = Path(csv_path)
         csv_path.parent.mkdir(parents=True, exist_ok=True)
-        write_csv(csv_path, self.data)
-        meta_path(csv_path).write_text(json.dumps(self.metadata(), indent=2) + "\n",
-                                       encoding="utf-8")
+        mp = meta_path(csv_path)
+        tag = f".tmp-{os.getpid()}-{threading.get_ident()}"
+        tmp_csv = csv_path.with_name(f".{csv_path.name}{tag}")
+        tmp_meta = mp.with_name(f".{mp.name}{tag}")
+        try:
+            write_csv(tmp_csv, self.data)
+            tmp_meta.write_text(json.dumps(self.metadata(), indent=2) + "\n", encoding="utf-8")
+            with _sigint_held():
+                os.replace(tmp_csv, csv_path)
+                os.replace(tmp_meta, mp)
+        finally:
+            for t in (tmp_csv, tmp_meta):
+                try:
+                    t.unlink()
+                except FileNotFoundError:
+                    pass
         return csv_path
+
+
+class _sigint_held:
+    """Hold SIGINT back (main thread) for the two renames of an atomic write."""
+
+    def __enter__(self) -> None:
+        self.held = (threading.current_thread() is threading.main_thread()
+                     and hasattr(signal, "pthread_sigmask"))
+        if self.held:
+            self.old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.held:
+            signal.pthread_sigmask(signal.SIG_SETMASK, self.old)
 
 
 def meta_path(csv_path: str | Path) -> Path:
@@ -92,10 +129,20 @@ def read_result(csv_path: str | Path) -> Result:
     if not mp.is_file():
         return Result(scenario=csv_path.stem, data=data,
                       start_time=float(data["time"][0]), stop_time=float(data["time"][-1]))
-    meta = json.loads(mp.read_text(encoding="utf-8"))
-    meta.pop("rows", None)
+    try:
+        meta = json.loads(mp.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{mp}: not valid JSON: {exc}") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
+    rows = meta.pop("rows", None)
+    if isinstance(rows, int) and rows != len(data):
+        raise ValueError(f"{csv_path} has {len(data)} rows but its {mp.name} says {rows}: a"
+                         " partial file or a CSV and a meta of different runs")
     for key in ("metric_window", "metric_error"):
         if meta.get(key) is not None:
+            if not (isinstance(meta[key], list) and len(meta[key]) == 2):
+                raise ValueError(f"{mp}: {key}: expected a pair, got {meta[key]!r}")
             meta[key] = tuple(meta[key])
     known = set(Result.__dataclass_fields__) - {"data"}
     return Result(data=data, **{k: v for k, v in meta.items() if k in known})

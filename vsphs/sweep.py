@@ -15,14 +15,23 @@ Where the runs execute:
 * local processes (default: one per core; ``workers = 0`` runs them in this process): each
   worker extracts and instantiates the FMUs once, in its initializer, and resets them between
   runs;
-* a Dask distributed cluster (``scheduler = "tcp://host:8786"``): the scenario and the bytes of
-  its FMU files are scattered to every worker once, so the workers need no shared file system
-  (only Python with this package and its requirements); each worker writes the FMUs to a local
-  temporary folder and keeps one :class:`~vsphs.master.System` per worker thread until the
-  sweep ends.
+* a Dask distributed cluster (``scheduler = "tcp://host:8786"``, started with ``dask
+  scheduler`` and ``dask worker tcp://host:8786``): the scenario and the bytes of its FMU files
+  are pickled into one blob scattered to every worker once, so the workers need no shared file
+  system, only Python with this package (``pip install vsphs[dask]``); the scheduler needs only
+  dask and distributed: the task functions (:mod:`vsphs.dask_task`) travel by value and the
+  job as bytes, so it never imports vsphs. At connect time every worker is asked whether it can
+  import vsphs; if one cannot, the sweep stops before any run and says what each side needs.
+  Each worker writes the FMUs to a local temporary folder and keeps one
+  :class:`~vsphs.master.System` per worker thread until the sweep ends.
 
 Failed runs (:class:`~vsphs.master.SimulationError`) do not stop the sweep: they are rows with
 ``completed = False``, NaN metrics and the error message.
+
+Results on disk: with ``out_csv``, every finished run is appended to it and flushed at once;
+an interrupted sweep (Ctrl-C) keeps them and raises :class:`SweepInterrupted` saying how many;
+``resume = True`` reads them back (checking that they belong to the same samples) and runs only
+the missing ones. At the end the file is rewritten in (sample, controller) order.
 """
 
 from __future__ import annotations
@@ -51,7 +60,8 @@ from .metrics import metrics_of
 from .scenario import Scenario
 from .study import CONTROLLERS, SweepParameter, SweepSpec, controller_mode
 
-__all__ = ["METRICS", "PERCENTILES", "SweepResult", "draw_samples", "run_sweep", "same_rows"]
+__all__ = ["METRICS", "PERCENTILES", "SweepInterrupted", "SweepResult", "draw_samples",
+           "run_sweep", "same_rows", "scheduler_address"]
 
 METRICS = ("M_e", "sigma_e", "mu_e", "energy")
 PERCENTILES = (5, 50, 95)
@@ -167,6 +177,10 @@ def _run_task(job: _Job, task: _Task) -> dict[str, Any]:
         row.update({m: math.nan for m in METRICS})
         row.update(completed=False, error=str(err))
         return row
+    if not res.completed:
+        row.update({m: math.nan for m in METRICS})
+        row.update(completed=False, error=res.error or res.status)
+        return row
     m = metrics_of(res)
     row.update(M_e=m.M_e, sigma_e=m.sigma_e, mu_e=m.mu_e,
                energy=m.energy if m.energy is not None else math.nan, completed=True, error="")
@@ -185,8 +199,19 @@ def _local_task(task: _Task) -> dict[str, Any]:
     return _run_task(_LOCAL_JOB[0], task)
 
 
-def _dask_task(job: _Job, task: _Task) -> dict[str, Any]:
-    return _run_task(job, task)
+def run_blob(job_blob: bytes, task: tuple[int, str, tuple[float, ...]]) -> dict[str, Any]:
+    """A Dask worker's task (see vsphs.dask_task): the job arrives pickled."""
+    import pickle
+    job = _BLOBS.get(job_blob)
+    if job is None:
+        job = pickle.loads(job_blob)
+        with _SYSTEMS_LOCK:
+            _BLOBS.clear()
+            _BLOBS[job_blob] = job
+    return _run_task(job, _Task(int(task[0]), str(task[1]), tuple(task[2])))
+
+
+_BLOBS: dict[bytes, _Job] = {}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -237,14 +262,11 @@ class SweepResult:
         return out
 
     def write_csv(self, path: str | Path) -> Path:
+        """All rows in (sample, controller) order, written atomically."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         header = ["sample", "controller", *self.names, *METRICS, "completed", "error"]
-        with path.open("w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            for r in self.rows:
-                w.writerow([repr(r[h]) if isinstance(r[h], float) else r[h] for h in header])
+        _write_rows(path, header, self.rows)
         return path
 
     def plot(self, path: str | Path) -> Path:
@@ -308,6 +330,33 @@ def _tasks(values: np.ndarray, controllers: Sequence[str]) -> list[_Task]:
             for i in range(values.shape[0]) for c in controllers]
 
 
+class SweepInterrupted(Exception):
+    """Ctrl-C during a sweep; the finished runs are in ``csv``."""
+
+    def __init__(self, done: int, total: int, csv: Path | None):
+        self.done, self.total, self.csv = done, total, csv
+        where = (f"kept in {csv}; add --resume to continue from them" if csv is not None
+                 else "not written (no output file)")
+        super().__init__(f"{done} of {total} runs finished, {where}")
+
+
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def scheduler_address(text: str) -> str:
+    """Check a Dask scheduler address ("tcp://host:8786", "host:8786"); ValueError if it is
+    not one."""
+    import re
+    m = re.fullmatch(r"(?:(?P<scheme>[a-z]+)://)?(?P<host>[A-Za-z0-9_.\-\[\]:]+?)"
+                     r"(?::(?P<port>\d{1,5}))?", text.strip())
+    if (m is None or (m.group("scheme") and m.group("scheme") not in _SCHEMES)
+            or (not m.group("scheme") and not m.group("port"))
+            or (m.group("port") and not 0 < int(m.group("port")) < 65536)):
+        raise ValueError(f"{text!r}: expected a Dask scheduler address such as"
+                         " tcp://10.0.0.5:8786 or 10.0.0.5:8786")
+    return text.strip()
+
+
 def _bar(total: int, progress: bool | None, desc: str):
     if progress is None:
         progress = sys.stderr.isatty()
@@ -317,72 +366,184 @@ def _bar(total: int, progress: bool | None, desc: str):
     return tqdm(total=total, unit="run", desc=desc, file=sys.stderr, mininterval=0.25)
 
 
+class _RowFile:
+    """samples.csv, appended to and flushed after every finished run."""
+
+    def __init__(self, path: Path | None, header: Sequence[str], append: bool):
+        self.path = path
+        self.header = list(header)
+        self.f = None
+        if path is None:
+            return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        exists = append and path.is_file() and path.stat().st_size > 0
+        self.f = path.open("a" if exists else "w", newline="", encoding="utf-8")
+        self.w = csv.writer(self.f)
+        if not exists:
+            self.w.writerow(self.header)
+            self.f.flush()
+
+    def add(self, row: dict[str, Any]) -> None:
+        if self.f is None:
+            return
+        self.w.writerow([_cell(row[h]) for h in self.header])
+        self.f.flush()
+        os.fsync(self.f.fileno())
+
+    def close(self) -> None:
+        if self.f is not None:
+            self.f.close()
+            self.f = None
+
+
+def _cell(x: Any) -> Any:
+    return repr(x) if isinstance(x, float) else x
+
+
+def _read_rows(path: Path, names: Sequence[str]) -> list[dict[str, Any]]:
+    """The rows of a samples.csv written by a sweep (ValueError if it is not one)."""
+    header = ["sample", "controller", *names, *METRICS, "completed", "error"]
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        first = next(reader, None)
+        if first != header:
+            raise ValueError(f"{path}: its columns {first} are not this sweep's {header}")
+        rows = []
+        for i, cells in enumerate(reader, start=2):
+            if len(cells) != len(header):
+                continue       # a line cut by the interruption: that run is done again
+            try:
+                row: dict[str, Any] = {"sample": int(cells[0]), "controller": cells[1]}
+                for h, c in zip(header[2:-2], cells[2:-2]):
+                    row[h] = float(c)
+                row["completed"] = cells[-2] == "True"
+                row["error"] = cells[-1]
+            except ValueError:
+                raise ValueError(f"{path}, line {i}: not a sweep row: {cells}") from None
+            rows.append(row)
+    return rows
+
+
 def _collect(results: Iterable[dict[str, Any]], total: int, progress: bool | None,
-             desc: str) -> list[dict[str, Any]]:
+             desc: str, sink: _RowFile, rows: list[dict[str, Any]]) -> None:
     bar = _bar(total, progress, desc)
-    rows = []
     try:
         for row in results:
             rows.append(row)
+            sink.add(row)
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
-    return rows
 
 
-def _local(job: _Job, tasks: list[_Task], workers: int, progress: bool | None
-           ) -> list[dict[str, Any]]:
+def _local(job: _Job, tasks: list[_Task], workers: int, progress: bool | None,
+           sink: _RowFile, rows: list[dict[str, Any]]) -> None:
     if workers == 0:
         try:
-            return _collect((_run_task(job, t) for t in tasks), len(tasks), progress,
-                            job.scenario.name)
+            _collect((_run_task(job, t) for t in tasks), len(tasks), progress,
+                     job.scenario.name, sink, rows)
         finally:
             _forget(job.key)
+        return
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with loaded FMUs
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                             initializer=_init_local_worker, initargs=(job,)) as pool:
-        futures = [pool.submit(_local_task, t) for t in tasks]
-        try:
-            return _collect((f.result() for f in as_completed(futures)), len(tasks), progress,
-                            job.scenario.name)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-
-
-def _dask(job: _Job, tasks: list[_Task], scheduler: str, progress: bool | None
-          ) -> tuple[list[dict[str, Any]], int]:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                               initializer=_init_local_worker, initargs=(job,))
+    futures = [pool.submit(_local_task, t) for t in tasks]
     try:
+        _collect((f.result() for f in as_completed(futures)), len(tasks), progress,
+                 job.scenario.name, sink, rows)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _check_workers(client: Any) -> int:
+    """Ask every worker whether it can import vsphs; RuntimeError saying what is missing."""
+    from . import dask_task
+    answers = client.run(dask_task.probe)
+    if not answers:
+        raise RuntimeError("the Dask cluster has no workers; start some with"
+                           " `dask worker tcp://<scheduler>:8786`")
+    bad = {w: a for w, a in answers.items() if not a.get("ok")}
+    if bad:
+        listed = "; ".join(f"{w}: {a.get('error')}" for w, a in bad.items())
+        raise RuntimeError(f"{len(bad)} of {len(answers)} Dask workers cannot import vsphs"
+                           f" ({listed}). Each worker needs Python with vsphs and its"
+                           " dependencies (pip install 'vsphs[dask]' in the workers'"
+                           " environment); the scheduler needs only dask and distributed")
+    return len(answers)
+
+
+class _ByValue:
+    """A function that pickles as ``cloudpickle.loads(<its code by value>)``: whoever unpickles
+    it (the Dask scheduler included) needs cloudpickle, not the function's module."""
+
+    def __init__(self, fn: Any):
+        import cloudpickle
+        self.fn = fn
+        self.blob = cloudpickle.dumps(fn)
+        self.__name__ = getattr(fn, "__name__", "task")
+
+    def __call__(self, *args: Any) -> Any:
+        return self.fn(*args)
+
+    def __reduce__(self) -> tuple:
+        import cloudpickle
+        return (cloudpickle.loads, (self.blob,))
+
+
+def _dask(job: _Job, tasks: list[_Task], scheduler: str, progress: bool | None,
+          sink: _RowFile, rows: list[dict[str, Any]]) -> int:
+    try:
+        import cloudpickle
         from distributed import Client, as_completed as dask_completed
     except ImportError as exc:
         raise RuntimeError(f"--scheduler needs dask's distributed package ({exc}); pip install"
-                           " -r requirements.txt") from None
+                           " 'vsphs[dask]'") from None
+    import pickle
+    from . import dask_task
     remote = replace(job, fmu_bytes={str(p): Path(p).read_bytes()
                                      for p in {spec.path for spec in job.scenario.fmus.values()}})
-    with Client(scheduler, timeout="30s") as client:
-        workers = len(client.scheduler_info()["workers"])
-        shared = client.scatter(remote, broadcast=True)
-        futures = [client.submit(_dask_task, shared, t, pure=False) for t in tasks]
-        try:
-            rows = _collect((f.result() for f in dask_completed(futures)), len(tasks), progress,
-                            job.scenario.name)
-        finally:
-            client.cancel(futures)
-            client.run(_forget, job.key)
-    return rows, workers
+    blob = pickle.dumps(remote, protocol=pickle.HIGHEST_PROTOCOL)
+    # the task functions travel by value: the scheduler need not import vsphs
+    cloudpickle.register_pickle_by_value(dask_task)
+    run_task = _ByValue(dask_task.run_task)
+    try:
+        with Client(scheduler, timeout="30s") as client:
+            workers = _check_workers(client)
+            shared = client.scatter(blob, broadcast=True)
+            futures = [client.submit(run_task, shared,
+                                     (t.sample, t.controller, t.values), pure=False)
+                       for t in tasks]
+            try:
+                _collect((f.result() for f in dask_completed(futures)), len(tasks), progress,
+                         job.scenario.name, sink, rows)
+            finally:
+                client.cancel(futures)
+                try:
+                    client.run(dask_task.forget, job.key)
+                except Exception:
+                    pass
+    finally:
+        cloudpickle.unregister_pickle_by_value(dask_task)
+    return workers
 
 
 def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | None = None,
               controllers: Sequence[str] | None = None, workers: int | None = None,
               scheduler: str | None = None, coupling: str | None = None,
-              progress: bool | None = None) -> SweepResult:
+              progress: bool | None = None, out_csv: str | Path | None = None,
+              resume: bool = False) -> SweepResult:
     """Run the scenario's sweep. ``samples``, ``seed`` and ``controllers`` override its [sweep]
     table; ``workers`` local processes (default: one per core; 0: in this process), or the
-    Dask cluster whose scheduler is at ``scheduler``. Raises ValueError for a scenario without
-    a [sweep] table."""
+    Dask cluster whose scheduler is at ``scheduler``. ``out_csv``: append each finished run
+    there; ``resume``: keep the runs already there. Raises ValueError for a scenario without
+    a [sweep] table or an ``out_csv`` of another sweep, SweepInterrupted on Ctrl-C."""
     spec = scenario.sweep
     if spec is None:
         raise ValueError(f"{scenario.path}: no [sweep] table; add one (see scenarios/README.md)")
@@ -391,27 +552,74 @@ def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | Non
     s = spec.seed if seed is None else seed
     if n < 1:
         raise ValueError(f"samples must be >= 1, not {n}")
+    if s < 0:
+        raise ValueError(f"seed must be >= 0, not {s}")
     values = draw_samples(spec, n, s)
     names = tuple(p.name for p in spec.parameters)
     # the runs are scored only: record just what the metrics read
     needed = [q for q in (*(scenario.metrics.error or ("reference.angle_ref", "plant.angle")),
                           scenario.metrics.energy) if q]
-    lean = replace(scenario, record=[q for q in scenario.record if q in needed] or needed)
+    lean = replace(scenario, record=[q for q in scenario.record if q in needed] or needed,
+                   record_every=1)
     job = _Job(key=uuid.uuid4().hex, scenario=lean, names=names, coupling=coupling)
     tasks = _tasks(values, ctrl)
+    out = Path(out_csv) if out_csv is not None else None
+    rows: list[dict[str, Any]] = []
+    if resume and out is not None and out.is_file():
+        wanted = {(t.sample, t.controller): t for t in tasks}
+        for r in _read_rows(out, names):
+            t = wanted.get((r["sample"], r["controller"]))
+            if t is None:
+                continue
+            if tuple(r[nm] for nm in names) != t.values:
+                raise ValueError(f"{out}: sample {r['sample']} has other parameter values than"
+                                 f" this sweep draws (seed {s}); it belongs to another sweep."
+                                 " Use another --out-dir or drop --resume")
+            rows.append(r)
+        done = {(r["sample"], r["controller"]) for r in rows}
+        tasks = [t for t in tasks if (t.sample, t.controller) not in done]
+    header = ["sample", "controller", *names, *METRICS, "completed", "error"]
+    sink = _RowFile(out, header, append=resume)
+    if resume and out is not None:
+        # rewrite what is kept (drops a cut last line), then append
+        sink.close()
+        _write_rows(out, header, rows)
+        sink = _RowFile(out, header, append=True)
+    total = len(rows) + len(tasks)
     wall = _time.perf_counter()
-    if scheduler:
-        rows, used = _dask(job, tasks, scheduler, progress)
-        backend = f"dask {scheduler}"
-    else:
-        used = (os.cpu_count() or 1) if workers is None else workers
-        rows = _local(job, tasks, used, progress)
-        backend = "local processes" if used else "this process"
+    try:
+        if not tasks:
+            used, backend = 0, "nothing left to run"
+        elif scheduler:
+            used = _dask(job, tasks, scheduler, progress, sink, rows)
+            backend = f"dask {scheduler}"
+        else:
+            used = (os.cpu_count() or 1) if workers is None else workers
+            _local(job, tasks, used, progress, sink, rows)
+            backend = "local processes" if used else "this process"
+    except KeyboardInterrupt:
+        sink.close()
+        raise SweepInterrupted(len(rows), total, out) from None
+    finally:
+        sink.close()
     wall = _time.perf_counter() - wall
     order = {c: i for i, c in enumerate(ctrl)}
     rows.sort(key=lambda r: (r["sample"], order[r["controller"]]))
-    return SweepResult(scenario=scenario.name, names=names, controllers=ctrl, samples=n, seed=s,
-                       rows=rows, wall_time=wall, workers=used, backend=backend)
+    res = SweepResult(scenario=scenario.name, names=names, controllers=ctrl, samples=n, seed=s,
+                      rows=rows, wall_time=wall, workers=used, backend=backend)
+    if out is not None:
+        res.write_csv(out)
+    return res
+
+
+def _write_rows(path: Path, header: Sequence[str], rows: Sequence[dict[str, Any]]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with tmp.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for r in rows:
+            w.writerow([_cell(r[h]) for h in header])
+    os.replace(tmp, path)
 
 
 def same_rows(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> Iterator[str]:

@@ -359,29 +359,40 @@ class Simulator:
             unit.bind()
 
     def _stop_cleanly(self, ex: Execution, f: Failure, result: Result) -> None:
-        """A discarded step: terminate every FMU, keep the rows up to the last communication
-        point every FMU reached."""
+        """A discarded step (or an FMI 3.0 FMU's request to terminate): read every FMU's
+        outputs once more and record them as the last row, at the discarding FMU's last
+        successful time; then terminate every FMU."""
         unit = f.unit
-        t_k = float(ex.times[ex.k])
-        last = unit.last_successful_time(t_k)
+        k = ex.k
+        t_k, t_next = float(ex.times[k]), float(ex.times[min(k + 1, len(ex.times) - 1)])
+        if f.status == "terminated":
+            last = t_k           # the step completed; k was advanced past it
+        else:
+            last = unit.last_successful_time(t_next, t_k)
+        if last > t_k:
+            for u in self.units.values():
+                for fn, name, args in u.get_calls:
+                    fn(u.c, *args)       # best effort: a refusal keeps the previous values
+            ex.recorder.force(k + 1, last)
+        else:
+            ex.recorder.force(k, t_k)
         for u in self.units.values():
             try:
-                u.terminate(t_k)
+                u.terminate(last)
             except Failure:
                 u.state = "error"
-        ex.recorder.force(ex.k, t_k)
         result.completed = False
-        result.stopped_at = t_k
+        result.stopped_at = last
         msg = unit.log.last(1)
         if f.status == "terminated":
             result.status = "terminated"
             result.error = (f"FMU '{unit.name}' asked to terminate the simulation at"
-                            f" t = {t_k:.9g} s" + (f": {msg}" if msg else ""))
+                            f" t = {last:.9g} s" + (f": {msg}" if msg else ""))
         else:
             result.status = "discarded"
             result.error = (f"FMU '{unit.name}': {f.function} returned discard at"
-                            f" t = {f.time:.9g} s (its last successful time {last:.9g} s);"
-                            f" the run stopped at t = {t_k:.9g} s" + (f": {msg}" if msg else ""))
+                            f" t = {f.time:.9g} s; the run stopped at its last successful time"
+                            f" t = {last:.9g} s" + (f": {msg}" if msg else ""))
 
     def _fail(self, f: Failure, ex: Execution, result: Result, wall: float) -> SimulationError:
         unit = f.unit

@@ -204,7 +204,7 @@ def _traced(fn: Callable[..., int], name: str, unit: "FmuUnit",
             trace: Callable[[str], None]) -> Callable[..., int]:
     def call(*args: Any) -> int:
         status = fn(*args)
-        trace(f"[{unit.name}] {name}({_show_args(args[1:])}) -> {status_label(status)}")
+        trace(f"[{unit.name}] {name}({_show_args(args[1:])}) -> {status_label(status).upper()}")
         return status
     return call
 
@@ -226,6 +226,7 @@ def _show_args(args: Sequence[Any]) -> str:
 # the unit
 
 _LAST_SUCCESSFUL_TIME = 2   # fmi2StatusKind fmi2LastSuccessfulTime
+_TERMINATED = 3             # fmi2StatusKind fmi2Terminated
 
 
 class FmuUnit:
@@ -372,16 +373,26 @@ class FmuUnit:
         else:
             self.call(s.setBoolean, vr, [bool(value)], time=time)
 
-    def last_successful_time(self, fallback: float) -> float:
-        """After a discarded step: the time the FMU got to (FMI 3.0: doStep's output; FMI 2.0:
-        fmi2GetRealStatus(fmi2LastSuccessfulTime)), else ``fallback``."""
+    def last_successful_time(self, step_end: float, fallback: float) -> float:
+        """After a discarded step: the time the FMU got to. FMI 3.0: doStep's
+        lastSuccessfulTime. FMI 2.0: fmi2GetRealStatus(fmi2LastSuccessfulTime); an FMU that
+        cannot tell but reports fmi2Terminated = true (fmi2GetBooleanStatus; the
+        Reference-FMUs end a simulation that way) completed the step: ``step_end``. Else
+        ``fallback`` (the step's start)."""
         if self.version == 3:
             return float(self._last_time.value)
+        value = c_double()
         try:
-            value = c_double()
             fn = _raw(self.slave.dll, "fmi2GetRealStatus")
             if fn(self.c, c_int(_LAST_SUCCESSFUL_TIME), byref(value)) <= WARNING:
                 return float(value.value)
+        except Exception:
+            pass
+        flag = c_int()
+        try:
+            fn = _raw(self.slave.dll, "fmi2GetBooleanStatus")
+            if fn(self.c, c_int(_TERMINATED), byref(flag)) <= WARNING and flag.value:
+                return step_end
         except Exception:
             pass
         return fallback

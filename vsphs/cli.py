@@ -93,8 +93,8 @@ def _system(args: argparse.Namespace, scenario: Scenario) -> System:
     if getattr(args, "fmi_log", False):
         def trace(line: str) -> None:
             print(f"fmi: {line}", file=sys.stderr)
-    level = _min_level(args)
-    return System(scenario, logging_on=level is not None and level < 1, trace=trace)
+    level = LEVELS[getattr(args, "log_level", None) or "warning"]
+    return System(scenario, logging_on=level < 1, trace=trace, message_level=min(level, 4))
 
 
 def _report_messages(args: argparse.Namespace, messages: Sequence[dict[str, Any]],
@@ -199,13 +199,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             if err.result is not None:
                 _report_messages(args, err.result.messages)
             raise
-    shown = _report_messages(args, res.messages)
-    res_json_messages = shown
+    _report_messages(args, res.messages)
     m = metrics_of(res) if has_metrics(res) else None
     out = str(args.out) if args.out else None
     if args.json:
         payload = run_json(res, m, out)
-        payload["messages"] = res_json_messages
         print(json.dumps(payload, indent=2))
     else:
         print(run_summary(res, m, out))

@@ -235,11 +235,15 @@ class Simulator:
 
     ``logging_on`` passes loggingOn to the FMUs (their debug categories), ``echo_log`` prints
     every FMU message as it arrives, ``trace`` (a callable taking a line, e.g. ``print``) logs
-    every FMI call with its arguments and status (slower: the traced path)."""
+    every FMI call with its arguments and status (slower: the traced path). Each result's
+    ``messages`` lists the FMU messages at or above ``message_level`` (an FMI status; default
+    Warning), one per kind with its count."""
 
     def __init__(self, desc: SystemDescription, *, logging_on: bool = False,
-                 echo_log: bool = False, trace: Callable[[str], None] | None = None):
+                 echo_log: bool = False, trace: Callable[[str], None] | None = None,
+                 message_level: int = WARNING):
         self.description = desc
+        self.message_level = message_level
         self._dirs: dict[Path, str] = {}
         self.units: dict[str, FmuUnit] = {}
         try:
@@ -284,9 +288,11 @@ class Simulator:
         except Exception:
             pass
 
-    def log_summary(self, min_status: int = WARNING) -> list[dict[str, Any]]:
-        """The FMU messages of the last run at or above ``min_status``, one per kind."""
-        return [e for u in self.units.values() for e in u.log.summary(min_status)]
+    def log_summary(self, min_status: int | None = None) -> list[dict[str, Any]]:
+        """The FMU messages of the last run at or above ``min_status`` (default: the
+        simulator's message_level), one per kind."""
+        level = self.message_level if min_status is None else min_status
+        return [e for u in self.units.values() for e in u.log.summary(level)]
 
     # --- running
     def run(self, *, parameters: Mapping[str, Any] | None = None, coupling: str | None = None,

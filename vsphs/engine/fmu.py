@@ -42,7 +42,9 @@ __all__ = ["FmuUnit", "LogBook", "Failure", "STATUS", "log_callbacks", "status_l
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 WARNING, DISCARD = 1, 2
-LEVELS = {"ok": 0, "info": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}
+#: level names (CLI --log-level, message statuses) -> the lowest FMI status they include
+LEVELS = {"debug": 0, "ok": 0, "info": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4,
+          "pending": 5, "none": 99}
 
 
 def status_label(status: int) -> str:

@@ -16,9 +16,23 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
+# A wheel build (pip install ., scikit-build-core: VSPHS_WHEEL) puts the FMUs into the build
+# folder and installs them, with the shipped scenarios, into the package (vsphs/fmus,
+# vsphs/scenarios); it takes fmpy's headers through the build environment's Python.
+option(VSPHS_WHEEL "Install the FMUs and scenarios into the Python package (wheel build)" OFF)
+set(_default_python "python3")
+set(_default_fmu_dir "${CMAKE_CURRENT_SOURCE_DIR}/build")
+if(VSPHS_WHEEL)
+  if(DEFINED Python_EXECUTABLE)
+    set(_default_python "${Python_EXECUTABLE}")
+  elseif(DEFINED PYTHON_EXECUTABLE)
+    set(_default_python "${PYTHON_EXECUTABLE}")
+  endif()
+  set(_default_fmu_dir "${CMAKE_CURRENT_BINARY_DIR}/fmus")
+endif()
 set(FMI2_INCLUDE_DIR "" CACHE PATH "Folder with fmi2Functions.h (default: fmpy's c-code folder)")
-set(VSPHS_PYTHON "python3" CACHE FILEPATH "Python with fmpy, used to find the FMI 2.0 headers")
-set(FMU_OUTPUT_DIR "${CMAKE_CURRENT_SOURCE_DIR}/build" CACHE PATH "Where the .fmu files go")
+set(VSPHS_PYTHON "${_default_python}" CACHE FILEPATH "Python with fmpy, used to find the FMI 2.0 headers")
+set(FMU_OUTPUT_DIR "${_default_fmu_dir}" CACHE PATH "Where the .fmu files go")
 set(VSPHS_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
 
 if(NOT FMI2_INCLUDE_DIR)
@@ -126,8 +140,16 @@ function(add_fmu name dir)
     COMMENT "Packaging ${fmu}"
     VERBATIM)
   add_custom_target(${name}_fmu ALL DEPENDS "${fmu}")
+  if(VSPHS_WHEEL)
+    install(FILES "${fmu}" DESTINATION vsphs/fmus)
+  endif()
 endfunction()
 
 add_fmu(vsphs_reference reference model.c trajectory.c)
 add_fmu(vsphs_controller controller model.c controller.c nominal.c eso.c dob.c dsc.c pid.c)
 add_fmu(vsphs_plant plant model.c hydraulics.c rosenbrock.c)
+
+if(VSPHS_WHEEL)
+  install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/" DESTINATION vsphs/scenarios
+          FILES_MATCHING PATTERN "*.toml" PATTERN "*.md")
+endif()

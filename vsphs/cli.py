@@ -683,3 +683,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 1
+
+
+def entry() -> None:
+    """The `vsphs` console script."""
+    sys.exit(main())

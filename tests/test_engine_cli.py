@@ -348,3 +348,17 @@ def test_dask_sweep_with_scheduler_and_workers_as_separate_processes(tmp_path, s
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+@pytest.mark.parametrize("setting, fragment", [
+    ("controller.mode=4294967297", "outside the declared range [-2147483648, 2147483647]"),
+    ("plant.encoder_ppr=4294967296", "outside the declared range"),
+    ("plant.load_mass=nan", "finite"),
+    ("plant.tau_ext=-inf", "finite"),
+])
+def test_set_refuses_values_the_fmu_could_not_hold(fmu_dir, case1_short, setting, fragment):
+    """Integers beyond the 32-bit range would wrap on their way into the FMU; NaN and
+    infinities are never parameter values: refused before anything runs, naming the key."""
+    p = vsphs("run", str(case1_short), "--fmu-dir", str(fmu_dir), "--set", setting)
+    one_line_error(p, setting.split("=")[0].split(".")[0], fragment)
+    assert str(case1_short) in p.stderr

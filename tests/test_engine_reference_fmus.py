@@ -245,3 +245,22 @@ def test_record_every_keeps_the_last_point(tmp_path):
     res = simulate(load_scenario(path), progress=False)
     assert res.time[-1] == 20.0 and len(res.data) == 2000 // 7 + 2
     assert math.isclose(res.time[1], 0.07)
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_our_fmi3_builds_run_the_study_like_the_fmi2_ones(tmp_path, fmu_dir, coupling):
+    """The FMI 3.0 builds of the three FMUs (build/fmi3, made from the same variable tables)
+    run case 1 in the engine bit for bit like the FMI 2.0 ones."""
+    from conftest import SCENARIOS, shortened
+    fmi3 = fmu_dir / "fmi3"
+    if not (fmi3 / "vsphs_plant.fmu").is_file():
+        pytest.skip(f"no FMI 3.0 builds in {fmi3}")
+    path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 3.0, (1.0, 3.0))
+    two = simulate(load_scenario(path, controller="deso", fmu_dir=fmu_dir), coupling=coupling,
+                   progress=False)
+    sc3 = load_scenario(path, controller="deso", fmu_dir=fmi3)
+    assert {f.fmi_version for f in sc3.fmus.values()} == {3}
+    three = simulate(sc3, coupling=coupling, progress=False)
+    assert two.columns == three.columns
+    for col in two.columns:
+        assert np.array_equal(two[col], three[col]), col

@@ -261,13 +261,24 @@ def test_interrupted_sweep_keeps_finished_runs_and_resumes(tmp_path, short_sweep
                             progress=False, out_csv=out)
     assert info.value.done == 3 and info.value.total == 8
     assert "3 of 8 runs finished" in str(info.value) and "--resume" in str(info.value)
-    assert len(out.read_text().splitlines()) == 1 + 3
+    partial = tmp_path / "samples.partial.csv"
+    assert str(partial) in str(info.value) and not out.exists()
+    assert len(partial.read_text().splitlines()) == 1 + 3
     monkeypatch.setattr(sweep_mod, "_run_task", real)
     calls["n"] = 0
     resumed = sweep_mod.run_sweep(short_sweep, samples=4, controllers=["deso", "pid"],
                                   workers=0, progress=False, out_csv=out, resume=True)
     assert list(sweep_mod.same_rows(full.rows, resumed.rows)) == []
-    assert len(out.read_text().splitlines()) == 1 + 8
+    assert len(out.read_text().splitlines()) == 1 + 8 and not partial.exists()
+    # resuming a complete sweep with more samples runs only the new ones
+    calls["n"] = 0
+    monkeypatch.setattr(sweep_mod, "_run_task", lambda job, task: (
+        calls.__setitem__("n", calls["n"] + 1), real(job, task))[1])
+    more = sweep_mod.run_sweep(short_sweep, samples=5, controllers=["deso", "pid"], workers=0,
+                               progress=False, out_csv=out, resume=True)
+    assert calls["n"] == 2 and len(more.rows) == 10
+    assert list(sweep_mod.same_rows(full.rows, more.rows[:8])) == []
+    monkeypatch.setattr(sweep_mod, "_run_task", real)
     # a file of another sweep (another seed) is not resumed into
     with pytest.raises(ValueError, match="belongs to another sweep"):
         sweep_mod.run_sweep(short_sweep, samples=4, seed=99, controllers=["deso", "pid"],
@@ -284,13 +295,14 @@ def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir):
     deadline = time.time() + 60
     while time.time() < deadline:
         time.sleep(0.5)
-        f = out / "samples.csv"
+        f = out / "samples.partial.csv"
         if f.is_file() and len(f.read_text().splitlines()) > 3:
             break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    kept = len((out / "samples.csv").read_text().splitlines()) - 1
+    assert not (out / "samples.csv").exists()
+    kept = len((out / "samples.partial.csv").read_text().splitlines()) - 1
     assert kept >= 3 and f"{kept} of 400 runs finished" in err and "--resume" in err
 
 

@@ -28,10 +28,13 @@ Where the runs execute:
 Failed runs (:class:`~vsphs.master.SimulationError`) do not stop the sweep: they are rows with
 ``completed = False``, NaN metrics and the error message.
 
-Results on disk: with ``out_csv``, every finished run is appended to it and flushed at once;
-an interrupted sweep (Ctrl-C) keeps them and raises :class:`SweepInterrupted` saying how many;
-``resume = True`` reads them back (checking that they belong to the same samples) and runs only
-the missing ones. At the end the file is rewritten in (sample, controller) order.
+Results on disk: with ``out_csv`` (samples.csv), every finished run is appended to
+``samples.partial.csv`` beside it and flushed at once; an interrupted sweep (Ctrl-C) keeps them
+there and raises :class:`SweepInterrupted` saying how many; ``resume = True`` reads them back
+(or a complete samples.csv, to extend it with more samples), checks that they belong to the
+same samples, and runs only the missing ones. When the sweep is complete, samples.csv is
+written atomically in (sample, controller) order and the partial file removed: a previous
+samples.csv stays untouched until then.
 """
 
 from __future__ import annotations
@@ -564,27 +567,29 @@ def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | Non
     job = _Job(key=uuid.uuid4().hex, scenario=lean, names=names, coupling=coupling)
     tasks = _tasks(values, ctrl)
     out = Path(out_csv) if out_csv is not None else None
+    partial = partial_path(out) if out is not None else None
     rows: list[dict[str, Any]] = []
-    if resume and out is not None and out.is_file():
-        wanted = {(t.sample, t.controller): t for t in tasks}
-        for r in _read_rows(out, names):
-            t = wanted.get((r["sample"], r["controller"]))
-            if t is None:
-                continue
-            if tuple(r[nm] for nm in names) != t.values:
-                raise ValueError(f"{out}: sample {r['sample']} has other parameter values than"
-                                 f" this sweep draws (seed {s}); it belongs to another sweep."
-                                 " Use another --out-dir or drop --resume")
-            rows.append(r)
-        done = {(r["sample"], r["controller"]) for r in rows}
-        tasks = [t for t in tasks if (t.sample, t.controller) not in done]
-    header = ["sample", "controller", *names, *METRICS, "completed", "error"]
-    sink = _RowFile(out, header, append=resume)
     if resume and out is not None:
-        # rewrite what is kept (drops a cut last line), then append
-        sink.close()
-        _write_rows(out, header, rows)
-        sink = _RowFile(out, header, append=True)
+        source = partial if partial.is_file() else out if out.is_file() else None
+        if source is not None:
+            wanted = {(t.sample, t.controller): t for t in tasks}
+            for r in _read_rows(source, names):
+                t = wanted.get((r["sample"], r["controller"]))
+                if t is None:
+                    continue
+                if tuple(r[nm] for nm in names) != t.values:
+                    raise ValueError(f"{source}: sample {r['sample']} has other parameter values"
+                                     f" than this sweep draws (seed {s}); it belongs to another"
+                                     " sweep. Use another --out-dir or drop --resume")
+                rows.append(r)
+            done = {(r["sample"], r["controller"]) for r in rows}
+            tasks = [t for t in tasks if (t.sample, t.controller) not in done]
+    header = ["sample", "controller", *names, *METRICS, "completed", "error"]
+    if partial is not None:
+        # the runs kept so far, then one line per finished run; the previous samples.csv
+        # stays as it is until this sweep is complete
+        _write_rows(partial, header, rows)
+    sink = _RowFile(partial, header, append=True)
     total = len(rows) + len(tasks)
     wall = _time.perf_counter()
     try:
@@ -599,7 +604,7 @@ def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | Non
             backend = "local processes" if used else "this process"
     except KeyboardInterrupt:
         sink.close()
-        raise SweepInterrupted(len(rows), total, out) from None
+        raise SweepInterrupted(len(rows), total, partial) from None
     finally:
         sink.close()
     wall = _time.perf_counter() - wall
@@ -609,7 +614,13 @@ def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | Non
                       rows=rows, wall_time=wall, workers=used, backend=backend)
     if out is not None:
         res.write_csv(out)
+        partial.unlink(missing_ok=True)
     return res
+
+
+def partial_path(out_csv: Path) -> Path:
+    """Where a sweep appends its finished runs until it is complete (samples.partial.csv)."""
+    return out_csv.with_name(f"{out_csv.stem}.partial{out_csv.suffix}")
 
 
 def _write_rows(path: Path, header: Sequence[str], rows: Sequence[dict[str, Any]]) -> None:

@@ -249,3 +249,21 @@ def test_fmu_error_mid_run(tmp_path, fmu_dir, variable, value, fragment):
             assert not any(fragment in m for _, _, m in system.units["controller"].log.messages)
     back = read_csv(csv)
     assert len(back) == 501
+
+
+def test_a_unit_instantiated_anew_after_a_fatal_error_is_stepped(tmp_path, fmu_dir):
+    """After a fatal error the unit is freed and instantiated anew at the next run: the
+    algorithm and the timed events must call the new instance, giving the same bits as a
+    fresh System (the load step scenario: an event on plant.tau_ext at 15 s, cut to 16 s)."""
+    path = shortened(SCENARIOS / "case1_load_step.toml", tmp_path, 16.0, (10.0, 16.0))
+    sc = load_scenario(path, controller="deso", fmu_dir=fmu_dir)
+    assert sc.events
+    with System(sc) as fresh:
+        want = fresh.run(progress=False)
+    with System(sc) as system:
+        system.run(progress=False)
+        for unit in system.units.values():
+            unit.state = "fatal"          # as after fmi2Fatal: must not be reset, but remade
+        got = system.run(progress=False)
+    for col in want.columns:
+        assert np.array_equal(want[col], got[col]), col

@@ -31,7 +31,7 @@ class _Action:
     k: int
     unit: FmuUnit
     variable: str
-    setter: Any
+    family: str
     args: tuple
 
 
@@ -49,8 +49,7 @@ class TimedEvents:
             vr = (c_uint * 1)(var.valueReference)
             val = (ctype * 1)(ev.value)
             args = (vr, _ONE, val, _ONE) if unit.version == 3 else (vr, _ONE, val)
-            actions.append(_Action(event_step(ev.time, t0, h), unit, ev.variable,
-                                   unit.setter(family), args))
+            actions.append(_Action(event_step(ev.time, t0, h), unit, ev.variable, family, args))
         actions.sort(key=lambda a: a.k)
         self.actions = actions
         self.i = 0
@@ -66,7 +65,8 @@ class TimedEvents:
         acts, n = self.actions, len(self.actions)
         while self.i < n and acts[self.i].k <= k:
             a = acts[self.i]
-            st = a.setter(a.unit.c, *a.args)
+            # the unit's current setter: it may have been instantiated anew since
+            st = a.unit.setter(a.family)(a.unit.c, *a.args)
             if st > WARNING:
                 raise status_failure(a.unit, f"setting {a.variable} (event)", st, t)
             self.i += 1

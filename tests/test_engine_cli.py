@@ -285,25 +285,44 @@ def test_interrupted_sweep_keeps_finished_runs_and_resumes(tmp_path, short_sweep
                             workers=0, progress=False, out_csv=out, resume=True)
 
 
-def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir):
+@pytest.mark.parametrize("workers", ["0", "2"])
+def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir, workers):
+    """Ctrl-C in a terminal reaches the whole process group (the worker processes too): the
+    sweep stops at once, keeps the finished runs and leaves no process behind."""
     sweep = shortened(SCENARIOS / "sweep_case1.toml", tmp_path, 1.0, (0.5, 1.0))
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "vsphs", "sweep", str(sweep), "--fmu-dir",
-                             str(fmu_dir), "--workers", "0", "--samples", "400", "--out-dir",
-                             str(out), "--no-plot", "--controllers", "deso"], cwd=REPO,
-                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             str(fmu_dir), "--workers", workers, "--samples", "4000",
+                             "--out-dir", str(out), "--no-plot", "--controllers", "deso"],
+                            cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
     deadline = time.time() + 60
     while time.time() < deadline:
         time.sleep(0.5)
         f = out / "samples.partial.csv"
         if f.is_file() and len(f.read_text().splitlines()) > 3:
             break
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     assert not (out / "samples.csv").exists()
     kept = len((out / "samples.partial.csv").read_text().splitlines()) - 1
-    assert kept >= 3 and f"{kept} of 400 runs finished" in err and "--resume" in err
+    assert kept >= 3 and f"{kept} of 4000 runs finished" in err and "--resume" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    # no worker process is left in the group (multiprocessing's resource tracker, the last
+    # one, ends when it sees its pipe closed)
+    for _ in range(50):
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("processes of the interrupted sweep are still running")
 
 
 def _free_port() -> int:

@@ -191,6 +191,10 @@ def _run_task(job: _Job, task: _Task) -> dict[str, Any]:
 
 
 def _init_local_worker(job: _Job) -> None:
+    # Ctrl-C reaches the whole process group: the parent handles it (keeps the finished runs,
+    # stops the workers); a worker that raised KeyboardInterrupt would break the pool
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _LOCAL_JOB[:] = [job]
     try:
         _system(job)      # extract and instantiate once, before the first task
@@ -460,7 +464,10 @@ def _local(job: _Job, tasks: list[_Task], workers: int, progress: bool | None,
     except BaseException:
         for f in futures:
             f.cancel()
-        pool.shutdown(wait=False, cancel_futures=True)
+        # the runs in flight are abandoned: stop their processes rather than wait for them
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
 

@@ -264,3 +264,16 @@ def test_our_fmi3_builds_run_the_study_like_the_fmi2_ones(tmp_path, fmu_dir, cou
     assert two.columns == three.columns
     for col in two.columns:
         assert np.array_equal(two[col], three[col]), col
+
+
+def test_enumeration_items_survive_a_reader_that_retypes_to_integer():
+    """FMI 2.0 reads and writes enumerations with fmi2Get/SetInteger; a reader that retypes
+    the variable to Integer keeps its declared type, and the items are still enforced."""
+    from fmpy import read_model_description
+    from vsphs.engine import check_value
+    md = read_model_description(str(FMUS / "fmi2" / "Feedthrough.fmu"))
+    var = next(v for v in md.modelVariables if v.name == "Enumeration_input")
+    var.type = "Integer"
+    assert check_value(var, 2) == 2
+    with pytest.raises(ValueError, match="not an item of Option"):
+        check_value(var, 3)

@@ -178,7 +178,9 @@ def declared_range(var: ScalarVariable) -> tuple[float | int | None, float | int
 def enumeration_items(var: ScalarVariable) -> dict[int, str]:
     """value -> name of an enumeration's items (empty for other variables)."""
     dt = var.declaredType
-    if var.type != "Enumeration" or dt is None:
+    # an Enumeration variable, or one a reader retyped to Integer (FMI 2.0 reads and writes
+    # enumerations with fmi2Get/SetInteger) whose declared type is still the enumeration
+    if dt is None or "Enumeration" not in (var.type, dt.type):
         return {}
     return {int(i.value): i.name for i in dt.items}
 

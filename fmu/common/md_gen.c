@@ -17,9 +17,26 @@ typedef struct Unit {
 
 static const Unit UNITS[] = {
 #define UNIT(name, kg, m, s, A, K, mol, cd, rad) {name, {kg, m, s, A, K, mol, cd, rad}},
+#define DISPLAY(unit, name, factor, is_default)
 #include "units.def"
+#undef DISPLAY
 #undef UNIT
 };
+
+typedef struct DisplayUnit {
+    const char *unit, *name;
+    double factor;
+    int is_default;
+} DisplayUnit;
+
+static const DisplayUnit DISPLAY_UNITS[] = {
+#define UNIT(name, kg, m, s, A, K, mol, cd, rad)
+#define DISPLAY(unit, name, factor, is_default) {unit, name, factor, is_default},
+#include "units.def"
+#undef DISPLAY
+#undef UNIT
+};
+#define N_DISPLAY_UNITS (sizeof DISPLAY_UNITS / sizeof DISPLAY_UNITS[0])
 static const char *const BASE_UNITS[8] = {"kg", "m", "s", "A", "K", "mol", "cd", "rad"};
 #define N_UNITS (sizeof UNITS / sizeof UNITS[0])
 
@@ -93,6 +110,9 @@ static void write_variable(FILE *f, const VarInfo *x) {
         fputs(" unit=\"", f);
         xml_text(f, x->unit);
         fputs("\"", f);
+        for (size_t d = 0; d < N_DISPLAY_UNITS; d++)
+            if (DISPLAY_UNITS[d].is_default && !strcmp(DISPLAY_UNITS[d].unit, x->unit))
+                fprintf(f, " displayUnit=\"%s\"", DISPLAY_UNITS[d].name);
     }
     fputs("/>\n    </ScalarVariable>\n", f);
 }
@@ -125,7 +145,12 @@ static void write_model_description(FILE *f, int nsources, char **sources) {
         fputs("\"><BaseUnit", f);
         for (int k = 0; k < 8; k++)
             if (UNITS[u].exp[k]) fprintf(f, " %s=\"%d\"", BASE_UNITS[k], UNITS[u].exp[k]);
-        fputs("/></Unit>\n", f);
+        fputs("/>", f);
+        for (size_t d = 0; d < N_DISPLAY_UNITS; d++)
+            if (!strcmp(DISPLAY_UNITS[d].unit, UNITS[u].name))
+                fprintf(f, "<DisplayUnit name=\"%s\" factor=\"%.17g\"/>", DISPLAY_UNITS[d].name,
+                        DISPLAY_UNITS[d].factor);
+        fputs("</Unit>\n", f);
     }
     fputs("  </UnitDefinitions>\n  <LogCategories>\n", f);
     for (int k = 0; k < N_LOG_CATEGORIES; k++)

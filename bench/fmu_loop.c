@@ -1,5 +1,5 @@
 /* Closed loop of the three FMU binaries, driven from C with no master layer in between:
- * reference -> controller -> plant, Gauss-Seidel as SPEC section 4, fixed macro step.
+ * reference -> controller -> plant, Gauss-Seidel as docs/cli.md, coupling, fixed macro step.
  * Times every fmi2DoStep of the plant and of the controller separately.
  *
  *   fmu_loop STOP_TIME STEP MODE  PLANT.so PLANT_GUID  CONTROLLER.so CONTROLLER_GUID

@@ -1,6 +1,6 @@
-"""Independent high-accuracy solution of the plant of SPEC section 1, for checking the plant FMU.
+"""Independent high-accuracy solution of the plant of docs/model.md, for checking the plant FMU.
 
-Written from SPEC.md, not from the C code: numpy right-hand side and analytic Jacobian,
+Written from docs/model.md, not from the C code: numpy right-hand side and analytic Jacobian,
 integrated with scipy's ``solve_ivp`` (LSODA or Radau, rtol 1e-10) piece by piece between the
 points of a time grid on which the inputs are held (zero-order hold), restarting the integrator
 at every piece so that no step straddles an input jump.
@@ -19,14 +19,14 @@ from scipy.integrate import solve_ivp
 
 STATE_NAMES = ("phi", "w", "p1", "p2", "wp", "E")
 
-# SPEC section 1, "Parameters and defaults"; dp_smooth is the width of the C1 valve corner.
+# docs/model.md, "Parameters and defaults"; dp_smooth is the width of the C1 valve corner.
 DEFAULT_PARAMS: dict[str, float] = {
     "J_A": 0.15, "D_A": 5.8442e-6, "B": 50.0, "A_f": 45.0, "beta_e": 1.5e9, "C_t": 4.267e-12,
     "V01": 1.25e-5, "V02": 2.27e-5, "D_P": 0.1544e-7, "v_s": 0.01, "load_mass": 10.0,
     "drum_radius": 0.05, "g": 9.81, "p_tank": 0.0, "p_crack": 2e4, "p_relief": 16e6,
     "K_cv": 1e-9, "K_rv": 1e-10, "dp_smooth": 1e3, "tau_m": 0.0, "w_max": 1e4,
     "encoder_ppr": 5000, "phi0": np.deg2rad(5.0), "p_base": 1e5, "init_equilibrium": 1,
-    # beyond SPEC (README, "Modelling assumptions"): end stops and cavitation
+    # beyond the paper (README, "Modelling assumptions"): end stops and cavitation
     "phi_min": -1.6, "phi_max": 2.9, "K_stop": 1e6, "C_stop": 1e3, "stop_smooth": 1e-3,
     "p_cav": -1e5, "K_cav": 1e-6,
 }
@@ -67,7 +67,7 @@ def _onset(d: float, width: float) -> tuple[float, float]:
 
 @dataclass
 class HydraulicPlant:
-    """SPEC section 1 with the inputs of one hold interval (u, tau_ext) fixed."""
+    """docs/model.md with the inputs of one hold interval (u, tau_ext) fixed."""
 
     p: Mapping[str, float]
     u: float = 0.0
@@ -173,7 +173,7 @@ class HydraulicPlant:
 
 
 def initial_state(params: Mapping[str, float], u0: float = 0.0, tau_ext: float = 0.0) -> np.ndarray:
-    """SPEC section 1 "Initial state" (p2 = p_base, p1 = p_base + tau_l/D_A), mirrored for a
+    """docs/model.md "Initial state" (p2 = p_base, p1 = p_base + tau_l/D_A), mirrored for a
     negative load and each pressure capped at p_relief (README, "Modelling assumptions");
     w_p starts at sat(u0) for an ideal motor, else at rest."""
     plant = HydraulicPlant(params, u0, tau_ext)
@@ -186,7 +186,7 @@ def initial_state(params: Mapping[str, float], u0: float = 0.0, tau_ext: float =
 
 
 def encoder(phi: np.ndarray, ppr: int) -> np.ndarray:
-    """SPEC: phi_meas = q*floor(phi/q + 0.5), q = 2*pi/(4*ppr); ppr = 0: no quantization."""
+    """docs/model.md: phi_meas = q*floor(phi/q + 0.5), q = 2*pi/(4*ppr); ppr = 0: no quantization."""
     if ppr <= 0:
         return np.asarray(phi, dtype=float).copy()
     q = 2.0 * np.pi / (4.0 * ppr)

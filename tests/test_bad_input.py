@@ -1,7 +1,7 @@
 """Bad input of every kind, on all three FMUs: NaN, Inf and absurd values for every input and
 parameter, unknown value references, wrong array sizes, NULL pointers, wrong GUIDs, odd
 resource locations and missing callbacks. Each gives a clear fmi2Error with a logged reason
-(or, for a pump command beyond w_max, the clipping SPEC section 1 prescribes, with a logged
+(or, for a pump command beyond w_max, the clipping docs/model.md prescribes, with a logged
 warning), and no output ever becomes NaN or infinite, whatever was refused or accepted.
 
 Called through ctypes (tests/fmi_raw.py), as a C importer would call the FMUs.
@@ -139,7 +139,7 @@ def test_absurd_parameters_are_refused_or_harmless(name):
 
 @pytest.mark.parametrize("value", (1e300, -1e300, 1e30, 2e4))
 def test_pump_command_beyond_w_max_is_clipped_with_a_warning(value):
-    """SPEC section 1: w_p = sat(u, w_max). The first step of each stretch of clipping returns
+    """docs/model.md: w_p = sat(u, w_max). The first step of each stretch of clipping returns
     fmi2Warning with a logged reason; the pump then runs at +-w_max."""
     inst = Raw("vsphs_plant").initialize()
     statuses = []

@@ -1,7 +1,7 @@
-"""The controller FMU (vsphs_controller) against SPEC sections 2 and 3, through fmpy.
+"""The controller FMU (vsphs_controller) against docs/controller.md and docs/interface.md, through fmpy.
 
-An independent Python implementation of SPEC 2's "One sample, in this order" (`SpecController`)
-and an independent simulation of SPEC 2's nominal model (`NominalPlant`) are the references.
+An independent Python implementation of docs/controller.md's "One sample, in this order" (`SpecController`)
+and an independent simulation of docs/controller.md's nominal model (`NominalPlant`) are the references.
 Round-off bounds use eps = 2**-52; every bound says where it comes from.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ DEFAULTS = defaults()
 # --------------------------------------------------------------------------- references
 
 class SpecController:
-    """SPEC 2, "One sample, in this order", written from the SPEC text (not from the C code).
+    """docs/controller.md, "One sample", written from the documented algorithm (not from the C code).
 
     `wrong` names one deliberate deviation from the order (used to show that the comparison
     detects it).  `mag` holds, after each sample, the sum of the magnitudes of the terms that
@@ -54,7 +54,7 @@ class SpecController:
         self.first = True
         self.mag: dict[str, float] = {}
 
-    # nominal model of SPEC 2 (J = nom_J_A)
+    # nominal model of docs/controller.md (J = nom_J_A)
     def f2(self, x2):
         p = self.p
         J = p["nom_J_A"]
@@ -95,7 +95,7 @@ class SpecController:
         self.x1h, self.x2h = x1h + dt * d_x1h, x2h + dt * d_x2h
         self.x3h, self.xe1h = x3h + dt * d_x3h, xe1h + dt * d_xe1h
         if p["mode"] == 1:
-            # with the ESO estimates from before this update (SPEC 2)
+            # with the ESO estimates from before this update (docs/controller.md)
             b2, b3 = (self.x2h, self.x3h) if self.wrong == "dob_after_eso" else (x2h, x3h)
             z2, xe2h = self.z2, self.xe2h
             self.z2 = z2 + dt * (b3 + self.f2(b2) + xe2h + 2 * w2 * (b2 - z2))
@@ -167,7 +167,7 @@ def nominal_G(p, x1):
 
 
 class NominalPlant:
-    """SPEC 2's design model with constant disturbances, integrated by classical RK4:
+    """docs/controller.md's design model with constant disturbances, integrated by classical RK4:
 
         dx1 = x2,  dx2 = x3 + f2(x2) + d1,  dx3 = g3(x1)*u + f3(x1, x2, x3) + d2
 
@@ -352,7 +352,7 @@ def rest_short():
 
 
 def test_observer_error_decays_at_the_predicted_rate(rest_mode, rest_short):
-    """DESO (mode 1) on SPEC 2's nominal model at rest, constant setpoint, exact angle, known
+    """DESO (mode 1) on docs/controller.md's nominal model at rest, constant setpoint, exact angle, known
     constant d1 = -5 rad/s^2 (mismatched) and d2 = 100 rad/s^3 (matched); v_s = 1 rad/s in both
     the controller and the model (at 0.01 the Euler observer chatters at rest, see
     test_error_dynamics_premises).
@@ -379,7 +379,7 @@ def test_observer_error_decays_at_the_predicted_rate(rest_mode, rest_short):
 
 @pytest.mark.slow
 def test_observers_converge_at_rest(rest_mode):
-    """Fixed point of the observers at rest, from SPEC 2.1/2.2 with every derivative set to
+    """Fixed point of the observers at rest, from docs/controller.md with every derivative set to
     zero (the forward-Euler discretization x+ = x + Ts*F(x) has the same fixed points,
     F(x) = 0), with the model's steady state x2 = 0, x3 = -d1 (from dx2 = 0, f2(0) = 0):
       dxe1h = 0: e_o = 0, x1h = y;   dx1h = 0: x2h = 0 = x2;
@@ -418,7 +418,7 @@ def test_observers_track_mismatched_disturbance_in_constant_velocity_motion():
     model: then the lumped matched disturbance d2 + G(x1)*C_t*d1 = d2 stays constant although
     x1 (hence G) moves, and e = 0 is an exact solution of the error dynamics; with C_t != 0
     the target would drift with x1 and the slowest pole would be -0.05 1/s, too slow for the
-    travel.  Targets (SPEC 2.1/2.2 with x2h = v, e_o = 0, constant x3h, xe1h, z2, xe2h):
+    travel.  Targets (docs/controller.md with x2h = v, e_o = 0, constant x3h, xe1h, z2, xe2h):
     x2h -> x2 = v;  x3h -> -f2(v) = x3 + d1 (lumped);  xe1h -> d2;  xe2h -> 0, z2 -> x2h.
     The slowest error eigenvalue along the path (error_matrix at each x1(t), x2 = v) is about
     -0.7 1/s; the run lasts 1 s of start-up plus 8 of its time constants.  Bound: every
@@ -458,7 +458,7 @@ def spec_run(p: dict, y, x1d, dx1d, wrong=None):
 
 
 def test_vf_pid_equals_the_formula_at_every_sample():
-    """VF-PID (mode 3), SPEC 2.4: e = x1d - y; I += Ts*e; D = (e - e_prev)/Ts (0 at the first
+    """VF-PID (mode 3), docs/controller.md: e = x1d - y; I += Ts*e; D = (e - e_prev)/Ts (0 at the first
     sample); u = KP*e + KI*I + KD*D + KV*dx1d, clipped to [-u_max, u_max]; x2_hat..xe2_hat are
     0 in mode 3 and e1 = y - x1d.  Same operations in double precision on both sides, so the
     outputs should agree exactly; the bound allows another association of the final sum,
@@ -499,7 +499,7 @@ def algorithm_run(case: str):
 
 @pytest.mark.parametrize("case", sorted(ALGORITHM_CASES))
 def test_observer_controller_reproduce_the_spec_sample_algorithm(case):
-    """DESO (mode 1) and SESO (mode 2) reproduce SPEC 2's "One sample, in this order" on 400
+    """DESO (mode 1) and SESO (mode 2) reproduce docs/controller.md's "One sample, in this order" on 400
     samples of a seeded input sequence: pump_speed_cmd, x2_hat, x3_hat, xe1_hat, xe2_hat, e1
     agree with SpecController to round-off.  This checks the update order: the ESO with the
     clipped u_prev, the DOB with the ESO estimates from before this sample's update, the DSC
@@ -529,7 +529,7 @@ def test_observer_controller_reproduce_the_spec_sample_algorithm(case):
 @pytest.mark.parametrize("wrong", SpecController.WRONG)
 def test_the_sample_algorithm_comparison_detects_a_wrong_order(wrong):
     """The comparison of test_observer_controller_reproduce_the_spec_sample_algorithm can fail:
-    SpecController with one deliberate deviation from SPEC 2's order (DOB fed the updated ESO
+    SpecController with one deliberate deviation from docs/controller.md's order (DOB fed the updated ESO
     estimates, DSC fed the pre-update estimates, DSC fed xe2h before the DOB update, no
     first-sample filter or x1h initialization, unclipped u_prev) differs from the FMU by more
     than 1e6 times that test's round-off bound in at least one output."""
@@ -553,7 +553,7 @@ def split_case(request):
 
 @pytest.mark.parametrize("div", [2, 3, 7])
 def test_command_sequence_is_independent_of_a_finer_step(split_case, div):
-    """The controller is sampled (SPEC 2: one sample per Ts, held in between; model.c: a
+    """The controller is sampled (docs/controller.md: one sample per Ts, held in between; model.c: a
     doStep executes every sample due in [t, t + h)): with inputs constant over each Ts interval,
     communication steps h = Ts/div give, at every sample instant, the same outputs as h = Ts,
     bit for bit (==).  div = 3 and 7 (Ts/div not a binary fraction) make t = j*h miss the
@@ -591,10 +591,10 @@ def test_sample_times_survive_the_rounding_of_master_time():
 # --------------------------------------------------------------------------- 8. first sample
 
 def test_output_is_zero_before_the_first_sample_and_the_first_step_samples_at_start():
-    """SPEC 2: the output holds u until the next sample and u_prev is 0 at first, so before any
+    """docs/controller.md: the output holds u until the next sample and u_prev is 0 at first, so before any
     sample (in initialization mode and after exitInitializationMode, before any doStep) every
     output is 0.  The first doStep from the start time executes the sample at the start time
-    itself (SPEC 4: the command computed at t_k acts over [t_k, t_k + h]): after doStep(t0, h)
+    itself (docs/cli.md, coupling: the command computed at t_k acts over [t_k, t_k + h]): after doStep(t0, h)
     with h < Ts, e1 = y - x1d of the inputs set at t0, and the command equals SpecController's
     first sample; a second doStep inside the same Ts interval takes no sample (outputs held
     although the inputs changed).  Checked at start times 0 and 2.5 s."""
@@ -662,7 +662,7 @@ def recovers(inst: Instance) -> None:
 @pytest.mark.parametrize("params, fragments", BAD_PARAMETERS,
                          ids=[",".join(f"{k}={v}" for k, v in p.items()) for p, _ in BAD_PARAMETERS])
 def test_bad_parameter_is_refused_at_exit_initialization(params, fragments):
-    """Each invalid parameter of SPEC 2/3 (the Euler bound omega*Ts/observer_substeps < 2 is the
+    """Each invalid parameter of docs/controller.md (the Euler bound omega*Ts/observer_substeps < 2 is the
     code's, for the observers' error polynomial (s + omega)^n) makes exitInitializationMode
     return fmi2Error with a log message naming the parameter, its value and the valid range;
     the instance then still resets and frees."""

@@ -3,7 +3,7 @@ master, h = Ts = 1 ms (3.6 million steps of all three FMUs, about 35 s of wall t
 no NaN, no drift of the tracking, pump energy consistent with the pump power.
 
 No drift: the trajectory is periodic with period 5 s (0.4*pi rad/s) once its start transient
-exp(-t/1 s) has died out, so the error statistics of SPEC section 6 over whole periods must
+exp(-t/1 s) has died out, so the error statistics of docs/metrics.md over whole periods must
 not change over the hour. Compared: the second minute [60 s, 120 s) and the last one
 [3540 s, 3600 s), 12 periods each. The statistics are not exactly periodic, because the
 observer's chatter at the velocity reversals (README, "Modelling assumptions") differs a little

@@ -1,4 +1,4 @@
-"""SPEC section 6 metrics against hand-computed values, and the result CSV round trip."""
+"""docs/metrics.md metrics against hand-computed values, and the result CSV round trip."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The native loop of the benchmarks (bench/native_loop.c: the model sources linked into one C
 program, no FMI layer) computes the same closed loop as the master on the FMUs, bit for bit:
 the same model code, the same coupling and initialization, so any difference would mean that
-one of them does not do what SPEC section 4 says (or that the benchmark compares other work)."""
+one of them does not do what docs/cli.md, coupling says (or that the benchmark compares other work)."""
 
 from __future__ import annotations
 

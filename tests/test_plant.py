@@ -1,4 +1,4 @@
-"""The plant FMU against SPEC section 1: an independent high-accuracy solution, equilibrium,
+"""The plant FMU against docs/model.md: an independent high-accuracy solution, equilibrium,
 relief and check valves, energy bookkeeping, and refusal of non-physical parameters."""
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
 
 @pytest.fixture(scope="module")
 def reference():
-    """SPEC section 1 integrated by scipy (LSODA, rtol 1e-10), written independently of the C."""
+    """docs/model.md integrated by scipy (LSODA, rtol 1e-10), written independently of the C."""
     return simulate_reference({}, GRID, U)
 
 
@@ -68,7 +68,7 @@ def test_agrees_with_independent_solution_within_its_tolerance(reference, h):
     for signal in SCALE:
         err = np.abs(fmu[signal] - reference[signal]).max()
         assert err <= tolerance(signal, reference[signal], 1e-6, 1e-7), (signal, err)
-    # SPEC section 1's requirement on the defaults: the angle right to 1e-7 rad
+    # docs/model.md's requirement on the defaults: the angle right to 1e-7 rad
     assert np.abs(fmu["angle"] - reference["angle"]).max() < 1e-7
 
 
@@ -90,7 +90,7 @@ def test_pump_energy_is_the_integral_of_pump_power(reference):
 
 
 def test_step_size_invariance(reference):
-    """Results at h = 1e-4 and h = 1e-2 differ by no more than the tolerance (SPEC section 1:
+    """Results at h = 1e-4 and h = 1e-2 differ by no more than the tolerance (docs/model.md:
     the answer must not depend on the communication step beyond the tolerance)."""
     fine, coarse = run_profile(1e-4), run_profile(1e-2)
     for signal in SCALE:
@@ -122,7 +122,7 @@ def hold(u: float, seconds: float, **params) -> np.ndarray:
 @pytest.mark.parametrize("load_mass", [10.0, 15.0])
 def test_equilibrium_holds_the_load(load_mass):
     """Started with init_equilibrium and the pump replacing exactly the leakage
-    C_t*(p1 - p2), every derivative of SPEC section 1 is zero: the load stays put. Round-off
+    C_t*(p1 - p2), every derivative of docs/model.md is zero: the load stays put. Round-off
     in the right-hand side (terms of ~5 N*m cancelling at 1e-16 relative) can move it by far
     less than 1e-9 rad in 5 s."""
     x = hold(equilibrium_speed(load_mass), 5.0, load_mass=load_mass)

@@ -104,8 +104,8 @@ def test_pump_at_its_speed_limit_drives_the_vane_into_the_stop_and_holds_it(u):
     ({"phi0": -1.3, "load_mass": 2000.0}, 0.0),    # a heavy load falling onto it: 8 rad/s
 ], ids=("upper", "lower", "falling-load"))
 def test_stop_contact_agrees_with_the_independent_model(params, u):
-    """Impact, rebound and rest on a stop: the FMU against scipy (LSODA, rtol 1e-10) on SPEC
-    section 1 plus the stop and cavitation terms, written independently in
+    """Impact, rebound and rest on a stop: the FMU against scipy (LSODA, rtol 1e-10) on the plant of
+    docs/model.md plus the stop and cavitation terms, written independently in
     tests/plant_reference.py. Agreement: angle 2e-9 rad pumped and 1.2e-7 rad for the falling
     load, pressures within 50 Pa; the bounds below leave a factor of 3 to 10."""
     grid = np.round(np.arange(0.0, 0.4 + 5e-4, 1e-3), 12)
@@ -146,7 +146,7 @@ def test_load_heavier_than_the_relief_setting_sinks_and_the_run_goes_on(mass):
 @pytest.mark.parametrize("mass", [200.0, 2000.0])
 def test_with_the_pump_stopped_the_leakage_lets_the_load_down_onto_the_stop(mass):
     """u = 0: the pump's leakage C_t*(p1 - p2) equalizes the chambers within milliseconds
-    (SPEC section 1 models no lock valve), so a load above the Coulomb friction goes down at
+    (docs/model.md models no lock valve), so a load above the Coulomb friction goes down at
     (m*g*r_d - A_f)/(B + D_A^2/C_t), 0.9 rad/s for 200 kg, onto the lower stop and rests."""
     x = run(0.0, 10.0, load_mass=mass)
     assert np.abs(x["angle"][-1000:] - P["phi_min"]).max() < 2e-3
@@ -182,7 +182,7 @@ def test_relief_valve_open_for_seconds():
 
 
 def test_without_the_cavitation_flow_suction_goes_below_vacuum():
-    """The counter-check of the cavitation bound: with K_cav = 0 (SPEC's equations alone) the
+    """The counter-check of the cavitation bound: with K_cav = 0 (the equations of docs/model.md alone) the
     check valve cannot refill chamber 2 as fast as the pump empties it at the end stop, and
     p2 falls below absolute vacuum, which the default K_cav prevents."""
     spec = run(1e4, 0.5, K_cav=0.0)

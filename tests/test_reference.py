@@ -1,4 +1,4 @@
-"""The reference-trajectory FMU (vsphs_reference) against the formulas of trajectory.h / SPEC 3.
+"""The reference-trajectory FMU (vsphs_reference) against the formulas of trajectory.h / docs/interface.md.
 
 The reference values come from `Jet`, truncated Taylor arithmetic that differentiates the plain
 formula x1d(t) (written once per shape, from trajectory.h) exactly up to the second derivative,

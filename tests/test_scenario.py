@@ -69,7 +69,7 @@ def test_shipped_scenarios_load(path, fake_fmu_dir):
 
 
 def test_paper_cases_match_spec_section_5(fake_fmu_dir):
-    """The two case studies are SPEC section 5 (trajectory in radians, load, times)."""
+    """The two case studies are docs/metrics.md (trajectory in radians, load, times)."""
     deg = math.pi / 180
     for name, amp, omega, mass, stop, window in (
             ("case1_slow", 30 * deg, 0.1 * math.pi, 10.0, 40.0, (10.0, 40.0)),
@@ -98,7 +98,7 @@ def test_load_step_event(fake_fmu_dir):
 
 
 def test_implied_order_controller_then_plant_reference_after_controller(fake_fmu_dir):
-    """SPEC 4: the controller reads angle_meas(t_k) and the reference at t_k, then its held
+    """docs/cli.md, coupling: the controller reads angle_meas(t_k) and the reference at t_k, then its held
     command drives the plant over [t_k, t_k + h]."""
     sc = load_scenario(SCENARIOS / "case1_slow.toml", fmu_dir=fake_fmu_dir)
     assert not sc.order_explicit

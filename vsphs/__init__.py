@@ -5,8 +5,8 @@ Layers, each using only those above it:
 - :mod:`vsphs.scenario`  TOML scenario -> validated :class:`Scenario` (checked against the FMUs)
 - :mod:`vsphs.results`   :class:`Result` (structured array + metadata), CSV via fmpy
 - :mod:`vsphs.master`    :class:`System` (extract once, reset, run), :class:`SimulationError`
-- :mod:`vsphs.metrics`   SPEC section 6 metrics in degrees, pump energy
-- :mod:`vsphs.report`    tables beside the paper's rig figures (SPEC section 7)
+- :mod:`vsphs.metrics`   docs/metrics.md metrics in degrees, pump energy
+- :mod:`vsphs.report`    tables beside the paper's rig figures (docs/metrics.md)
 - :mod:`vsphs.plots`     PNG figures
 - :mod:`vsphs.sweep`     Monte Carlo sweeps on local processes or a Dask cluster
 - :mod:`vsphs.cli`       ``python -m vsphs``

@@ -32,7 +32,7 @@ angle_ref 2.2e-16 rad, and no encoder count changed.
   and it is reported as a difference, at the time it happens, not hidden by the tolerance.
 * Controller outputs are sampled, explicit computations without an error control: their
   differences are rounding amplified by the observers (most where the forward-Euler observer
-  chatters, SPEC section 8). rtol 1e-6 and atol 1e-6 x the signal's range (command: u_max =
+  chatters, docs/model.md, assumptions). rtol 1e-6 and atol 1e-6 x the signal's range (command: u_max =
   1e4 rad/s; x2_hat 10 rad/s; x3_hat 1e3 rad/s^2; xe1_hat 1e5 rad/s^3; xe2_hat 1e2 rad/s^2):
   20 (command, x3_hat) to 4e4 (xe1_hat) times the FMA build's differences.
 * reference.angle_ref is a closed-form function of time: 1e-12 rad (10^4 ulps).

@@ -3,7 +3,7 @@
 OSP (Open Simulation Platform, read by libcosim): ``OspSystemStructure.xml`` names every FMU
 instance (``<Simulator name source stepSize>``) with the scenario's parameter values as
 ``<InitialValues>``, and every connection as a ``<VariableConnection>``; the base step is the
-scenario's macro step h and the algorithm libcosim's fixed-step one (Jacobi coupling, SPEC 4).
+scenario's macro step h and the algorithm libcosim's fixed-step one (Jacobi coupling, docs/cli.md, coupling).
 Timed events, which a system structure cannot hold, go into a libcosim scenario file
 (``events.json``: "override" actions at the event times, ``end`` = stop time so that libcosim
 keeps the overrides to the end) that :mod:`vsphs.cosim_osp` loads beside it.

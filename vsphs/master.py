@@ -1,4 +1,4 @@
-"""The co-simulation master: fixed macro step, Gauss-Seidel or Jacobi coupling (SPEC 4).
+"""The co-simulation master: fixed macro step, Gauss-Seidel or Jacobi coupling (docs/cli.md, coupling).
 
 FMUs are extracted once and instantiated once per :class:`System`; each :meth:`System.run`
 resets them (fmi2Reset), sets the parameters, initializes and steps from start_time to
@@ -683,7 +683,7 @@ def communication_points(t0: float, h: float, n: int) -> np.ndarray:
     times are integer nanoseconds), so that the same FMUs give bit-identical results in both.
     Otherwise t_k = t0 + k*h. Either way the master steps ``fmi2DoStep(t_k, t_{k+1} - t_k)``,
     whose end is exactly the next communication point; ``t_k + h`` with a constant h would
-    drift from ``t0 + (k+1)*h`` by an ulp, which the closed loop amplifies (SPEC 4)."""
+    drift from ``t0 + (k+1)*h`` by an ulp, which the closed loop amplifies (docs/cli.md, coupling)."""
     t0_ns, h_ns = round(t0 * 1e9), round(h * 1e9)
     whole = (h_ns > 0 and abs(h_ns - h * 1e9) <= 1e-3 and abs(t0_ns - t0 * 1e9) <= 1e-3
              and abs(t0_ns) + n * h_ns < 2**53)

@@ -1,4 +1,4 @@
-"""Tracking metrics of SPEC section 6, in degrees, and the pump energy."""
+"""Tracking metrics of docs/metrics.md, in degrees, and the pump energy."""
 
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ from .scenario import CONTROLLERS
 __all__ = ["plot_results", "true_x3"]
 
 _DEG = 180.0 / math.pi
-_NOM_J_A, _NOM_D_A = 0.15, 5.8442e-6    # SPEC Table 1, used when a result lacks its parameters
+_NOM_J_A, _NOM_D_A = 0.15, 5.8442e-6    # the paper's Table 1, docs/model.md, used when a result lacks its parameters
 _COLORS = {"pid": "tab:green", "seso": "tab:orange", "deso": "tab:blue"}
 
 

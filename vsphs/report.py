@@ -1,5 +1,5 @@
 """Comparison tables like the paper's Tables 2 and 3: simulated M_e and sigma_e per controller
-beside the rig figures (SPEC section 7); as text, markdown or JSON."""
+beside the rig figures (docs/metrics.md); as text, markdown or JSON."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from .scenario import CONTROLLERS, controller_name
 __all__ = ["PAPER_RIG", "Comparison", "Row", "compare_results", "format_text",
            "format_markdown", "to_json"]
 
-#: paper_case -> controller -> (M_e, sigma_e) in degrees, measured on the rig (SPEC 7)
+#: paper_case -> controller -> (M_e, sigma_e) in degrees, measured on the rig (docs/metrics.md)
 PAPER_RIG: dict[int, dict[str, tuple[float, float]]] = {
     1: {"pid": (1.0033, 0.1329), "seso": (0.9717, 0.1615), "deso": (0.8354, 0.0960)},
     2: {"pid": (1.2260, 0.1971), "seso": (1.1438, 0.2079), "deso": (1.0134, 0.1726)},
@@ -137,7 +137,7 @@ def format_markdown(cmp: Comparison) -> str:
     lines = [f"## {cmp.scenario}", "", cmp.description, "",
              f"Window {cmp.window[0]:g}-{cmp.window[1]:g} s, step {cmp.step:g} s, {cmp.coupling}"
              " coupling; e = x1d - phi in degrees. \"rig\" = the paper's measurements"
-             " (SPEC section 7).", "",
+             " (docs/metrics.md).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(b) + " |" for b in body]
     lines += [""] + [f"- {x}" for x in _ranking(cmp)]

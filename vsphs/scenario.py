@@ -31,9 +31,9 @@ Format (all times in seconds, all values in the FMUs' SI units)::
     variables = ["plant.angle", "plant.p1"]
 
     [metrics]                           # optional
-    error = ["reference.angle_ref", "plant.angle"]  # e = first - second, in degrees (SPEC 6)
+    error = ["reference.angle_ref", "plant.angle"]  # e = first - second, in degrees (docs/metrics.md)
     energy = "plant.pump_energy"        # reported at the end of the run
-    paper_case = 1                      # compare with the paper's rig figures (SPEC 7)
+    paper_case = 1                      # compare with the paper's rig figures (docs/metrics.md)
 
     [sweep]                             # optional: Monte Carlo samples (python -m vsphs sweep)
     samples = 64                        # number of parameter samples, >= 1
@@ -56,7 +56,7 @@ explicit ``order`` overrides these constraints; those it breaks are listed in
 
 The controller (``controller`` argument of :func:`load_scenario`) sets the Integer parameter
 ``mode`` of the FMU instance named ``controller``: ``deso`` = 1 (DESO-OFRBC), ``seso`` = 2
-(SESO-OFRBC), ``pid`` = 3 (VF-PID), SPEC section 2.4. The numbers 1, 2, 3 are accepted too.
+(SESO-OFRBC), ``pid`` = 3 (VF-PID), docs/controller.md. The numbers 1, 2, 3 are accepted too.
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ __all__ = [
 
 Value = bool | int | float
 
-#: short name -> (mode, long name); SPEC section 2.4
+#: short name -> (mode, long name); docs/controller.md
 CONTROLLERS: dict[str, tuple[int, str]] = {
     "deso": (1, "DESO-OFRBC"),
     "seso": (2, "SESO-OFRBC"),

@@ -2,7 +2,7 @@
 
 A scenario's ``[sweep]`` table (see :mod:`vsphs.scenario`) states how many parameter samples to
 draw, the seed, the controllers and one distribution per sampled parameter. Every sample is
-run once per controller; each run is scored with the scenario's metrics (SPEC section 6).
+run once per controller; each run is scored with the scenario's metrics (docs/metrics.md).
 
 Reproducibility: all samples are drawn up front, sample after sample (row i of
 ``rng.random((N, P))`` with ``rng = numpy.random.default_rng(seed)``, mapped through each

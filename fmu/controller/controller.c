@@ -23,7 +23,7 @@ static int check_nonnegative(const char *name, double x, char *msg, size_t len) 
                : check_report(msg, len, "%s = %.16g: expected a finite number >= 0", name, x);
 }
 
-/* A forward-Euler filter needs tau >= Ts (SPEC 2.4). */
+/* A forward-Euler filter needs tau >= Ts (docs/controller.md). */
 static int check_filter(const char *name, double tau, double Ts, char *msg, size_t len) {
     return isfinite(tau) && tau >= Ts
                ? 0
@@ -135,7 +135,7 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
     }
     const int deso = v->mode == 1;
     if (first) s->eso.x1h = y;
-    /* SPEC 2: one forward-Euler step of Ts (observer_substeps = 1); more sub-steps of
+    /* docs/controller.md: one forward-Euler step of Ts (observer_substeps = 1); more sub-steps of
      * Ts/observer_substeps, with y and u_prev held, keep the observer stable on the steep part
      * of the nominal friction curve (see observer_substeps in variables.def). */
     const double dt = v->Ts / v->observer_substeps;

@@ -1,4 +1,4 @@
-/* One sample of the controller FMU, SPEC section 2 ("One sample, in this order"): mode 1
+/* One sample of the controller FMU, docs/controller.md ("One sample, in this order"): mode 1
  * DESO-OFRBC (ESO + disturbance observer + DSC law), mode 2 SESO-OFRBC (the same with xe2h = 0),
  * mode 3 VF-PID.  Plain C, no FMI: the FMU glue copies Vars in and ControllerOutputs out. */
 #ifndef VSPHS_CONTROLLER_H
@@ -24,7 +24,7 @@ typedef enum ControllerStatus {
     CONTROLLER_DIVERGED         /* the command or an estimate came out non-finite */
 } ControllerStatus;
 
-/* The outputs of SPEC section 3, held until the next sample. */
+/* The outputs of docs/interface.md, held until the next sample. */
 typedef struct ControllerOutputs {
     double pump_speed_cmd;  /* clipped u [rad/s] */
     double x2_hat;          /* [rad/s] (0 in mode 3) */
@@ -46,7 +46,7 @@ typedef struct ControllerState {
     ControllerOutputs out;
 } ControllerState;
 
-/* Every state 0 (SPEC 2: "Initial controller state"); the next sample is the first. */
+/* Every state 0 (docs/controller.md: "Initial controller state"); the next sample is the first. */
 void controller_reset(ControllerState *s);
 
 /* 0 if the parameters of v are usable, else 1 with msg = "<name> = <value>: expected <range>". */

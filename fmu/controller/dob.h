@@ -1,4 +1,4 @@
-/* Mismatched disturbance observer, SPEC 2.2 (paper eq. 25), bandwidth w2:
+/* Mismatched disturbance observer, docs/controller.md (paper eq. 25), bandwidth w2:
  *
  *   dz2   = x3h + f2(x2h) + xe2h + 2*w2*(x2h - z2)
  *   dxe2h = w2^2*(x2h - z2)

@@ -1,4 +1,4 @@
-/* Dynamic-surface backstepping law, SPEC 2.3 (paper eqs. 33-50):
+/* Dynamic-surface backstepping law, docs/controller.md (paper eqs. 33-50):
  *
  *   e1 = y - x1d
  *   a1 = dx1d - k1*e1                                tau1*da1f = a1 - a1f,  a1f(0) = a1(0)

@@ -1,4 +1,4 @@
-/* Extended state observer, SPEC 2.1 (paper eq. 10), bandwidth w1, with e_o = y - x1h:
+/* Extended state observer, docs/controller.md (paper eq. 10), bandwidth w1, with e_o = y - x1h:
  *
  *   dx1h  = x2h + 4*w1*e_o
  *   dx2h  = x3h + f2(x2h) + 6*w1^2*e_o

@@ -1,4 +1,4 @@
-/* The nominal model of SPEC section 2, built from the nom_* parameters and v_s:
+/* The nominal model of docs/controller.md, built from the nom_* parameters and v_s:
  *
  *   f2(x2)       = -(B/J)*x2 - (A_f/J)*S_f(x2),      S_f(x2) = tanh(x2/v_s)
  *   G(x1)        = beta_e/(V01 + D_A*x1) + beta_e/(V02 - D_A*x1)

@@ -1,4 +1,4 @@
-/* VF-PID of SPEC 2.4:
+/* VF-PID of docs/controller.md:
  *
  *   e = x1d - y;  I += Ts*e;  D = (e - e_prev)/Ts (0 at the first sample);  e_prev = e
  *   u = KP*e + KI*I + KD*D + KV*dx1d

@@ -162,7 +162,7 @@ static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f
 }
 
 /* The RosFun of the plant: ctx is a PlantCoeffs.  Refuses states with a chamber volume <= 0.
- * Beyond SPEC section 1: the end-stop torque tau_s in the torque balance and the vapour-release
+ * Beyond docs/model.md: the end-stop torque tau_s in the torque balance and the vapour-release
  * flows Q_c1 = K_cav*ramp(p_cav - p1), Q_c2 likewise, into the chambers (README, "Modelling
  * assumptions"); both are exactly 0 between the stops and above p_cav. */
 static int plant_eval(const void *ctx, const double *x, double *f, double *jac) {

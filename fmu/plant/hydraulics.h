@@ -1,8 +1,8 @@
-/* The plant of SPEC section 1: variable-speed pump, hydraulic rotary actuator, gravitational
+/* The plant of docs/model.md: variable-speed pump, hydraulic rotary actuator, gravitational
  * load, check valves V5/V6 and relief valves V3/V4, optional first-order motor lag.  Plain C,
  * no FMI dependency; parameters and inputs come from the plant's Vars (variables.def).
  *
- * Beyond SPEC (README, "Modelling assumptions"): end stops at phi_min and phi_max, a contact
+ * Beyond the paper (README, "Modelling assumptions"): end stops at phi_min and phi_max, a contact
  * torque K_stop*ramp(d) + C_stop*onset(d)*ramp(speed into the stop) at penetration d (ramp
  * with width stop_smooth, onset the C1 step 3z^2 - 2z^3 over it; the damper never pulls); and
  * a vapour-release flow K_cav*ramp(p_cav - p_i) into a chamber below the cavitation pressure

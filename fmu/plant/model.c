@@ -1,4 +1,4 @@
-/* Plant FMU: SPEC section 1, integrated over each communication step by hydraulics.c. */
+/* Plant FMU: docs/model.md, integrated over each communication step by hydraulics.c. */
 #include <math.h>
 #include <string.h>
 
@@ -26,7 +26,7 @@ fmi2Status model_initialize(ModelInstance *m) {
     return fmi2OK;
 }
 
-/* SPEC section 1 clips the command to [-w_max, w_max]; the first step of each stretch of
+/* docs/model.md clips the command to [-w_max, w_max]; the first step of each stretch of
  * clipping says so with a warning. */
 static fmi2Status check_clipping(ModelInstance *m) {
     const double u = m->v.pump_speed_cmd;
@@ -35,7 +35,7 @@ static fmi2Status check_clipping(ModelInstance *m) {
     m->s.clipping = clipping;
     if (!starts) return fmi2OK;
     core_log(m, LOG_WARNING, "t = %.16g: pump_speed_cmd = %.16g exceeds w_max = %.16g; the pump "
-             "runs at %.16g rad/s while it does (sat(u, w_max), SPEC section 1).", m->time, u,
+             "runs at %.16g rad/s while it does (sat(u, w_max), docs/model.md).", m->time, u,
              m->v.w_max, copysign(m->v.w_max, u));
     return fmi2Warning;
 }

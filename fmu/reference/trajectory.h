@@ -1,6 +1,6 @@
 /* Reference trajectories x1d(t) [rad] with analytic dx1d [rad/s] and d2x1d [rad/s^2]:
  *
- *   shape 1  offset + A*(1 - cos(omega*t))*(1 - exp(-t/t_rise))          (paper, SPEC 5)
+ *   shape 1  offset + A*(1 - cos(omega*t))*(1 - exp(-t/t_rise))          (paper, docs/metrics.md)
  *            for t >= 0, offset before (C2 at t = 0)
  *   shape 2  smooth step offset -> offset + A over [t_start, t_start + duration],
  *            quintic smoothstep 10s^3 - 15s^4 + 6s^5 (C2)

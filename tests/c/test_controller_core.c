@@ -1,7 +1,7 @@
 /* Standalone check of the controller core (no FMI):
  *   1. parameter checks and the chamber-volume guard;
  *   2. forward-Euler stability of the observers' linear error dynamics at w*Ts = 1.99 and 2.01;
- *   3. closed loop with an independent simulation of SPEC 2's nominal x1, x2, x3 model (RK4,
+ *   3. closed loop with an independent simulation of docs/controller.md's nominal x1, x2, x3 model (RK4,
  *      100 sub-steps per sample, u held) under constant d1, d2: observer errors and tracking;
  *   4. wall time per controller_sample in each mode.
  * Build: gcc -std=c11 -O2 -I fmu/common -I fmu/controller tests/c/test_controller_core.c
@@ -146,7 +146,7 @@ typedef struct LoopStats {
     double x2_end, x3_end, xe1_end, xe2_end, xe1_target;  /* errors at t_end */
 } LoopStats;
 
-/* Closed loop with controller and nominal plant sharing v_s.  Errors against what SPEC 2.1-2.2
+/* Closed loop with controller and nominal plant sharing v_s.  Errors against what docs/controller.md
  * converge to under constant d1, d2: x2_hat -> x2, x3_hat -> x3 + d1 (the ESO's x2 channel has
  * no d1 term, so x3h absorbs it), xe1_hat -> d2 + G(x1)*C_t*d1, xe2_hat -> 0. */
 static LoopStats closed_loop(int mode, int shape, double v_s, double d1, double d2, double t_end,

@@ -1,0 +1,124 @@
+"""The documentation: the interface page matches the FMUs, the figures' scripts run, the
+README and docs links resolve, and nothing cites a specification that is not in the repository."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "docs" / "scripts"))
+import interface  # noqa: E402
+
+
+def test_interface_page_is_generated_from_the_fmus(fmu_dir):
+    """docs/interface.md is what docs/scripts/interface.py makes of the built FMUs' XML; a change
+    of a variable table without regenerating the page fails here."""
+    expected = interface.build_page(Path(fmu_dir))
+    committed = (REPO / "docs" / "interface.md").read_text(encoding="utf-8")
+    assert committed == expected, ("docs/interface.md is stale: run"
+                                   " `.venv/bin/python docs/scripts/interface.py`")
+
+
+def test_interface_page_lists_every_variable_with_its_unit(fmu_dir):
+    page = (REPO / "docs" / "interface.md").read_text(encoding="utf-8")
+    for name in interface.FMUS:
+        md = read_model_description(str(Path(fmu_dir) / f"{name}.fmu"))
+        section = page.split(f"## {name}\n", 1)[1].split("\n## ", 1)[0]
+        for v in md.modelVariables:
+            row = next((line for line in section.splitlines()
+                        if line.startswith(f"| `{v.name}` |")), None)
+            assert row is not None, f"{name}.{v.name} missing from docs/interface.md"
+            if v.unit:
+                assert f"| {v.unit}" in row, (name, v.name, row)
+
+
+def test_interface_generator_reads_ranges_and_enumerations(tmp_path):
+    """Attributes the variable tables may gain (min/max, enumerations) reach the page: the
+    generator is generic over the XML, checked on a hand-made FMI 2.0 description."""
+    import zipfile
+    xml = """<?xml version="1.0"?>
+<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{x}" description="d">
+  <CoSimulation modelIdentifier="vsphs_plant"/>
+  <UnitDefinitions><Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29"/></Unit></UnitDefinitions>
+  <TypeDefinitions><SimpleType name="Mode"><Enumeration><Item name="deso" value="1" description="DESO"/><Item name="pid" value="3"/></Enumeration></SimpleType></TypeDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="a" valueReference="7" causality="parameter" variability="fixed" description="angle"><Real start="0.5" min="-1.6" max="2.9" unit="rad" displayUnit="deg"/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="8" causality="parameter" variability="fixed"><Enumeration declaredType="Mode" start="1"/></ScalarVariable>
+  </ModelVariables>
+</fmiModelDescription>"""
+    fmu = tmp_path / "vsphs_plant.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+    text = interface.render([interface.read_model(fmu)])
+    assert "| `a` | 7 | fixed | Real | rad (shown in deg) | [-1.6, 2.9] | 0.5 | angle |" in text
+    assert "1 = deso, 3 = pid" in text
+    assert "1 = `deso` (DESO)" in text
+
+
+def test_angles_display_in_degrees(fmu_dir):
+    """Every variable in rad declares the display unit deg (factor 180/pi); rad/s offers rpm."""
+    for name in interface.FMUS:
+        md = read_model_description(str(Path(fmu_dir) / f"{name}.fmu"), validate=True)
+        units = {u.name: u for u in md.unitDefinitions}
+        rad = {d.name: d.factor for d in units["rad"].displayUnits}
+        assert rad["deg"] == pytest.approx(180 / math.pi, rel=1e-15)
+        if "rad/s" in units:
+            rpm = {d.name: d.factor for d in units["rad/s"].displayUnits}["rpm"]
+            assert rpm == pytest.approx(60 / (2 * math.pi), rel=1e-15)
+        for v in md.modelVariables:
+            if v.unit == "rad":
+                assert v.displayUnit == "deg", (name, v.name)
+
+
+def test_schematic_script_draws_the_circuit(tmp_path):
+    out = tmp_path / "circuit.png"
+    subprocess.run([sys.executable, str(REPO / "docs" / "scripts" / "schematic.py"), "--out",
+                    str(out)], check=True, capture_output=True)
+    assert out.stat().st_size > 20_000
+    assert (REPO / "docs" / "figures" / "circuit.png").is_file()
+
+
+def _markdown_files() -> list[Path]:
+    return [REPO / "README.md", REPO / "scenarios" / "README.md",
+            *sorted((REPO / "docs").glob("*.md"))]
+
+
+def test_links_in_readme_and_docs_resolve():
+    bad = []
+    for md in _markdown_files():
+        text = md.read_text(encoding="utf-8")
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+://", target) or target.startswith("#"):
+                continue
+            if not (md.parent / target.split("#", 1)[0]).exists():
+                bad.append(f"{md.relative_to(REPO)}: {target}")
+    assert not bad, bad
+
+
+def test_nothing_cites_the_absent_specification():
+    """SPEC.md is not in the repository: README, docs, code and scenarios cite docs/ instead."""
+    pattern = re.compile(r"\bSPEC\b")
+    hits = []
+    for sub in ("README.md", "docs", "vsphs", "fmu", "scenarios", "tests", "bench"):
+        root = REPO / sub
+        files = [root] if root.is_file() else [p for p in root.rglob("*")
+                                               if p.is_file() and p.suffix in
+                                               (".md", ".py", ".c", ".h", ".def", ".toml")]
+        for p in files:
+            for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+                if pattern.search(line) and p.name != "test_docs.py":
+                    hits.append(f"{p.relative_to(REPO)}:{i}")
+    assert not hits, hits
+
+
+def test_readme_points_to_the_paper_by_doi():
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    assert "https://doi.org/10.3390/math11081783" in text
+    assert "Output Feedback Robust Tracking Control" in text

@@ -13,6 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
+from .errors import UsageError
 from .master import SimulationError, System
 from .metrics import metrics_of
 from .report import compare_results, format_markdown, format_text, to_json
@@ -129,14 +130,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_results
-    results = []
-    for p in args.results:
-        try:
-            results.append(read_result(p))
-        except OSError as exc:
-            raise _UsageError(f"cannot read {p}: {exc.strerror or exc}")
-        except (ValueError, IndexError) as exc:
-            raise _UsageError(f"{p} is not a result CSV: {exc}")
+    from .resultfile import load_result
+    results = [load_result(p) for p in args.results]
     files = plot_results(results, args.out_dir, prefix=args.prefix)
     for f in files:
         print(f)
@@ -227,52 +222,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 # --- exchange with other tools: reference comparison, OSP/SSP export, libcosim (issue 5)
-
-
-def cmd_check(args: argparse.Namespace) -> int:
-    from .compare import compare_arrays, format_comparison, parse_tolerance
-    from .references import REFERENCE_DIR, reference_path
-    try:
-        result = read_result(args.result)
-    except OSError as exc:
-        raise _UsageError(f"cannot read {args.result}: {exc.strerror or exc}")
-    except (ValueError, IndexError) as exc:
-        raise _UsageError(f"{args.result} is not a result CSV: {exc}")
-    ref_path = args.reference
-    if ref_path is None:
-        if not result.controller:
-            raise _UsageError(f"{args.result}: no controller in its .meta.json; give REFERENCE")
-        ref_path = reference_path(result.scenario, result.controller)
-        if not ref_path.is_file():
-            raise _UsageError(f"no shipped reference for {result.scenario}/{result.controller}"
-                              f" in {REFERENCE_DIR}; give REFERENCE")
-        if result.coupling != "gauss-seidel":
-            print(f"note: {args.result} is a {result.coupling} run; the shipped references are"
-                  " Gauss-Seidel runs", file=sys.stderr)
-    try:
-        reference = read_result(ref_path)
-    except OSError as exc:
-        raise _UsageError(f"cannot read {ref_path}: {exc.strerror or exc}")
-    except (ValueError, IndexError) as exc:
-        raise _UsageError(f"{ref_path} is not a result CSV: {exc}")
-    tolerances = {}
-    for item in args.tol or ():
-        try:
-            name, tol = parse_tolerance(item)
-        except ValueError as exc:
-            raise _UsageError(f"--tol {exc}")
-        tolerances[name] = tol
-    signals = [x.strip() for x in args.signals.split(",") if x.strip()] if args.signals else None
-    try:
-        cmp = compare_arrays(result.data, reference.data, tolerances, signals)
-    except KeyError as exc:
-        raise _UsageError(f"--signals: {exc.args[0]}")
-    cmp.result_name, cmp.reference_name = str(args.result), str(ref_path)
-    if args.json:
-        print(json.dumps(cmp.as_dict(), indent=2))
-    else:
-        print(format_comparison(cmp, verbose=args.verbose))
-    return 0 if cmp.ok else 1
 
 
 def cmd_references(args: argparse.Namespace) -> int:
@@ -454,22 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     common(sp, runs=False)
     sp.set_defaults(func=cmd_describe)
 
-    sp = sub.add_parser("check", help="compare a result CSV with a reference, per signal",
-                        description="Compare a result with a reference result signal by signal"
-                        " (|diff| <= atol + rtol*|ref|, the tolerances of vsphs/compare.py);"
-                        " print the signals that differ, where and by how much. Exit code 0 if"
-                        " every signal is within tolerance, 1 if one differs, 2 on bad input.")
-    sp.add_argument("result", metavar="RESULT_CSV")
-    sp.add_argument("reference", metavar="REFERENCE_CSV", nargs="?",
-                    help="default: the shipped reference tests/references/<scenario>/"
-                    "<controller>.csv named by RESULT's .meta.json")
-    sp.add_argument("--tol", action="append", metavar="SIGNAL=ATOL[,RTOL]",
-                    help="override a signal's tolerance, e.g. plant.p1=5,1e-5 (repeatable)")
-    sp.add_argument("--signals", metavar="LIST", help="comma-separated signals to compare"
-                    " (default: every signal of the reference)")
-    sp.add_argument("--json", action="store_true", help="print the comparison as JSON")
-    sp.add_argument("-v", "--verbose", action="store_true", help="list every signal")
-    sp.set_defaults(func=cmd_check)
+    from .cli_ci import add_parsers as add_ci_parsers
+    add_ci_parsers(sub, common, _parse_sets, _scenario_path)
 
     sp = sub.add_parser("references", help="regenerate (or --check) the stored reference results",
                         description="Run the paper's cases with every controller and write the"
@@ -534,7 +469,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ScenarioError as exc:
         print(f"vsphs: scenario error: {exc}", file=sys.stderr)
         return 2
-    except _UsageError as exc:
+    except (_UsageError, UsageError) as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:

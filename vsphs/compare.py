@@ -52,7 +52,8 @@ import numpy as np
 from fmpy.util import read_csv
 
 __all__ = ["DEFAULT_TOLERANCE", "TOLERANCES", "Comparison", "SignalComparison", "Tolerance",
-           "compare_arrays", "compare_files", "format_comparison", "parse_tolerance"]
+           "compare_arrays", "compare_files", "format_comparison", "format_parameter_differences",
+           "junit_xml", "parameter_differences", "parse_tolerance", "rename_columns"]
 
 
 @dataclass(frozen=True)
@@ -276,3 +277,110 @@ def format_comparison(cmp: Comparison, verbose: bool = False) -> str:
                         if first is not None else "")
                      + (", and the time ranges differ" if cmp.time_problem else ""))
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# for `check` on any result: name mapping, differing parameters, JUnit XML
+
+
+def rename_columns(data: np.ndarray, *, prefix: str = "",
+                   mapping: Mapping[str, str] | None = None,
+                   wanted: Sequence[str] = ()) -> np.ndarray:
+    """``data`` with columns renamed: ``mapping`` ({"angle": "plant.angle"}) first, then
+    ``prefix`` prepended to every other column (but time) whose prefixed name is in ``wanted``
+    (the reference's columns), so that a plain fmpy result (``angle``) lines up with a vsphs one
+    (``plant.angle``). ValueError for a mapped column that does not exist or a name clash."""
+    names = list(data.dtype.names or ())
+    mapping = dict(mapping or {})
+    unknown = [k for k in mapping if k not in names]
+    if unknown:
+        raise ValueError(f"--map {unknown[0]}=...: the result has no column {unknown[0]!r}"
+                         f" (it has {', '.join(names[1:6])}{', ...' if len(names) > 6 else ''})")
+    wanted_set = set(wanted)
+    new = []
+    for n in names:
+        if n in mapping:
+            new.append(mapping[n])
+        elif prefix and n != "time" and (prefix + n in wanted_set or not wanted_set):
+            new.append(prefix + n)
+        else:
+            new.append(n)
+    if len(set(new)) != len(new):
+        dup = next(n for n in new if new.count(n) > 1)
+        raise ValueError(f"renaming gives two columns named {dup!r}")
+    out = data.copy()
+    out.dtype.names = tuple(new)
+    return out
+
+
+def parameter_differences(result: Mapping[str, Mapping[str, Any]],
+                          reference: Mapping[str, Mapping[str, Any]]
+                          ) -> list[tuple[str, Any, Any]]:
+    """(fmu.name, result value, reference value) of every parameter recorded in both results'
+    metadata whose values differ, or that only one of them records."""
+    out = []
+    for fmu in sorted(set(result) | set(reference)):
+        a, b = result.get(fmu, {}), reference.get(fmu, {})
+        for name in sorted(set(a) | set(b)):
+            va, vb = a.get(name), b.get(name)
+            if va != vb:
+                out.append((f"{fmu}.{name}", va, vb))
+    return out
+
+
+def format_parameter_differences(diffs: Sequence[tuple[str, Any, Any]]) -> list[str]:
+    if not diffs:
+        return []
+    lines = [f"PARAMETERS: {len(diffs)} differ between the result and the reference"
+             " (the signal differences below may follow from them):"]
+    for name, a, b in diffs:
+        lines.append(f"  PARAM {name}: result {a!r}, reference {b!r}")
+    return lines
+
+
+def junit_xml(cmp: Comparison, parameter_diffs: Sequence[tuple[str, Any, Any]] = (),
+              suite: str = "vsphs check") -> str:
+    """A JUnit XML report: one test case per compared signal (failed when it differs or is
+    missing), one for the time range, one for the recorded parameters."""
+    from xml.sax.saxutils import quoteattr
+
+    cases = []
+
+    def case(name: str, failure: str | None, detail: str = "") -> None:
+        head = f'  <testcase classname={quoteattr(suite)} name={quoteattr(name)}'
+        if failure is None:
+            cases.append(head + "/>")
+        else:
+            body = (f"<failure message={quoteattr(failure)}>"
+                    f"{_xml_text(detail or failure)}</failure>")
+            cases.append(head + ">" + body + "</testcase>")
+
+    if parameter_diffs:
+        detail = "\n".join(f"{n}: result {a!r}, reference {b!r}" for n, a, b in parameter_diffs)
+        case("parameters", f"{len(parameter_diffs)} parameters differ", detail)
+    else:
+        case("parameters", None)
+    case("time range", cmp.time_problem)
+    for s in cmp.signals:
+        if s.missing:
+            case(s.name, "missing in the result")
+        elif not s.ok:
+            msg = (f"{s.out} of {s.points} points out of tolerance ({s.tolerance.describe()}),"
+                   f" the first at t = {s.first_out_time:g} s; worst {s.max_ratio:.3g} x"
+                   f" tolerance at t = {s.max_ratio_time:g} s: {s.result_value!r} vs"
+                   f" {s.reference_value!r}")
+            case(s.name, msg)
+        else:
+            case(s.name, None)
+    failures = sum(1 for c in cases if "<failure" in c)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            f'<testsuites><testsuite name={quoteattr(suite)} tests="{len(cases)}"'
+            f' failures="{failures}" errors="0">\n'
+            f"  <properties><property name=\"result\" value={quoteattr(cmp.result_name)}/>"
+            f"<property name=\"reference\" value={quoteattr(cmp.reference_name)}/></properties>\n"
+            + "\n".join(cases) + "\n</testsuite></testsuites>\n")
+
+
+def _xml_text(text: str) -> str:
+    from xml.sax.saxutils import escape
+    return escape(text)

@@ -31,12 +31,20 @@ class _UsageError(Exception):
 
 
 def _scenario_path(arg: str) -> Path:
-    """A path, or the name of a shipped scenario ("case1_slow")."""
+    """A path, or the name of a shipped scenario ("case1_slow"). A name that is neither is a
+    usage error listing the shipped scenarios, the nearest first."""
     p = Path(arg)
-    if p.exists() or p.suffix:
+    if p.exists():
         return p
     shipped = SCENARIO_DIR / f"{arg}.toml"
-    return shipped if shipped.exists() else p
+    if not p.suffix and shipped.exists():
+        return shipped
+    import difflib
+    names = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
+    near = difflib.get_close_matches(p.stem, names, n=3, cutoff=0.5)
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    raise _UsageError(f"{arg}: no such scenario file nor shipped scenario{hint} (shipped:"
+                      f" {', '.join(names)})")
 
 
 def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
@@ -55,6 +63,11 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
 def _load(args: argparse.Namespace, path: str | Path, controller: str | None = None) -> Scenario:
     return load_scenario(_scenario_path(str(path)), controller=controller, fmu_dir=args.fmu_dir,
                          parameters=_parse_sets(getattr(args, "set", None)))
+
+
+def _plot_events(scenario: Scenario) -> list:
+    from .plots import Event
+    return [Event(e.time, f"{e.variable} = {e.value!r}") for e in scenario.events]
 
 
 def _progress(args: argparse.Namespace) -> bool | None:
@@ -122,7 +135,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(format_text(cmp))
     if args.plot_dir:
         from .plots import plot_results
-        files = plot_results(results, args.plot_dir)
+        files = plot_results(results, args.plot_dir, events=_plot_events(scenario))
         if not args.json:
             print(f"wrote {len(files)} figures to {args.plot_dir}")
     return 1 if failures else 0
@@ -132,7 +145,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_results
     from .resultfile import load_result
     results = [load_result(p) for p in args.results]
-    files = plot_results(results, args.out_dir, prefix=args.prefix)
+    if args.label and len(args.label) != len(results):
+        raise _UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
+    files = plot_results(results, args.out_dir, prefix=args.prefix, labels=args.label,
+                         names=[Path(p).stem for p in args.results])
+    if not files:
+        raise _UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
+                          " besides time")
     for f in files:
         print(f)
     return 0
@@ -156,7 +175,7 @@ def cmd_cases(args: argparse.Namespace) -> int:
         if not results:
             continue
         cmp = compare_results(results)
-        plot_results(results, sdir)
+        plot_results(results, sdir, events=_plot_events(scenario))
         payload.append(to_json(cmp))
         tables_md.append(format_markdown(cmp))
         if not args.json:
@@ -172,21 +191,12 @@ def cmd_cases(args: argparse.Namespace) -> int:
 
 
 def cmd_describe(args: argparse.Namespace) -> int:
+    from .describe import describe_scenario
     sc = _load(args, args.scenario, args.controller)
-    print(f"{sc.name}: {sc.description}")
-    print(f"  file {sc.path}")
-    print(f"  t = {sc.start_time:g} .. {sc.stop_time:g} s, h = {sc.step:g} s ({sc.n_steps} steps),"
-          f" {sc.coupling}")
-    print(f"  order {' -> '.join(sc.order)} ({'explicit' if sc.order_explicit else 'implied'})")
-    for note in sc.order_notes:
-        print(f"    {note}")
-    for f in sc.fmus.values():
-        print(f"  {f.name}: {f.path} {f.parameters}")
-    for c in sc.connections:
-        print(f"  {c.src} -> {c.dst}")
-    for e in sc.events:
-        print(f"  at t = {e.time:g} s: {e.variable} = {e.value!r}")
-    print(f"  records {len(sc.record)} variables; metrics {sc.metrics}")
+    overrides = _parse_sets(getattr(args, "set", None))
+    file_only = load_scenario(_scenario_path(str(args.scenario)), controller=args.controller,
+                              fmu_dir=args.fmu_dir) if overrides else None
+    print(describe_scenario(sc, file_only, overrides))
     return 0
 
 
@@ -357,6 +367,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out-dir", default="results/plots", metavar="DIR",
                     help="where to write the PNGs (default results/plots)")
     sp.add_argument("--prefix", default="", help="prefix of the PNG file names")
+    sp.add_argument("--label", action="append", metavar="TEXT", help="legend label of each"
+                    " result, in order (repeat once per file; default: the controller, or the"
+                    " file name where two would look alike)")
     sp.set_defaults(func=cmd_plot)
 
     sp = sub.add_parser("cases", help="both paper case studies, all controllers, all outputs",
@@ -396,10 +409,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("describe", help="print a scenario as loaded",
-                        description="Load and check a scenario; print its stepping order,"
-                        " connections and events.")
+                        description="Load and check a scenario; print its times, stepping order,"
+                        " connections, events, metrics, [sweep] table and every FMU's parameter"
+                        " values, each marked --set, scenario or FMU default.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
+                    help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     common(sp, runs=False)
     sp.set_defaults(func=cmd_describe)
 

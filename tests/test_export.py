@@ -80,7 +80,9 @@ def test_ssp_archive_is_valid_ssp_1_0_for_fmpy(tmp_path, case1):
     ssp = export_ssp(case1, tmp_path / "case1.ssp")
     with zipfile.ZipFile(ssp) as zf:
         assert sorted(zf.namelist()) == ["SystemStructure.ssd"] + sorted(
-            f"resources/{s.path.name}" for s in case1.fmus.values())
+            [f"resources/{s.path.name}" for s in case1.fmus.values()]
+            + [f"resources/{n}.ssv" for n, s in case1.fmus.items() if s.parameters]
+            + ["resources/system.ssv"])
     ssd = read_ssd(str(ssp), validate=True)   # validates against fmpy's SSP 1.0 XSD
     assert ssd.version == "1.0" and ssd.name == case1.name
     comps = {c.name: c for c in ssd.system.elements}

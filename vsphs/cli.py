@@ -276,6 +276,9 @@ def cmd_export(args: argparse.Namespace) -> int:
             print(f"wrote {path if fmt == 'ssp' else path / 'SystemStructure.ssd'}")
     except ValueError as exc:
         raise _UsageError(f"{scenario.path}: {exc}")
+    from .export import not_carried
+    for note in not_carried(scenario, fmt):
+        print(f"not carried: {note}", file=sys.stderr)
     return 0
 
 

@@ -33,6 +33,7 @@ from xml.sax.saxutils import escape, quoteattr
 from .scenario import FmuSpec, Scenario, Value
 
 __all__ = ["OspExport", "OSP_NAMESPACE", "SSP_NAMESPACES", "export_osp", "export_ssp",
+           "fmu_file_names", "not_carried", "ssv_document", "ssv_name",
            "libcosim_events", "osp_system_structure", "ssd_document", "step_in_ns"]
 
 OSP_NAMESPACE = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
@@ -65,6 +66,54 @@ def step_in_ns(step: float) -> int:
         raise ValueError(f"step {step!r} s is not a whole number of nanoseconds; libcosim's"
                          " times are integer nanoseconds")
     return ns
+
+
+def fmu_file_names(scenario: Scenario) -> dict[str, str]:
+    """instance -> file name of its FMU in an export. Instances that use the same FMU file
+    share it; two different files with one base name (build/vsphs_plant.fmu and
+    other/vsphs_plant.fmu) get distinct names (``vsphs_plant.fmu``, ``vsphs_plant_2.fmu``)."""
+    names: dict[str, str] = {}
+    by_path: dict[Path, str] = {}
+    used: set[str] = set()
+    for inst, spec in scenario.fmus.items():
+        real = spec.path.resolve()
+        if real in by_path:
+            names[inst] = by_path[real]
+            continue
+        name, k = spec.path.name, 2
+        while name in used:
+            name = f"{spec.path.stem}_{k}{spec.path.suffix}"
+            k += 1
+        used.add(name)
+        by_path[real] = names[inst] = name
+    return names
+
+
+def not_carried(scenario: Scenario, fmt: str) -> list[str]:
+    """What of the scenario the chosen export format does not carry in a standard way, one
+    sentence each (``export`` prints them)."""
+    sc = scenario
+    out = []
+    if fmt == "osp":
+        if sc.coupling != "jacobi":
+            out.append(f"coupling: the scenario uses {sc.coupling}; libcosim's fixed-step"
+                       " algorithm couples like coupling = \"jacobi\" (every FMU steps on the"
+                       " previous communication point's values), so results differ slightly")
+        if sc.order_explicit:
+            out.append("order: OspSystemStructure.xml has no stepping order; it is dropped")
+        if sc.events:
+            out.append(f"events: the {len(sc.events)} timed event(s) are in events.json, a"
+                       " libcosim scenario file; load it beside the structure (vsphs libcosim"
+                       " does), other OSP tools ignore it")
+    else:
+        if sc.events:
+            out.append(f"events: SSP 1.0 has no timed events; the {len(sc.events)} event(s) are"
+                       " only in a vsphs annotation (org.vsphs.scenario) that importers ignore:"
+                       " a tool running this .ssp simulates without them")
+        out.append(f"coupling and step: {sc.coupling}, h = {sc.step:g} s and the order"
+                   f" {' -> '.join(sc.order)} are only in the vsphs annotation; each importer"
+                   " uses its own master algorithm")
+    return out
 
 
 def _variables(spec: FmuSpec, names: Iterable[str]) -> list[tuple[str, str, Value]]:
@@ -163,12 +212,13 @@ def export_osp(scenario: Scenario, out_dir: str | Path, *, copy_fmus: bool = Tru
     out.mkdir(parents=True, exist_ok=True)
     sources: dict[str, str] = {}
     fmus: list[Path] = []
+    file_names = fmu_file_names(scenario)
     for name, spec in scenario.fmus.items():
         if copy_fmus:
-            target = out / spec.path.name
+            target = out / file_names[name]
             if spec.path.resolve() != target.resolve():
                 shutil.copyfile(spec.path, target)
-            sources[name] = spec.path.name
+            sources[name] = file_names[name]
             if target not in fmus:
                 fmus.append(target)
         else:
@@ -243,8 +293,9 @@ def ssd_document(scenario: Scenario, sources: dict[str, str] | None = None) -> s
              + (f" description={_attr(sc.description)}" if sc.description else "") + ">",
              f"  <ssd:System name={_attr(sc.name)}>",
              "    <ssd:Elements>"]
+    file_names = fmu_file_names(sc)
     for name, spec in sc.fmus.items():
-        source = (sources or {}).get(name, f"resources/{spec.path.name}")
+        source = (sources or {}).get(name, f"resources/{file_names[name]}")
         lines.append(f"      <ssd:Component name={_attr(name)} type={_attr(FMU_MIME)}"
                      f" source={_attr(source)}>")
         lines.append("        <ssd:Connectors>")
@@ -256,6 +307,8 @@ def ssd_document(scenario: Scenario, sources: dict[str, str] | None = None) -> s
         values = _variables(spec, spec.parameters)
         if values:
             lines += ["        <ssd:ParameterBindings>",
+                      f"          <ssd:ParameterBinding type=\"application/x-ssp-parameter-set\""
+                      f" source={_attr(ssv_name(name))}/>",
                       "          <ssd:ParameterBinding>",
                       "            <ssd:ParameterValues>",
                       f"              <ssv:ParameterSet version=\"1.0\""
@@ -308,23 +361,71 @@ def ssd_document(scenario: Scenario, sources: dict[str, str] | None = None) -> s
     return "\n".join(lines) + "\n"
 
 
+def ssv_name(instance: str) -> str:
+    """Where the parameter-values file of one component goes in the archive."""
+    return f"resources/{instance}.ssv"
+
+
+def ssv_document(scenario: Scenario, instance: str) -> str:
+    """The SSP 1.0 parameter-values file (.ssv) of one component: the scenario's parameter and
+    input start values for it, in the FMU variables' units."""
+    spec = scenario.fmus[instance]
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssv:ParameterSet xmlns:ssv="{SSP_NAMESPACES["ssv"]}"'
+             f' xmlns:ssc="{SSP_NAMESPACES["ssc"]}" version="1.0"'
+             f" name={_attr(instance + '_parameters')} generationTool={_attr(GENERATOR)}>",
+             "  <ssv:Parameters>"]
+    for vname, vtype, value in _variables(spec, spec.parameters):
+        lines.append(f"    <ssv:Parameter name={_attr(vname)}><ssv:{vtype}"
+                     f" value={_attr(_literal(vtype, value))}/></ssv:Parameter>")
+    lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>"]
+    return "\n".join(lines) + "\n"
+
+
+SYSTEM_SSV = "resources/system.ssv"
+
+
+def system_ssv_document(scenario: Scenario) -> str:
+    """Every component's values in one parameter set with qualified names ("plant.load_mass"),
+    the form fmpy's ``simulate_ssp(..., parameter_set=read_ssv(ssp, "resources/system.ssv"))``
+    applies (fmpy does not apply the bindings itself)."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssv:ParameterSet xmlns:ssv="{SSP_NAMESPACES["ssv"]}" version="1.0"'
+             f" name={_attr(scenario.name + '_parameters')} generationTool={_attr(GENERATOR)}>",
+             "  <ssv:Parameters>"]
+    for inst, spec in scenario.fmus.items():
+        for vname, vtype, value in _variables(spec, spec.parameters):
+            lines.append(f"    <ssv:Parameter name={_attr(inst + '.' + vname)}><ssv:{vtype}"
+                         f" value={_attr(_literal(vtype, value))}/></ssv:Parameter>")
+    lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>"]
+    return "\n".join(lines) + "\n"
+
+
 def export_ssp(scenario: Scenario, out: str | Path) -> Path:
     """Write an SSP 1.0 system structure.
 
     ``out`` ending in ``.ssp``: a zip archive with ``SystemStructure.ssd`` and
     ``resources/<fmu>``; otherwise a folder with the same two entries. Returns ``out``."""
     out = Path(out)
-    files = {spec.path.name: spec.path for spec in scenario.fmus.values()}
+    names = fmu_file_names(scenario)
+    files = {names[i]: spec.path for i, spec in scenario.fmus.items()}
     text = ssd_document(scenario)
+    ssvs = {ssv_name(i): ssv_document(scenario, i) for i, spec in scenario.fmus.items()
+            if spec.parameters}
+    ssvs[SYSTEM_SSV] = system_ssv_document(scenario)
     if out.suffix.lower() == ".ssp":
         out.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", text)
             for fname, path in files.items():
                 zf.write(path, f"resources/{fname}")
+            for arcname, doc in ssvs.items():
+                zf.writestr(arcname, doc)
     else:
         (out / "resources").mkdir(parents=True, exist_ok=True)
         (out / "SystemStructure.ssd").write_text(text, encoding="utf-8")
         for fname, path in files.items():
             shutil.copyfile(path, out / "resources" / fname)
+        for arcname, doc in ssvs.items():
+            (out / arcname).write_text(doc, encoding="utf-8")
     return out

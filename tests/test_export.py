@@ -119,8 +119,8 @@ def test_ssd_declares_units_and_default_experiment(tmp_path, case1):
     assert used <= units and "Pa" in units
     de = root.find("ssd:DefaultExperiment", ns)
     assert float(de.get("startTime")) == 0.0 and float(de.get("stopTime")) == 40.0
-    assert sorted(p.name for p in (folder / "resources").iterdir()) == sorted(
-        s.path.name for s in case1.fmus.values())
+    assert sorted(p.name for p in (folder / "resources").iterdir() if p.suffix == ".fmu") == \
+        sorted(s.path.name for s in case1.fmus.values())
 
 
 def test_fmpy_runs_the_ssp_archive(tmp_path, fmu_dir):

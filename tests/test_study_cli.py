@@ -84,3 +84,53 @@ def test_unknown_scenario_name_suggests_the_nearest(capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "did you mean case2_fast" in err and "case1_slow" in err and "shipped:" in err
+
+
+SHORT = """
+name = "short_cases"
+description = "Two seconds of case 1"
+stop_time = 2.0
+step = 1e-3
+metric_window = [0.5, 2.0]
+connections = [
+  ["reference.angle_ref", "controller.angle_ref"],
+  ["reference.angle_ref_der", "controller.angle_ref_der"],
+  ["plant.angle_meas", "controller.angle_meas"],
+  ["controller.pump_speed_cmd", "plant.pump_speed_cmd"],
+]
+[fmus.reference]
+fmu = "vsphs_reference.fmu"
+[fmus.controller]
+fmu = "vsphs_controller.fmu"
+[fmus.plant]
+fmu = "vsphs_plant.fmu"
+[metrics]
+error = ["reference.angle_ref", "plant.angle"]
+"""
+
+
+def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, fmu_dir):
+    """`cases` thins the stored CSVs (default every 10th point) but its metrics are those of the
+    full-resolution run, as `run` reports them."""
+    import json
+    from vsphs.resultfile import load_result
+    sc = tmp_path / "short.toml"
+    sc.write_text(SHORT, encoding="utf-8")
+    assert main(["cases", str(sc), "--out-dir", str(tmp_path / "out"), "--json",
+                 "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
+    table = json.loads(capsys.readouterr().out)[0]
+    stored = load_result(tmp_path / "out" / "short_cases" / "deso.csv")
+    assert len(stored.data) == 201                       # rows 0, 10, ..., 2000 of 2001
+    assert np.allclose(np.diff(stored.time), 0.01)
+    meta = json.loads((tmp_path / "out" / "short_cases" / "deso.meta.json").read_text())
+    assert meta["recorded_every"] == 10 and meta["run_rows"] == 2001
+    assert main(["run", str(sc), "--controller", "deso", "--json", "--fmu-dir", str(fmu_dir),
+                 "--no-progress"]) == 0
+    full = json.loads(capsys.readouterr().out)
+    row = next(r for r in table["rows"] if r["controller"] == "deso")
+    # the same run, scored on all 1501 window points in both: equal to the last bit
+    assert (row["M_e"], row["sigma_e"], row["mu_e"]) == (full["M_e"], full["sigma_e"],
+                                                         full["mu_e"])
+    assert main(["cases", str(sc), "--out-dir", str(tmp_path / "all"), "--every", "1",
+                 "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
+    assert len(load_result(tmp_path / "all" / "short_cases" / "deso.csv").data) == 2001

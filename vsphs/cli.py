@@ -65,6 +65,16 @@ def _load(args: argparse.Namespace, path: str | Path, controller: str | None = N
                          parameters=_parse_sets(getattr(args, "set", None)))
 
 
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1")
+    return n
+
+
 def _plot_events(scenario: Scenario) -> list:
     from .plots import Event
     return [Event(e.time, f"{e.variable} = {e.value!r}") for e in scenario.events]
@@ -170,10 +180,13 @@ def cmd_cases(args: argparse.Namespace) -> int:
     for name in args.scenarios or PAPER_CASES:
         scenario = _load(args, name)
         sdir = out / scenario.name
-        results, failures = _run_controllers(args, scenario, list(CONTROLLERS), sdir)
+        results, failures = _run_controllers(args, scenario, list(CONTROLLERS), None)
         failed |= bool(failures)
         if not results:
             continue
+        from .recording import write_every
+        for res in results:
+            write_every(res, sdir / f"{res.controller or scenario.name}.csv", args.every)
         cmp = compare_results(results)
         plot_results(results, sdir, events=_plot_events(scenario))
         payload.append(to_json(cmp))
@@ -384,6 +397,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out-dir", default=str(REPO / "results"), metavar="DIR",
                     help="output directory (default <repo>/results)")
     sp.add_argument("--json", action="store_true", help="print the tables as JSON")
+    sp.add_argument("--every", type=_positive_int, default=10, metavar="N",
+                    help="store every N-th communication point in the CSVs (default 10; the"
+                    " metrics and figures always use every point)")
     common(sp)
     sp.set_defaults(func=cmd_cases)
 

@@ -103,7 +103,7 @@ def test_links_in_readme_and_docs_resolve():
 
 
 def test_nothing_cites_the_absent_specification():
-    """SPEC.md is not in the repository: README, docs, code and scenarios cite docs/ instead."""
+    """docs/model.md is not in the repository: README, docs, code and scenarios cite docs/ instead."""
     pattern = re.compile(r"\bSPEC\b")
     hits = []
     for sub in ("README.md", "docs", "vsphs", "fmu", "scenarios", "tests", "bench"):

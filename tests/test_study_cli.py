@@ -123,7 +123,7 @@ def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, f
     assert len(stored.data) == 201                       # rows 0, 10, ..., 2000 of 2001
     assert np.allclose(np.diff(stored.time), 0.01)
     meta = json.loads((tmp_path / "out" / "short_cases" / "deso.meta.json").read_text())
-    assert meta["recorded_every"] == 10 and meta["run_rows"] == 2001
+    assert meta["record_every"] == 10 and meta["rows"] == 201
     assert main(["run", str(sc), "--controller", "deso", "--json", "--fmu-dir", str(fmu_dir),
                  "--no-progress"]) == 0
     full = json.loads(capsys.readouterr().out)

@@ -9,13 +9,12 @@ stay in fmpy's CSV format on the same grid as the shipped references (tests/refe
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from .results import Result, meta_path
+from .results import Result
 
 __all__ = ["thin", "write_every"]
 
@@ -30,16 +29,10 @@ def thin(result: Result, every: int) -> Result:
     rows = np.arange(0, n, every)
     if rows[-1] != n - 1:
         rows = np.append(rows, n - 1)
-    return replace(result, data=result.data[rows])
+    return replace(result, data=result.data[rows], record_every=result.record_every * every)
 
 
 def write_every(result: Result, csv_path: str | Path, every: int) -> Path:
-    """Write every ``every``-th point of ``result`` (CSV + .meta.json, which records
-    ``recorded_every`` and the full run's row count as ``run_rows``)."""
-    path = thin(result, every).write(csv_path)
-    mp = meta_path(path)
-    meta = json.loads(mp.read_text(encoding="utf-8"))
-    meta["recorded_every"] = every
-    meta["run_rows"] = int(len(result.data))
-    mp.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    return path
+    """Write every ``every``-th point of ``result`` (CSV + .meta.json, whose ``record_every``
+    says how many communication points one row stands for)."""
+    return thin(result, every).write(csv_path)

@@ -29,7 +29,8 @@ import numpy as np
 from .master import System
 from .errors import UsageError
 from .results import Result
-from .scenario import Scenario, controller_name, controller_mode, load_scenario
+from .scenario import Scenario, load_scenario
+from .study import controller_mode, controller_name
 
 __all__ = ["BaselineError", "MANIFEST", "reference_for", "write_baseline"]
 

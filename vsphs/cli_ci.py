@@ -30,15 +30,13 @@ def _list(text: str | None, what: str) -> list[str] | None:
 def cmd_baseline(args: argparse.Namespace, parse_sets: Callable[[Any], dict],
                  scenario_path: Callable[[str], Path]) -> int:
     from .baseline import write_baseline
-    from .scenario import controller_mode, controller_name
-    controllers = _list(args.controllers, "--controllers")
-    if controllers:
+    from .study import parse_controller_list
+    controllers = None
+    if args.controllers is not None:
         try:
-            controllers = [controller_name(controller_mode(c)) for c in controllers]
+            controllers = parse_controller_list(args.controllers)
         except ValueError as exc:
-            raise UsageError(f"--controllers: {exc}") from None
-        if len(set(controllers)) != len(controllers):
-            raise UsageError(f"--controllers {args.controllers!r}: a controller is listed twice")
+            raise UsageError(str(exc)) from None
 
     def say(what: str) -> None:
         print(f"  running {what}", file=sys.stderr)

@@ -122,3 +122,32 @@ def test_readme_points_to_the_paper_by_doi():
     text = (REPO / "README.md").read_text(encoding="utf-8")
     assert "https://doi.org/10.3390/math11081783" in text
     assert "Output Feedback Robust Tracking Control" in text
+
+
+def test_leakage_figures_of_the_docs(fmu_dir):
+    """docs/model.md and the README: with Table 1 as printed, holding 10 kg takes
+    C_t*(m*g*r_d/D_A)/D_P = 232 rad/s of pump speed, moving against load plus Coulomb friction
+    2360 rad/s, and below that the actuator only creeps. The plant FMU alone (encoder off),
+    started holding its load, at constant pump speeds, against the steady state solved here
+    from the torque and flow balances (q_p = D_A*w, D_A*(p1 - p2) = tau_l + B*w +
+    A_f*tanh(w/v_s)). Tolerance 1e-4 relative: a steady velocity the integrator (rtol 1e-6)
+    reaches to far better than that after 8 s; the slowest settling is the creep at 1000 rad/s,
+    whose time constant (J/B-scale plus the leakage's) is well below a second."""
+    from fmpy import simulate_fmu
+    from scipy.optimize import brentq
+    D_A, B, A_f, C_t, D_P, v_s = 5.8442e-6, 50.0, 45.0, 4.267e-12, 0.1544e-7, 0.01
+    tau_l = 10.0 * 9.81 * 0.05
+    hold = C_t * (tau_l / D_A) / D_P
+    move = C_t * ((tau_l + A_f) / D_A) / D_P
+    assert round(hold) == 232 and round(move, -1) == 2360
+    for w_p in (hold, 1000.0, 3000.0):
+        w = brentq(lambda w: D_P * w_p - C_t * (tau_l + B * w + A_f * math.tanh(w / v_s)) / D_A
+                   - D_A * w, -1.0, 10.0)
+        r = simulate_fmu(str(Path(fmu_dir) / "vsphs_plant.fmu"), stop_time=8.0,
+                         output_interval=1e-2, output=["angle", "velocity"],
+                         start_values={"pump_speed_cmd": w_p, "encoder_ppr": 0})
+        if w_p == hold:
+            assert abs(w) < 1e-12 and abs(r["angle"][-1] - r["angle"][0]) < 1e-9
+        else:
+            assert r["velocity"][-1] == pytest.approx(w, rel=1e-4)
+    # below 2360 rad/s a creep (1000 rad/s: 0.0037 rad/s), above it real motion (3000: 0.23)

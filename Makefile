@@ -13,7 +13,7 @@ SANITIZERS ?= address,undefined,float-cast-overflow
 MINGW_CC := x86_64-w64-mingw32-gcc
 JOBS ?= 2
 
-.PHONY: all venv win64 fmus test test-fast test-sanitize cases bench clean
+.PHONY: all venv win64 fmus test test-fast test-sanitize cases bench docs clean
 
 all: fmus
 
@@ -46,6 +46,12 @@ fmus: venv
 
 test: fmus
 	$(PY) -m pytest
+
+# docs/interface.md from the FMUs' modelDescription.xml and the circuit schematic
+# (tests/test_docs.py fails when the interface page is stale)
+docs: fmus
+	$(PY) docs/scripts/interface.py
+	$(PY) docs/scripts/schematic.py
 
 test-fast: fmus
 	$(PY) -m pytest -m "not slow"

@@ -164,7 +164,7 @@ def render(models: list[Model]) -> str:
            "",
            "This page lists every variable each FMU declares, as its `modelDescription.xml`"
            " has it. Regenerate it after a change of a variable table (`fmu/<model>/"
-           "variables.def`) with `make fmus && .venv/bin/python docs/scripts/interface.py`.",
+           "variables.def`) with `make docs`.",
            "Units are SI; a display unit is what a tool may show instead (angle in degrees).",
            "Causality `parameter` with variability `tunable` may be changed during a run"
            " (between steps); `fixed` ones only before initialization.",
@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         old = out.read_text(encoding="utf-8") if out.is_file() else ""
         if old != text:
-            print(f"{out} is stale: regenerate it with `python docs/scripts/interface.py`",
+            print(f"{out} is stale: regenerate it with `make docs`",
                   file=sys.stderr)
             return 1
         return 0

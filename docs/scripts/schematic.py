@@ -91,7 +91,7 @@ def draw(out: Path) -> Path:
         ax.text(5.55, y + 0.3 if y == yA else y - 0.42, name + "\n(pilot-operated)", ha="center",
                 fontsize=8)
     _line(ax, (5.55, yA - 0.18), (5.55, yB + 0.18), ls="--", lw=0.8)   # cross pilots
-    ax.text(5.62, 2.45, "pilot lines: open while\nthe pump runs; not\nmodelled otherwise",
+    ax.text(5.7, 4.25, "pilot lines: open while\nthe pump runs; not\nmodelled otherwise",
             fontsize=7.5, va="center")
 
     # relief valves V3, V4 (line -> tank) and check valves V5, V6 (tank -> line)
@@ -116,7 +116,7 @@ def draw(out: Path) -> Path:
           lw=4, color="0.2")
     ax.add_patch(Circle((cx, cy), 0.16, color="0.2"))
     ax.text(cx - 0.42, cy + 0.3, "chamber 1\nV1 = V01 + D_A phi", fontsize=7.5, ha="center")
-    ax.text(cx + 0.45, cy - 0.45, "chamber 2\nV2 = V02 - D_A phi", fontsize=7.5, ha="center")
+    ax.text(cx + 0.4, cy - 0.7, "chamber 2\nV2 = V02 - D_A phi", fontsize=7.5, ha="center")
     _line(ax, (xa, yA), (cx - 0.35, yA), (cx - 0.35, cy + r - 0.05))
     _line(ax, (xa, yB), (cx + 0.35, yB), (cx + 0.35, cy - r + 0.05))
     ax.text(cx + 0.2, yA + 0.75, "vane rotary actuator: D_A, J_A,\nfriction B w + A_f tanh(w/v_s)",

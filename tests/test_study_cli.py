@@ -65,6 +65,20 @@ def test_plot_cli_labels_plain_csv_and_nothing_to_plot(tmp_path, capsys):
                  "--out-dir", str(tmp_path / "h")]) == 2
 
 
+def test_plot_marks_the_events_of_a_given_scenario(tmp_path, monkeypatch, fmu_dir):
+    import vsphs.plots as plots
+    seen = {}
+    orig = plots._save
+    monkeypatch.setattr(plots, "_save", lambda fig, path: seen.setdefault(path.name, fig)
+                        and orig(fig, path))
+    res = _result("deso")
+    res.write(tmp_path / "r.csv")
+    assert main(["plot", str(tmp_path / "r.csv"), "--scenario", "case1_load_step",
+                 "--fmu-dir", str(fmu_dir), "--out-dir", str(tmp_path / "f")]) == 0
+    labels = _legend_texts(seen["errors.png"].axes[0])
+    assert "event: plant.tau_ext = 5.0" in labels
+
+
 def test_describe_lists_values_and_their_sources(capsys, fmu_dir):
     assert main(["describe", "sweep_case1", "--fmu-dir", str(fmu_dir), "--set",
                  "plant.B=55"]) == 0

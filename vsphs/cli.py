@@ -262,8 +262,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
     results = [load_result(p) for p in args.results]
     if args.label and len(args.label) != len(results):
         raise _UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
+    events = []
+    if args.scenario:
+        events = _plot_events(load_scenario(_scenario_path(args.scenario), fmu_dir=args.fmu_dir))
     files = plot_results(results, args.out_dir, prefix=args.prefix, labels=args.label,
-                         names=[Path(p).stem for p in args.results])
+                         names=[Path(p).stem for p in args.results], events=events)
     if not files:
         raise _UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
                           " besides time")
@@ -516,6 +519,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--label", action="append", metavar="TEXT", help="legend label of each"
                     " result, in order (repeat once per file; default: the controller, or the"
                     " file name where two would look alike)")
+    sp.add_argument("--scenario", metavar="SCENARIO", help="mark the timed events of this"
+                    " scenario (file or shipped name) in the figures")
+    sp.add_argument("--fmu-dir", metavar="DIR", help="with --scenario: directory of the FMUs")
     sp.set_defaults(func=cmd_plot)
 
     sp = sub.add_parser("cases", help="both paper case studies, all controllers, all outputs",

@@ -24,10 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-import numpy as np
-
 from .master import System
 from .errors import UsageError
+from .recording import thin
 from .results import Result
 from .scenario import Scenario, load_scenario
 from .study import controller_mode, controller_name
@@ -46,16 +45,6 @@ class BaselineRun:
     name: str
     path: Path
     result: Result
-
-
-def _decimate(res: Result, every: int) -> Result:
-    if every <= 1:
-        return res
-    rows = np.arange(0, len(res.data), every)
-    if len(res.data) and rows[-1] != len(res.data) - 1:
-        rows = np.append(rows, len(res.data) - 1)
-    res.data = res.data[rows]
-    return res
 
 
 def write_baseline(scenario_path: str | Path, out_dir: str | Path, *,
@@ -92,7 +81,7 @@ def write_baseline(scenario_path: str | Path, out_dir: str | Path, *,
             progress(f"{sc.name}/{name}")
         with System(sc) as system:
             res = system.run(coupling=coupling, progress=False)
-        res = _decimate(res, every)
+        res = thin(res, every)
         path = out / f"{name}.csv"
         res.write(path)
         runs.append(BaselineRun(name, path, res))

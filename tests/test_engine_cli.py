@@ -261,37 +261,68 @@ def test_interrupted_sweep_keeps_finished_runs_and_resumes(tmp_path, short_sweep
                             progress=False, out_csv=out)
     assert info.value.done == 3 and info.value.total == 8
     assert "3 of 8 runs finished" in str(info.value) and "--resume" in str(info.value)
-    assert len(out.read_text().splitlines()) == 1 + 3
+    partial = tmp_path / "samples.partial.csv"
+    assert str(partial) in str(info.value) and not out.exists()
+    assert len(partial.read_text().splitlines()) == 1 + 3
     monkeypatch.setattr(sweep_mod, "_run_task", real)
     calls["n"] = 0
     resumed = sweep_mod.run_sweep(short_sweep, samples=4, controllers=["deso", "pid"],
                                   workers=0, progress=False, out_csv=out, resume=True)
     assert list(sweep_mod.same_rows(full.rows, resumed.rows)) == []
-    assert len(out.read_text().splitlines()) == 1 + 8
+    assert len(out.read_text().splitlines()) == 1 + 8 and not partial.exists()
+    # resuming a complete sweep with more samples runs only the new ones
+    calls["n"] = 0
+    monkeypatch.setattr(sweep_mod, "_run_task", lambda job, task: (
+        calls.__setitem__("n", calls["n"] + 1), real(job, task))[1])
+    more = sweep_mod.run_sweep(short_sweep, samples=5, controllers=["deso", "pid"], workers=0,
+                               progress=False, out_csv=out, resume=True)
+    assert calls["n"] == 2 and len(more.rows) == 10
+    assert list(sweep_mod.same_rows(full.rows, more.rows[:8])) == []
+    monkeypatch.setattr(sweep_mod, "_run_task", real)
     # a file of another sweep (another seed) is not resumed into
     with pytest.raises(ValueError, match="belongs to another sweep"):
         sweep_mod.run_sweep(short_sweep, samples=4, seed=99, controllers=["deso", "pid"],
                             workers=0, progress=False, out_csv=out, resume=True)
 
 
-def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir):
+@pytest.mark.parametrize("workers", ["0", "2"])
+def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir, workers):
+    """Ctrl-C in a terminal reaches the whole process group (the worker processes too): the
+    sweep stops at once, keeps the finished runs and leaves no process behind."""
     sweep = shortened(SCENARIOS / "sweep_case1.toml", tmp_path, 1.0, (0.5, 1.0))
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "vsphs", "sweep", str(sweep), "--fmu-dir",
-                             str(fmu_dir), "--workers", "0", "--samples", "400", "--out-dir",
-                             str(out), "--no-plot", "--controllers", "deso"], cwd=REPO,
-                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             str(fmu_dir), "--workers", workers, "--samples", "4000",
+                             "--out-dir", str(out), "--no-plot", "--controllers", "deso"],
+                            cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
     deadline = time.time() + 60
     while time.time() < deadline:
         time.sleep(0.5)
-        f = out / "samples.csv"
+        f = out / "samples.partial.csv"
         if f.is_file() and len(f.read_text().splitlines()) > 3:
             break
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
-    kept = len((out / "samples.csv").read_text().splitlines()) - 1
-    assert kept >= 3 and f"{kept} of 400 runs finished" in err and "--resume" in err
+    assert not (out / "samples.csv").exists()
+    kept = len((out / "samples.partial.csv").read_text().splitlines()) - 1
+    assert kept >= 3 and f"{kept} of 4000 runs finished" in err and "--resume" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    # no worker process is left in the group (multiprocessing's resource tracker, the last
+    # one, ends when it sees its pipe closed)
+    for _ in range(50):
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("processes of the interrupted sweep are still running")
 
 
 def _free_port() -> int:
@@ -348,3 +379,17 @@ def test_dask_sweep_with_scheduler_and_workers_as_separate_processes(tmp_path, s
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+@pytest.mark.parametrize("setting, fragment", [
+    ("controller.mode=4294967297", "outside the declared range [-2147483648, 2147483647]"),
+    ("plant.encoder_ppr=4294967296", "outside the declared range"),
+    ("plant.load_mass=nan", "finite"),
+    ("plant.tau_ext=-inf", "finite"),
+])
+def test_set_refuses_values_the_fmu_could_not_hold(fmu_dir, case1_short, setting, fragment):
+    """Integers beyond the 32-bit range would wrap on their way into the FMU; NaN and
+    infinities are never parameter values: refused before anything runs, naming the key."""
+    p = vsphs("run", str(case1_short), "--fmu-dir", str(fmu_dir), "--set", setting)
+    one_line_error(p, setting.split("=")[0].split(".")[0], fragment)
+    assert str(case1_short) in p.stderr

@@ -13,6 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
+from .errors import UsageError
 from .engine.description import DescriptionError
 from .engine.fmu import LEVELS
 from .master import SimulationError, System
@@ -48,12 +49,20 @@ class _UsageError(Exception):
 
 
 def _scenario_path(arg: str) -> Path:
-    """A path, or the name of a shipped scenario ("case1_slow")."""
+    """A path, or the name of a shipped scenario ("case1_slow"). A name that is neither is a
+    usage error listing the shipped scenarios, the nearest first."""
     p = Path(arg)
-    if p.exists() or p.suffix:
+    if p.exists():
         return p
     shipped = _scenario_dir() / f"{arg}.toml"
-    return shipped if shipped.exists() else p
+    if not p.suffix and shipped.exists():
+        return shipped
+    import difflib
+    names = sorted(f.stem for f in _scenario_dir().glob("*.toml"))
+    near = difflib.get_close_matches(p.stem, names, n=3, cutoff=0.5)
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    raise _UsageError(f"{arg}: no such scenario file nor shipped scenario{hint} (shipped:"
+                      f" {', '.join(names)})")
 
 
 def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
@@ -72,6 +81,21 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
 def _load(args: argparse.Namespace, path: str | Path, controller: str | None = None) -> Scenario:
     return load_scenario(_scenario_path(str(path)), controller=controller, fmu_dir=args.fmu_dir,
                          parameters=_parse_sets(getattr(args, "set", None)))
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1")
+    return n
+
+
+def _plot_events(scenario: Scenario) -> list:
+    from .plots import Event
+    return [Event(e.time, f"{e.variable} = {e.value!r}") for e in scenario.events]
 
 
 def _progress(args: argparse.Namespace) -> bool | None:
@@ -226,7 +250,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(format_text(cmp))
     if args.plot_dir:
         from .plots import plot_results
-        files = plot_results(results, args.plot_dir)
+        files = plot_results(results, args.plot_dir, events=_plot_events(scenario))
         if not args.json:
             print(f"wrote {len(files)} figures to {args.plot_dir}")
     return 1 if failures else 0
@@ -234,15 +258,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_results
-    results = []
-    for p in args.results:
-        try:
-            results.append(read_result(p))
-        except OSError as exc:
-            raise _UsageError(f"cannot read {p}: {exc.strerror or exc}")
-        except (ValueError, IndexError) as exc:
-            raise _UsageError(f"{p} is not a result CSV: {exc}")
-    files = plot_results(results, args.out_dir, prefix=args.prefix)
+    from .resultfile import load_result
+    results = [load_result(p) for p in args.results]
+    if args.label and len(args.label) != len(results):
+        raise _UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
+    events = []
+    if args.scenario:
+        events = _plot_events(load_scenario(_scenario_path(args.scenario), fmu_dir=args.fmu_dir))
+    files = plot_results(results, args.out_dir, prefix=args.prefix, labels=args.label,
+                         names=[Path(p).stem for p in args.results], events=events)
+    if not files:
+        raise _UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
+                          " besides time")
     for f in files:
         print(f)
     return 0
@@ -259,12 +286,15 @@ def cmd_cases(args: argparse.Namespace) -> int:
         needs_controller(scenario, "cases")
     for scenario in scenarios:
         sdir = out / scenario.name
-        results, failures = _run_controllers(args, scenario, list(CONTROLLERS), sdir)
+        results, failures = _run_controllers(args, scenario, list(CONTROLLERS), None)
         failed |= bool(failures)
         if not results:
             continue
+        from .recording import write_every
+        for res in results:
+            write_every(res, sdir / f"{res.controller or scenario.name}.csv", args.every)
         cmp = compare_results(results)
-        plot_results(results, sdir)
+        plot_results(results, sdir, events=_plot_events(scenario))
         payload.append(to_json(cmp))
         tables_md.append(format_markdown(cmp))
         if not args.json:
@@ -280,21 +310,12 @@ def cmd_cases(args: argparse.Namespace) -> int:
 
 
 def cmd_describe(args: argparse.Namespace) -> int:
+    from .describe import describe_scenario
     sc = _load(args, args.scenario, args.controller)
-    print(f"{sc.name}: {sc.description}")
-    print(f"  file {sc.path}")
-    print(f"  t = {sc.start_time:g} .. {sc.stop_time:g} s, h = {sc.step:g} s ({sc.n_steps} steps),"
-          f" {sc.coupling}")
-    print(f"  order {' -> '.join(sc.order)} ({'explicit' if sc.order_explicit else 'implied'})")
-    for note in sc.order_notes:
-        print(f"    {note}")
-    for f in sc.fmus.values():
-        print(f"  {f.name}: {f.path} {f.parameters}")
-    for c in sc.connections:
-        print(f"  {c.src} -> {c.dst}")
-    for e in sc.events:
-        print(f"  at t = {e.time:g} s: {e.variable} = {e.value!r}")
-    print(f"  records {len(sc.record)} variables; metrics {sc.metrics}")
+    overrides = _parse_sets(getattr(args, "set", None))
+    file_only = load_scenario(_scenario_path(str(args.scenario)), controller=args.controller,
+                              fmu_dir=args.fmu_dir) if overrides else None
+    print(describe_scenario(sc, file_only, overrides))
     return 0
 
 
@@ -350,52 +371,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 # --- exchange with other tools: reference comparison, OSP/SSP export, libcosim (issue 5)
 
 
-def cmd_check(args: argparse.Namespace) -> int:
-    from .compare import compare_arrays, format_comparison, parse_tolerance
-    from .references import REFERENCE_DIR, reference_path
-    try:
-        result = read_result(args.result)
-    except OSError as exc:
-        raise _UsageError(f"cannot read {args.result}: {exc.strerror or exc}")
-    except (ValueError, IndexError) as exc:
-        raise _UsageError(f"{args.result} is not a result CSV: {exc}")
-    ref_path = args.reference
-    if ref_path is None:
-        if not result.controller:
-            raise _UsageError(f"{args.result}: no controller in its .meta.json; give REFERENCE")
-        ref_path = reference_path(result.scenario, result.controller)
-        if not ref_path.is_file():
-            raise _UsageError(f"no shipped reference for {result.scenario}/{result.controller}"
-                              f" in {REFERENCE_DIR}; give REFERENCE")
-        if result.coupling != "gauss-seidel":
-            print(f"note: {args.result} is a {result.coupling} run; the shipped references are"
-                  " Gauss-Seidel runs", file=sys.stderr)
-    try:
-        reference = read_result(ref_path)
-    except OSError as exc:
-        raise _UsageError(f"cannot read {ref_path}: {exc.strerror or exc}")
-    except (ValueError, IndexError) as exc:
-        raise _UsageError(f"{ref_path} is not a result CSV: {exc}")
-    tolerances = {}
-    for item in args.tol or ():
-        try:
-            name, tol = parse_tolerance(item)
-        except ValueError as exc:
-            raise _UsageError(f"--tol {exc}")
-        tolerances[name] = tol
-    signals = [x.strip() for x in args.signals.split(",") if x.strip()] if args.signals else None
-    try:
-        cmp = compare_arrays(result.data, reference.data, tolerances, signals)
-    except KeyError as exc:
-        raise _UsageError(f"--signals: {exc.args[0]}")
-    cmp.result_name, cmp.reference_name = str(args.result), str(ref_path)
-    if args.json:
-        print(json.dumps(cmp.as_dict(), indent=2))
-    else:
-        print(format_comparison(cmp, verbose=args.verbose))
-    return 0 if cmp.ok else 1
-
-
 def cmd_references(args: argparse.Namespace) -> int:
     from .compare import format_comparison
     from .references import REFERENCE_DIR, check_references, write_references
@@ -438,6 +413,9 @@ def cmd_export(args: argparse.Namespace) -> int:
             print(f"wrote {path if fmt == 'ssp' else path / 'SystemStructure.ssd'}")
     except ValueError as exc:
         raise _UsageError(f"{scenario.path}: {exc}")
+    from .export import not_carried
+    for note in not_carried(scenario, fmt):
+        print(f"not carried: {note}", file=sys.stderr)
     return 0
 
 
@@ -538,6 +516,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out-dir", default="results/plots", metavar="DIR",
                     help="where to write the PNGs (default results/plots)")
     sp.add_argument("--prefix", default="", help="prefix of the PNG file names")
+    sp.add_argument("--label", action="append", metavar="TEXT", help="legend label of each"
+                    " result, in order (repeat once per file; default: the controller, or the"
+                    " file name where two would look alike)")
+    sp.add_argument("--scenario", metavar="SCENARIO", help="mark the timed events of this"
+                    " scenario (file or shipped name) in the figures")
+    sp.add_argument("--fmu-dir", metavar="DIR", help="with --scenario: directory of the FMUs")
     sp.set_defaults(func=cmd_plot)
 
     sp = sub.add_parser("cases", help="both paper case studies, all controllers, all outputs",
@@ -550,6 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output directory (default <repo>/results in a checkout, else"
                     " ./results)")
     sp.add_argument("--json", action="store_true", help="print the tables as JSON")
+    sp.add_argument("--every", type=_positive_int, default=10, metavar="N",
+                    help="store every N-th communication point in the CSVs (default 10; the"
+                    " metrics and figures always use every point)")
     common(sp)
     sp.set_defaults(func=cmd_cases)
 
@@ -581,29 +568,18 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("describe", help="print a scenario as loaded",
-                        description="Load and check a scenario; print its stepping order,"
-                        " connections and events.")
+                        description="Load and check a scenario; print its times, stepping order,"
+                        " connections, events, metrics, [sweep] table and every FMU's parameter"
+                        " values, each marked --set, scenario or FMU default.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
+                    help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     common(sp, runs=False)
     sp.set_defaults(func=cmd_describe)
 
-    sp = sub.add_parser("check", help="compare a result CSV with a reference, per signal",
-                        description="Compare a result with a reference result signal by signal"
-                        " (|diff| <= atol + rtol*|ref|, the tolerances of vsphs/compare.py);"
-                        " print the signals that differ, where and by how much. Exit code 0 if"
-                        " every signal is within tolerance, 1 if one differs, 2 on bad input.")
-    sp.add_argument("result", metavar="RESULT_CSV")
-    sp.add_argument("reference", metavar="REFERENCE_CSV", nargs="?",
-                    help="default: the shipped reference tests/references/<scenario>/"
-                    "<controller>.csv named by RESULT's .meta.json")
-    sp.add_argument("--tol", action="append", metavar="SIGNAL=ATOL[,RTOL]",
-                    help="override a signal's tolerance, e.g. plant.p1=5,1e-5 (repeatable)")
-    sp.add_argument("--signals", metavar="LIST", help="comma-separated signals to compare"
-                    " (default: every signal of the reference)")
-    sp.add_argument("--json", action="store_true", help="print the comparison as JSON")
-    sp.add_argument("-v", "--verbose", action="store_true", help="list every signal")
-    sp.set_defaults(func=cmd_check)
+    from .cli_ci import add_parsers as add_ci_parsers
+    add_ci_parsers(sub, common, _parse_sets, _scenario_path)
 
     sp = sub.add_parser("references", help="regenerate (or --check) the stored reference results",
                         description="Run the paper's cases with every controller and write the"
@@ -671,7 +647,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StudyError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
-    except _UsageError as exc:
+    except (_UsageError, UsageError) as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:

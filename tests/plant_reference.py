@@ -29,6 +29,8 @@ DEFAULT_PARAMS: dict[str, float] = {
     # beyond SPEC (README, "Modelling assumptions"): end stops and cavitation
     "phi_min": -1.6, "phi_max": 2.9, "K_stop": 1e6, "C_stop": 1e3, "stop_smooth": 1e-3,
     "p_cav": -1e5, "K_cav": 1e-6,
+    # SPEC section 1 (second revision): external leakage Q_e,i = C_e*(p_i - p_tank) to tank
+    "C_e": 0.0,
 }
 
 Signal = Union[float, Sequence[float], np.ndarray, Callable[[float], float]]
@@ -94,7 +96,8 @@ class HydraulicPlant:
 
     def valve_flows(self, p1: float, p2: float) -> tuple[float, float, float, float]:
         """(net valve inflow to chamber 1, to chamber 2, and their slopes d/dp1, d/dp2).
-        Besides V3..V6: the vapour-release inflow K_cav*ramp(p_cav - p) below p_cav."""
+        Besides V3..V6: the vapour-release inflow K_cav*ramp(p_cav - p) below p_cav, and the
+        external leakage C_e*(p - p_tank) out of the chamber (SPEC section 1)."""
         P = self.p
         open_below = P["p_tank"] - P["p_crack"]
         w = P["dp_smooth"]
@@ -103,8 +106,9 @@ class HydraulicPlant:
             q_cv, s_cv = _ramp(open_below - p, w)       # check valve, tank -> chamber
             q_rv, s_rv = _ramp(p - P["p_relief"], w)    # relief valve, chamber -> tank
             q_cav, s_cav = _ramp(P["p_cav"] - p, w)     # vapour release, into the chamber
-            inflow = P["K_cv"] * q_cv - P["K_rv"] * q_rv + P["K_cav"] * q_cav
-            slope = -P["K_cv"] * s_cv - P["K_rv"] * s_rv - P["K_cav"] * s_cav
+            q_e = P["C_e"] * (p - P["p_tank"])            # external leakage, chamber -> tank
+            inflow = P["K_cv"] * q_cv - P["K_rv"] * q_rv + P["K_cav"] * q_cav - q_e
+            slope = -P["K_cv"] * s_cv - P["K_rv"] * s_rv - P["K_cav"] * s_cav - P["C_e"]
             out.append((inflow, slope))
         (in1, d1), (in2, d2) = out
         return in1, in2, d1, d2

@@ -23,8 +23,9 @@ static int check_nonnegative(const char *name, double x, char *msg, size_t len) 
                : check_report(msg, len, "%s = %.16g: expected a finite number >= 0", name, x);
 }
 
-/* A forward-Euler filter needs tau >= Ts (SPEC 2.4). */
-static int check_filter(const char *name, double tau, double Ts, char *msg, size_t len) {
+/* A forward-Euler filter needs tau >= Ts (SPEC 2.4); the exact ZOH filter any tau > 0. */
+static int check_filter(const char *name, double tau, double Ts, int disc, char *msg, size_t len) {
+    if (disc == DISC_IMPLICIT) return check_positive(name, tau, msg, len);
     return isfinite(tau) && tau >= Ts
                ? 0
                : check_report(msg, len, "%s = %.16g: expected a finite number >= Ts = %.16g", name,
@@ -78,11 +79,29 @@ static int check_sampling(const Vars *v, char *msg, size_t len) {
     if (v->mode < 1 || v->mode > 3)
         return check_report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
                       v->mode);
+    if (v->discretization < DISC_EULER || v->discretization > DISC_IMPLICIT)
+        return check_report(msg, len, "discretization = %d: expected 1 (SPEC forward Euler), 2 "
+                            "(forward Euler with sub-steps) or 3 (linearly implicit)",
+                            v->discretization);
     if (v->observer_substeps < 1 || v->observer_substeps > 1000)
         return check_report(msg, len, "observer_substeps = %d: expected 1 to 1000", v->observer_substeps);
-    return check_positive("Ts", v->Ts, msg, len) || check_filter("tau1", v->tau1, v->Ts, msg, len)
-           || check_filter("tau2", v->tau2, v->Ts, msg, len)
+    if (v->discretization == DISC_EULER && v->observer_substeps != 1)
+        return check_report(msg, len, "observer_substeps = %d: expected 1 with discretization = 1 "
+                            "(SPEC's single forward-Euler step); sub-steps need discretization "
+                            "2 or 3", v->observer_substeps);
+    return check_positive("Ts", v->Ts, msg, len)
+           || check_filter("tau1", v->tau1, v->Ts, v->discretization, msg, len)
+           || check_filter("tau2", v->tau2, v->Ts, v->discretization, msg, len)
            || check_positive("u_max", v->u_max, msg, len);
+}
+
+/* Forward Euler needs w*Ts/observer_substeps below the bound of each observer; the linearly
+ * implicit step is stable at any w*Ts. */
+static int check_observer_steps(const Vars *v, char *msg, size_t len) {
+    if (v->discretization == DISC_IMPLICIT) return 0;
+    return check_euler("omega1", v->omega1, v->Ts / v->observer_substeps, ESO_EULER_W_TS_MAX, "ESO", msg, len)
+           || check_euler("omega2", v->omega2, v->Ts / v->observer_substeps, DOB_EULER_W_TS_MAX,
+                          "disturbance observer", msg, len);
 }
 
 static int check_gains(const Vars *v, char *msg, size_t len) {
@@ -91,10 +110,7 @@ static int check_gains(const Vars *v, char *msg, size_t len) {
            || check_finite("KI", v->KI, msg, len) || check_finite("KD", v->KD, msg, len)
            || check_finite("KV", v->KV, msg, len)
            || check_positive("omega1", v->omega1, msg, len)
-           || check_positive("omega2", v->omega2, msg, len)
-           || check_euler("omega1", v->omega1, v->Ts / v->observer_substeps, ESO_EULER_W_TS_MAX, "ESO", msg, len)
-           || check_euler("omega2", v->omega2, v->Ts / v->observer_substeps, DOB_EULER_W_TS_MAX,
-                          "disturbance observer", msg, len);
+           || check_positive("omega2", v->omega2, msg, len) || check_observer_steps(v, msg, len);
 }
 
 static int check_nominal(const Vars *v, char *msg, size_t len) {
@@ -121,6 +137,38 @@ static double clip(double u, double u_max) {
     return u > u_max ? u_max : (u < -u_max ? -u_max : u);
 }
 
+/* The observers over one sample, with y and u_prev held (variables.def, discretization):
+ * 1, SPEC 2: one forward-Euler step of Ts, the DOB on the ESO estimates from before it;
+ * 2: the same with observer_substeps sub-steps of Ts/observer_substeps;
+ * 3: observer_substeps (default 1) linearly implicit Euler steps of the joint ESO + DOB system,
+ *    (I - h*J)*dx = h*f with the analytic Jacobian J.  Chosen because the observers' stiffness
+ *    is local and known: the friction slope (B + A_f/v_s)/J at x2 = 0 (3.0e4 1/s at the
+ *    defaults, Ts*slope = 30) and the hydraulic coupling G*D_A^2/J (4.2e4 1/s^2).  Every stable eigenvalue lambda of the linearized observer maps to
+ *    1/(1 - h*lambda), inside the unit circle for any h, so no parameter set makes it unstable
+ *    and no bound is to be checked or warned about; at |h*lambda| << 1 (the observer's own
+ *    poles, w*Ts = 0.05) it agrees with forward Euler to O((h*lambda)^2).  An exact ZOH
+ *    discretization was rejected because the matrix to exponentiate changes with x2h every
+ *    sample; fixed sub-steps because their number needed grows with 1/v_s.
+ * 1 if a linear solve failed. */
+static int advance_observers(ControllerState *s, const NominalModel *m, const Vars *v, int deso,
+                             double y) {
+    const double dt = v->Ts / v->observer_substeps;
+    for (int i = 0; i < v->observer_substeps; i++) {
+        const Eso before = s->eso;
+        if (v->discretization == DISC_IMPLICIT) {
+            double dx[4];
+            if (eso_advance_implicit(&s->eso, m, v->omega1, dt, y, s->u_prev, dx)) return 1;
+            if (deso)
+                dob_advance_implicit(&s->dob, m, v->omega2, dt, before.x2h, before.x3h, dx[1],
+                                     dx[2]);
+        } else {
+            eso_advance(&s->eso, m, v->omega1, dt, y, s->u_prev);
+            if (deso) dob_advance(&s->dob, m, v->omega2, dt, before.x2h, before.x3h);
+        }
+    }
+    return 0;
+}
+
 /* DESO-OFRBC (mode 1) or SESO-OFRBC (mode 2): ESO, DOB (mode 1), DSC law. */
 static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int first, double y,
                                      double x1d, double dx1d, double *u, char *msg, size_t len) {
@@ -135,14 +183,11 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
     }
     const int deso = v->mode == 1;
     if (first) s->eso.x1h = y;
-    /* SPEC 2: one forward-Euler step of Ts (observer_substeps = 1); more sub-steps of
-     * Ts/observer_substeps, with y and u_prev held, keep the observer stable on the steep part
-     * of the nominal friction curve (see observer_substeps in variables.def). */
-    const double dt = v->Ts / v->observer_substeps;
-    for (int i = 0; i < v->observer_substeps; i++) {
-        const Eso before = s->eso;
-        eso_advance(&s->eso, &m, v->omega1, dt, y, s->u_prev);
-        if (deso) dob_advance(&s->dob, &m, v->omega2, dt, before.x2h, before.x3h);
+    if (advance_observers(s, &m, v, deso, y)) {
+        check_report(msg, len, "the linearly implicit observer step met a singular matrix "
+                     "I - h*J at x2_hat = %.16g (nominal parameters out of their physical range?)",
+                     s->eso.x2h);
+        return CONTROLLER_DIVERGED;
     }
     const double xe2h = deso ? s->dob.xe2h : 0.0;
     *u = dsc_law(&s->dsc, &m, v, first, y, x1d, dx1d, &s->eso, xe2h);

@@ -17,6 +17,13 @@
 #define CONTROLLER_MAX_ANGLE 1e4 /* rad */
 #define CONTROLLER_MAX_SPEED 1e6 /* rad/s */
 
+/* The values of the parameter discretization (variables.def). */
+enum {
+    DISC_EULER = 1,          /* SPEC 2: one forward-Euler step of Ts, the reference algorithm */
+    DISC_EULER_SUBSTEPS = 2, /* forward Euler, observer_substeps sub-steps of the observers */
+    DISC_IMPLICIT = 3        /* linearly implicit observer step, exact ZOH filters */
+};
+
 typedef enum ControllerStatus {
     CONTROLLER_OK = 0,
     CONTROLLER_BAD_INPUT,       /* an input non-finite or out of bounds, or mode not in {1, 2, 3} */

@@ -1,5 +1,17 @@
 #include "dsc.h"
 
+#include <math.h>
+
+#include "controller.h"
+
+/* One step of a first-order filter tau*dxf = x - xf over Ts with x held: forward Euler (SPEC 2,
+ * discretizations 1 and 2) or exact for the zero-order-held input (3), which is stable for
+ * every tau > 0 (the factor 1 - exp(-Ts/tau) lies in (0, 1)). */
+static double filter_step(const Vars *v, double tau, double x, double xf, double dxf) {
+    if (v->discretization == DISC_IMPLICIT) return xf - expm1(-v->Ts / tau) * (x - xf);
+    return xf + v->Ts * dxf;
+}
+
 double dsc_law(Dsc *f, const NominalModel *m, const Vars *v, int first, double y, double x1d,
                double dx1d, const Eso *o, double xe2h) {
     const double e1 = y - x1d;
@@ -13,7 +25,7 @@ double dsc_law(Dsc *f, const NominalModel *m, const Vars *v, int first, double y
     const double e3 = o->x3h - f->a2f;
     const double u = (-nominal_f3(m, y, o->x2h, o->x3h) - o->xe1h + da2f - v->k3 * e3 - e2)
                      / nominal_g3(m, y);
-    f->a1f += v->Ts * da1f;
-    f->a2f += v->Ts * da2f;
+    f->a1f = filter_step(v, v->tau1, a1, f->a1f, da1f);
+    f->a2f = filter_step(v, v->tau2, a2, f->a2f, da2f);
     return u;
 }

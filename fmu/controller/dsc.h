@@ -7,7 +7,8 @@
  *   e3 = x3h - a2f
  *   u  = (-f3(y, x2h, x3h) - xe1h + da2f - k3*e3 - e2) / g3(y)
  *
- * then one forward-Euler step of the filters a1f, a2f by Ts. */
+ * then one step of the filters a1f, a2f by Ts: forward Euler (SPEC 2) or, with discretization 3,
+ * exact for the input held over the sample. */
 #ifndef VSPHS_DSC_H
 #define VSPHS_DSC_H
 

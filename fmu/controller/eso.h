@@ -5,7 +5,8 @@
  *   dx3h  = g3(y)*u + f3(y, x2h, x3h) + xe1h + 4*w1^3*e_o
  *   dxe1h = w1^4*e_o
  *
- * advanced by one forward-Euler step of length Ts. */
+ * with y and u held over the step, advanced by one forward-Euler step (eso_advance, SPEC 2) or
+ * one linearly implicit Euler step (eso_advance_implicit). */
 #ifndef VSPHS_ESO_H
 #define VSPHS_ESO_H
 
@@ -22,6 +23,19 @@ typedef struct Eso {
  * polynomial (s + w1)^4), so it is stable only for w1*Ts < 2. */
 #define ESO_EULER_W_TS_MAX 2.0
 
+/* x += Ts*f(x): SPEC 2's step. */
 void eso_advance(Eso *o, const NominalModel *m, double w1, double Ts, double y, double u);
+
+/* jac = df/dx of the right-hand side above at o (x = x1h, x2h, x3h, xe1h), y and u held:
+ * analytic, with the friction slope f2'(x2h) = -B/J - (A_f/J)*(1 - tanh^2(x2h/v_s))/v_s. */
+void eso_jacobian(const Eso *o, const NominalModel *m, double w1, double y, double jac[4][4]);
+
+/* The linearly implicit (Rosenbrock-Euler) step x += dx, (I - h*J(x))*dx = h*f(x): exact in its
+ * stability for the linearized error dynamics, whose eigenvalues lambda map to
+ * 1/(1 - h*lambda), inside the unit circle for every Re(lambda) < 0 and every h > 0 (A- and
+ * L-stable), however steep the friction.  dx receives the increments (the disturbance
+ * observer's implicit step needs those of x2h and x3h).  1 if I - h*J is singular (o unchanged). */
+int eso_advance_implicit(Eso *o, const NominalModel *m, double w1, double h, double y, double u,
+                         double dx[4]);
 
 #endif

@@ -23,18 +23,19 @@ static void set_outputs(ModelInstance *m) {
     m->v.e1 = o->e1;
 }
 
-/* The forward-Euler observer step on the steepest part of the nominal friction curve,
- * slope (B + A_f/v_s)/J at x2 = 0: beyond 2 the observer chatters near zero velocity. */
+/* The forward-Euler observer step (discretization 1 or 2) on the steepest part of the nominal
+ * friction curve, slope (B + A_f/v_s)/J at x2 = 0: beyond 2 the observer chatters near zero
+ * velocity.  The linearly implicit step (3) is stable there: no warning. */
 static fmi2Status warn_friction_stiffness(ModelInstance *m) {
     const Vars *v = &m->v;
-    if (v->mode == 3) return fmi2OK;
+    if (v->mode == 3 || v->discretization == DISC_IMPLICIT) return fmi2OK;
     double dt = v->Ts / v->observer_substeps;
     double slope = (v->nom_B + v->nom_A_f / v->v_s) / v->nom_J_A;
     if (dt * slope < 2.0) return fmi2OK;
     core_log(m, LOG_WARNING, "The observers' forward-Euler step is unstable on the nominal "
              "friction near zero velocity: Ts/observer_substeps*(nom_B + nom_A_f/v_s)/nom_J_A "
              "= %.3g >= 2; expect chatter of x2_hat, x3_hat and the command while the "
-             "actuator is slow (observer_substeps >= %d avoids it).", dt * slope,
+             "actuator is slow (discretization = 3, or 2 with observer_substeps >= %d, avoids it).", dt * slope,
              (int)ceil(v->Ts * slope / 2.0 + 1e-9));
     return fmi2Warning;
 }

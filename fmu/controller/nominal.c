@@ -24,6 +24,11 @@ double nominal_f2(const NominalModel *m, double x2) {
     return -m->B_J * x2 - m->A_f_J * tanh(x2 / m->v_s);
 }
 
+double nominal_df2(const NominalModel *m, double x2) {
+    const double th = tanh(x2 / m->v_s);
+    return -m->B_J - m->A_f_J * (1.0 - th * th) / m->v_s;
+}
+
 double nominal_G(const NominalModel *m, double x1) {
     return m->beta_e / (m->V01 + m->D_A * x1) + m->beta_e / (m->V02 - m->D_A * x1);
 }

@@ -29,6 +29,8 @@ void nominal_init(NominalModel *m, const Vars *v);
 int nominal_volumes_positive(const NominalModel *m, double x1);
 
 double nominal_f2(const NominalModel *m, double x2);
+/* df2/dx2 = -B/J - (A_f/J)*(1 - tanh^2(x2/v_s))/v_s, steepest at x2 = 0. */
+double nominal_df2(const NominalModel *m, double x2);
 double nominal_G(const NominalModel *m, double x1);
 double nominal_f3(const NominalModel *m, double x1, double x2, double x3);
 double nominal_g3(const NominalModel *m, double x1);

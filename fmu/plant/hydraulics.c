@@ -12,6 +12,7 @@ typedef struct PlantCoeffs {
     double inv_J, tau_l;            /* 1/(J_A + m*r_d^2) [1/(kg*m^2)], m*g*r_d + tau_ext [N*m] */
     double D_A, B, A_f, inv_v_s;
     double beta_e, C_t, V01, V02, D_P;
+    double C_e, p_tank;             /* external leakage to tank [m^3/(s*Pa)], tank pressure [Pa] */
     double p_cv;                    /* p_tank - p_crack: the check valves open below it [Pa] */
     double p_relief, K_cv, K_rv, dp_smooth, inv_dp_smooth;
     double p_cav, K_cav;            /* vapour release below p_cav [Pa], its gain [m^3/(s*Pa)] */
@@ -42,6 +43,8 @@ static void coeffs_from_vars(const Vars *v, PlantCoeffs *c) {
     c->V01 = v->V01;
     c->V02 = v->V02;
     c->D_P = v->D_P;
+    c->C_e = v->C_e;
+    c->p_tank = v->p_tank;
     c->p_cv = v->p_tank - v->p_crack;
     c->p_relief = v->p_relief;
     c->K_cv = v->K_cv;
@@ -145,12 +148,12 @@ static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f
     jac[X_W * n + X_P2] = -c->inv_J * c->D_A;
     jac[X_P1 * n + X_PHI] = -f[X_P1] * c->D_A * l->iV1;
     jac[X_P1 * n + X_W] = -l->k1 * c->D_A;
-    jac[X_P1 * n + X_P1] = l->k1 * (l->g1 - c->C_t);
+    jac[X_P1 * n + X_P1] = l->k1 * (l->g1 - c->C_t - c->C_e);
     jac[X_P1 * n + X_P2] = l->k1 * c->C_t;
     jac[X_P2 * n + X_PHI] = f[X_P2] * c->D_A * l->iV2;
     jac[X_P2 * n + X_W] = l->k2 * c->D_A;
     jac[X_P2 * n + X_P1] = l->k2 * c->C_t;
-    jac[X_P2 * n + X_P2] = l->k2 * (l->g2 - c->C_t);
+    jac[X_P2 * n + X_P2] = l->k2 * (l->g2 - c->C_t - c->C_e);
     jac[iE * n + X_P1] = wp * c->D_P;
     jac[iE * n + X_P2] = -wp * c->D_P;
     if (n == PLANT_NX) {
@@ -186,10 +189,11 @@ static int plant_eval(const void *ctx, const double *x, double *f, double *jac) 
     double tau_s = stops(c, x[X_PHI], w, &l.ts_phi, &l.ts_w);
     double dp = p1 - p2;
     double q_p = c->D_P * wp - c->C_t * dp;
+    double Qe1 = c->C_e * (p1 - c->p_tank), Qe2 = c->C_e * (p2 - c->p_tank); /* SPEC 1 */
     f[X_PHI] = w;
     f[X_W] = c->inv_J * (c->D_A * dp - c->B * w - c->A_f * l.th - c->tau_l + tau_s);
-    f[X_P1] = l.k1 * (q_p + Q5 + Qc1 - Q3 - c->D_A * w);
-    f[X_P2] = l.k2 * (-q_p + Q6 + Qc2 - Q4 + c->D_A * w);
+    f[X_P1] = l.k1 * (q_p + Q5 + Qc1 - Q3 - Qe1 - c->D_A * w);
+    f[X_P2] = l.k2 * (-q_p + Q6 + Qc2 - Q4 - Qe2 + c->D_A * w);
     if (full) f[X_WP] = (c->u_sat - wp) * c->inv_tau_m;
     f[c->n - 1] = wp * c->D_P * dp;
     if (jac) fill_jacobian(c, x, f, wp, &l, jac);
@@ -252,7 +256,7 @@ static int check_ranges(const Vars *v, char *msg, size_t len) {
         {"phi_min", v->phi_min, -1e3, 1e3, 0}, {"phi_max", v->phi_max, -1e3, 1e3, 0},
         {"K_stop", v->K_stop, 0.0, 1e10, 1},   {"C_stop", v->C_stop, 0.0, 1e8, 0},
         {"stop_smooth", v->stop_smooth, 1e-9, 1.0, 0}, {"p_cav", v->p_cav, -1e6, 1e8, 0},
-        {"K_cav", v->K_cav, 0.0, 1e-3, 0},
+        {"K_cav", v->K_cav, 0.0, 1e-3, 0},     {"C_e", v->C_e, 0.0, 1e-6, 0},
     };
     for (size_t i = 0; i < sizeof r / sizeof r[0]; i++) {
         const Range *x = &r[i];

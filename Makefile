@@ -13,7 +13,7 @@ SANITIZERS ?= address,undefined,float-cast-overflow
 MINGW_CC := x86_64-w64-mingw32-gcc
 JOBS ?= 2
 
-.PHONY: all venv win64 fmus test test-fast test-sanitize cases bench clean
+.PHONY: all venv win64 fmus test test-fast test-sanitize cases bench clean fidelity
 
 all: fmus
 
@@ -75,3 +75,7 @@ bench: fmus
 
 clean:
 	rm -rf build results
+
+# The fidelity study of docs/fidelity.md (issue 13): tables and figures into docs/fidelity/
+fidelity: fmus
+	nice $(PY) -m vsphs.fidelity --out-dir docs/fidelity

@@ -29,8 +29,9 @@ DEFAULT_PARAMS: dict[str, float] = {
     # beyond SPEC (README, "Modelling assumptions"): end stops and cavitation
     "phi_min": -1.6, "phi_max": 2.9, "K_stop": 1e6, "C_stop": 1e3, "stop_smooth": 1e-3,
     "p_cav": -1e5, "K_cav": 1e-6,
-    # SPEC section 1 (second revision): external leakage Q_e,i = C_e*(p_i - p_tank) to tank
-    "C_e": 0.0,
+    # SPEC section 1 (second revision): external leakage Q_e,i = C_e*(p_i - p_tank) to tank;
+    # the FMU default 0.1*C_t (docs/fidelity.md)
+    "C_e": 4.267e-13,
 }
 
 Signal = Union[float, Sequence[float], np.ndarray, Callable[[float], float]]

@@ -18,6 +18,9 @@ T_END = 3.0
 GRID = np.round(np.arange(0.0, T_END + HOLD / 2, HOLD), 12)
 U = 3000.0 * np.sin(2 * np.pi * 0.4 * GRID[:-1]) + 800.0
 SIGNALS = ("angle", "velocity", "p1", "p2", "pump_energy")
+# The tests below reason about SPEC section 1 without external leakage (its first revision) unless
+# they say otherwise: C_e = 0 is set explicitly; the leakage has tests of its own at the end.
+NO_CE = {"C_e": 0.0}
 # nominal magnitudes of the integrator's error weights (fmu/plant/hydraulics.h)
 SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
 
@@ -25,10 +28,11 @@ SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
 @pytest.fixture(scope="module")
 def reference():
     """SPEC section 1 integrated by scipy (LSODA, rtol 1e-10), written independently of the C."""
-    return simulate_reference({}, GRID, U)
+    return simulate_reference(NO_CE, GRID, U)
 
 
 def run_profile(h: float, **params) -> dict[str, np.ndarray]:
+    params = {**NO_CE, **params}
     inst = Instance("vsphs_plant")
     inst.slave.setupExperiment(startTime=0.0)
     inst.set(pump_speed_cmd=U[0], **params)
@@ -105,6 +109,7 @@ def equilibrium_speed(load_mass: float) -> float:
 
 
 def hold(u: float, seconds: float, **params) -> np.ndarray:
+    params = {**NO_CE, **params}
     inst = Instance("vsphs_plant")
     inst.slave.setupExperiment(startTime=0.0)
     inst.set(pump_speed_cmd=u, **params)
@@ -157,16 +162,52 @@ def test_relief_valve_limits_chamber_pressure():
 
 def test_check_valve_limits_suction():
     """The pump lifting the load sucks chamber 2 (u = +3000 rad/s): V6 opens below
-    p_tank - p_crack and refills it; p2 stays above p_tank - p_crack - Q_out/K_cv - dp_smooth/2
-    where Q_out = D_P*|w_p| + C_t*|p1 - p2| + D_A*|w| bounds the flow out of chamber 2."""
+    p_cv = p_tank - p_crack and refills it.  Where p2 is lowest, dp2/dt = 0, so V6's inflow
+    K_cv*(p_cv - p2 - dp_smooth/2) equals what leaves the chamber there,
+    Q_out = D_P*u - C_t*(p1 - p2) - D_A*w: the floor p_cv - dp_smooth/2 - Q_out/K_cv follows
+    from the valve data and the state at that instant.  The sampled minimum is within 1 ms of
+    the true one, where p2 moves by under 1 % of the valve's pressure drop (its time constant
+    V2/(beta_e*K_cv) ~ 15 us is far shorter, so p2 follows the quasi-steady value).  A valve
+    reversed, too weak or too strong misses the floor by far more."""
     p = DEFAULT_PARAMS
     u = 3000.0
-    x = hold(u, 1.0, load_mass=10.0)
-    q_out = (p["D_P"] * abs(u) + p["C_t"] * np.abs(x[:, 1] - x[:, 2]).max()
-             + p["D_A"] * np.abs(x[:, 3]).max())
-    floor = p["p_tank"] - p["p_crack"] - q_out / p["K_cv"] - p["dp_smooth"] / 2
-    assert x[:, 2].min() < p["p_tank"] - p["p_crack"]  # the valve was needed
-    assert x[:, 2].min() >= floor
+    x = hold(u, 1.0, load_mass=10.0)   # columns angle, p1, p2, velocity, angle_meas
+    i = int(np.argmin(x[:, 2]))
+    p_cv = p["p_tank"] - p["p_crack"]
+    q_out = p["D_P"] * u - p["C_t"] * (x[i, 1] - x[i, 2]) - p["D_A"] * x[i, 3]
+    floor = p_cv - p["dp_smooth"] / 2 - q_out / p["K_cv"]
+    assert x[i, 2] < p_cv - p["dp_smooth"]  # the valve was needed, beyond its corner
+    assert abs(x[i, 2] - floor) <= 0.01 * (p_cv - floor), (x[i, 2], floor)
+
+
+def test_external_leakage_agrees_with_independent_solution(reference):
+    """SPEC section 1's external leakage Q_e,i = C_e*(p_i - p_tank) out of each chamber: the FMU
+    (with its analytic Jacobian entries -beta_e/V_i*C_e) against the scipy solution, at the
+    default C_e = 0.1*C_t and at C_e = C_t, within the FMU's tolerance as above."""
+    for c_e in (DEFAULT_PARAMS["C_e"], 4.267e-12):
+        ref = simulate_reference({"C_e": c_e}, GRID, U)
+        fmu = run_profile(1e-3, C_e=c_e)
+        for signal in SCALE:
+            err = np.abs(fmu[signal] - ref[signal]).max()
+            assert err <= tolerance(signal, ref[signal], 1e-6, 1e-7), (c_e, signal, err)
+        # and the leakage is not negligible on this profile: C_e = 0 differs by far more
+        diff = np.abs(ref["p2"] - reference["p2"]).max()
+        assert diff > 100 * tolerance("p2", ref["p2"], 1e-6, 1e-7), (c_e, diff)
+
+
+def test_external_leakage_drains_the_mean_pressure():
+    """With the pump stopped and both chambers at 5 MPa, the external leakage alone empties
+    them towards the tank: the mean pressure decays with the time constant V_i/(beta_e*C_e),
+    about 20 ms for chamber 1 at the default C_e, so 0.5 s leaves under 5 %; without it
+    (C_e = 0) p1 + p2 stays within 1 % (the internal leakage only moves oil between the
+    chambers, the unloaded vane barely moves)."""
+    for c_e, expect_drain in ((4.267e-13, True), (0.0, False)):
+        x = hold(0.0, 0.5, load_mass=0.0, init_equilibrium=False, p_base=5e6, C_e=c_e)
+        total = x[:, 1] + x[:, 2]
+        if expect_drain:
+            assert total[-1] < 0.05 * total[0], total[-1]
+        else:
+            assert abs(total[-1] - total[0]) < 0.01 * total[0], (total[0], total[-1])
 
 
 @pytest.mark.parametrize("params, expected", [

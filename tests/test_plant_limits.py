@@ -98,24 +98,33 @@ def test_pump_at_its_speed_limit_drives_the_vane_into_the_stop_and_holds_it(u):
     assert x["steps"][held].max() <= 20 and x["steps"].max() <= 200, x["steps"].max()
 
 
-@pytest.mark.parametrize("params, u", [
-    ({"phi0": 2.8}, 1e4),                          # pumped into the upper stop
-    ({"phi0": -1.5}, -1e4),                        # pumped into the lower stop
-    ({"phi0": -1.3, "load_mass": 2000.0}, 0.0),    # a heavy load falling onto it: 8 rad/s
+# One bound per case: (angle [rad], velocity [rad/s], pressure [Pa]).  Measured with the FMU at
+# its default tolerance (rtol 1e-6, atol 1e-7) against scipy at rtol 1e-10: pumped into a stop
+# 2.7e-9 / 2.9e-9 rad, 6.3e-7 / 1.5e-6 rad/s, 7.6 / 9.2 Pa; the falling load, whose impact at
+# 8 rad/s is far harder for the step control, 2.2e-7 rad, 7.5e-5 rad/s, 90 Pa.  Each bound is
+# about 3 times its own case's error: a change of the plant's numerics by that factor fails.
+STOP_BOUNDS = {"upper": (1e-8, 3e-6, 30.0), "lower": (1e-8, 5e-6, 30.0),
+               "falling-load": (7e-7, 2.5e-4, 300.0)}
+
+
+@pytest.mark.parametrize("params, u, case", [
+    ({"phi0": 2.8}, 1e4, "upper"),                          # pumped into the upper stop
+    ({"phi0": -1.5}, -1e4, "lower"),                        # pumped into the lower stop
+    ({"phi0": -1.3, "load_mass": 2000.0}, 0.0, "falling-load"),  # a heavy load falling: 8 rad/s
 ], ids=("upper", "lower", "falling-load"))
-def test_stop_contact_agrees_with_the_independent_model(params, u):
+def test_stop_contact_agrees_with_the_independent_model(params, u, case):
     """Impact, rebound and rest on a stop: the FMU against scipy (LSODA, rtol 1e-10) on SPEC
     section 1 plus the stop and cavitation terms, written independently in
-    tests/plant_reference.py. Agreement: angle 2e-9 rad pumped and 1.2e-7 rad for the falling
-    load, pressures within 50 Pa; the bounds below leave a factor of 3 to 10."""
+    tests/plant_reference.py, within the bounds of STOP_BOUNDS for this case."""
     grid = np.round(np.arange(0.0, 0.4 + 5e-4, 1e-3), 12)
     ref = simulate_reference(params, grid, u)
     fmu = run(u, 0.4, **params)
+    b_angle, b_w, b_p = STOP_BOUNDS[case]
     assert ref["phi"].max() > P["phi_max"] or ref["phi"].min() < P["phi_min"]  # contact
-    assert np.abs(fmu["angle"] - ref["phi"]).max() < 5e-7
-    assert np.abs(fmu["velocity"] - ref["w"]).max() < 2e-4
+    assert np.abs(fmu["angle"] - ref["phi"]).max() < b_angle
+    assert np.abs(fmu["velocity"] - ref["w"]).max() < b_w
     for name in ("p1", "p2"):
-        assert np.abs(fmu[name] - ref[name]).max() < 200.0, name
+        assert np.abs(fmu[name] - ref[name]).max() < b_p, name
 
 
 @pytest.mark.parametrize("mass", [200.0, 2000.0])
@@ -159,12 +168,15 @@ def test_command_reversing_at_full_speed_every_sample():
     """u = +-w_max alternating every 1 ms for 5 s with the ideal motor: every valve opens, the
     pressures swing between cavitation and relief, and the plant keeps up, with at most a few
     hundred internal steps per 1 ms step (the tolerance 0.1 Pa absolute on the pressures asks
-    for them), far from the per-call bound of 1.01e5."""
-    x = run(lambda t: 1e4 if int(round(t * 1e3)) % 2 == 0 else -1e4, 5.0)
+    for them), far from the per-call bound of 1.01e5.  Without the external leakage (C_e = 0)
+    the check valves ratchet the mean pressure up until the relief valves open too; with the
+    default C_e = 0.1*C_t the swing stays just under p_relief (15.95 MPa) and V3/V4 are not
+    exercised, hence C_e = 0 here."""
+    x = run(lambda t: 1e4 if int(round(t * 1e3)) % 2 == 0 else -1e4, 5.0, C_e=0.0)
     p = np.concatenate([x["p1"], x["p2"]])
     assert p.max() > P["p_relief"] and p.min() < P["p_tank"] - P["p_crack"]
-    assert p.max() <= relief_bound(x, {}, 1e4)
-    assert p.min() >= cavitation_bound(x, {}, 1e4) and p.min() >= P_VACUUM
+    assert p.max() <= relief_bound(x, {"C_e": 0.0}, 1e4)
+    assert p.min() >= cavitation_bound(x, {"C_e": 0.0}, 1e4) and p.min() >= P_VACUUM
     assert x["steps"].mean() < 250 and x["steps"].max() < 1000, (x["steps"].mean(), x["steps"].max())
 
 

@@ -395,6 +395,10 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         md += ["## External leakage: pressure level, xe1_hat drift, creep, rig comparison "
                "(new defaults otherwise)", ""] + lines + [""]
         out["leakage"] = data
+        lines_old, data_old, _, _ = leakage_study(study, OLD, (0.0, 0.1))
+        md += ["## External leakage with the old controller settings (SPEC Euler, tau1 = tau2 = "
+               "2 ms)", ""] + lines_old + [""]
+        out["leakage, old controller"] = data_old
         figure_leakage(c1_runs, creep_runs, out_dir / "leakage.png")
 
         # 4. signals at the reversals

@@ -20,13 +20,19 @@ EPS = float(np.finfo(float).eps)
 OUTPUTS = ("pump_speed_cmd", "x2_hat", "x3_hat", "xe1_hat", "xe2_hat", "e1")
 
 
+# This module checks SPEC 2's per-sample algorithm (forward Euler, the reference algorithm),
+# which the FMU runs with discretization = 1 and SPEC's filters; the default discretization
+# (3) has its tests in test_discretization.py.  Every instance here starts from these.
+SPEC = {"discretization": 1, "tau1": 2e-3, "tau2": 2e-3}
+
+
 def defaults() -> dict:
-    """The controller's parameters at their modelDescription start values."""
+    """The controller's parameters at their modelDescription start values, with SPEC."""
     inst = Instance("vsphs_controller")
     p = {v.name: (int(v.start) if v.type == "Integer" else float(v.start))
          for v in inst.md.modelVariables if v.causality == "parameter"}
     inst.free()
-    return p
+    return {**p, **SPEC}
 
 
 DEFAULTS = defaults()
@@ -242,7 +248,7 @@ def fmu_run(p_set: dict, y, x1d, dx1d, div: int = 1, start: float = 0.0,
     communication steps h = block*Ts/div; t = start + j*h, or t += h if `accumulate`.  Returns
     one row of OUTPUTS per communication step that ends a block (when div == 1: every
     block*Ts) as an array."""
-    inst = Instance("vsphs_controller").init(start_time=start, **p_set)
+    inst = Instance("vsphs_controller").init(start_time=start, **{**SPEC, **p_set})
     Ts = inst.get("Ts")
     h = block * Ts / div
     rows, t = [], start
@@ -284,7 +290,7 @@ def closed_loop(p_set: dict, d1: float, d2: float, x1_0: float, T: float,
     Returns time, plant states and FMU outputs per sample (before the plant step)."""
     p = {**DEFAULTS, **p_set}
     Ts = p["Ts"]
-    inst = Instance("vsphs_controller").init(**p_set)
+    inst = Instance("vsphs_controller").init(**{**SPEC, **p_set})
     plant = NominalPlant(p, d1, d2, x1_0)
     n = int(round(T / Ts))
     t = np.arange(n) * Ts
@@ -486,7 +492,7 @@ def test_vf_pid_equals_the_formula_at_every_sample():
 ALGORITHM_CASES = {
     "deso": {"mode": 1, "v_s": 1.0, "u_max": 1000.0},
     "seso": {"mode": 2, "v_s": 1.0, "u_max": 1000.0},
-    "deso_substeps": {"mode": 1, "observer_substeps": 20, "u_max": 1000.0},
+    "deso_substeps": {"mode": 1, "discretization": 2, "observer_substeps": 20, "u_max": 1000.0},
 }
 
 
@@ -632,14 +638,17 @@ BAD_PARAMETERS = [
     # also start with "<first parameter> = <its value, %.16g>:"
     ({"Ts": 0.0}, ["expected a finite number > 0"]),
     ({"Ts": -1e-3}, ["expected a finite number > 0"]),
-    ({"tau1": 5e-4}, ["expected a finite number >= Ts = 0.001"]),
-    ({"tau2": 9.99e-4}, ["expected a finite number >= Ts = 0.001"]),
+    ({"tau1": 5e-4, "discretization": 1}, ["expected a finite number >= Ts = 0.001"]),
+    ({"tau2": 9.99e-4, "discretization": 2}, ["expected a finite number >= Ts = 0.001"]),
+    ({"tau1": 0.0}, ["expected a finite number > 0"]),  # the ZOH filter (default): any tau > 0
+    ({"discretization": 4}, ["expected 1 (SPEC forward Euler), 2"]),
+    ({"observer_substeps": 2, "discretization": 1}, ["expected 1 with discretization = 1"]),
     ({"mode": 0}, ["expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"]),
     ({"mode": 4}, ["expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"]),
-    ({"omega1": 2000.0}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",
+    ({"omega1": 2000.0, "discretization": 1}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",
                           "forward-Euler ESO stability at Ts = 0.001"]),
-    ({"omega2": 2500.0}, ["expected omega2*Ts < 2, i.e. omega2 < 2000", "disturbance observer"]),
-    ({"omega1": 4000.0, "observer_substeps": 2}, ["i.e. omega1 < 4000", "at Ts = 0.0005"]),
+    ({"omega2": 2500.0, "discretization": 1}, ["expected omega2*Ts < 2, i.e. omega2 < 2000", "disturbance observer"]),
+    ({"omega1": 4000.0, "observer_substeps": 2, "discretization": 2}, ["i.e. omega1 < 4000", "at Ts = 0.0005"]),
     ({"observer_substeps": 0}, ["expected 1 to 1000"]),
     ({"nom_J_A": 0.0}, ["expected a finite number > 0"]),
     ({"nom_D_P": 0.0}, ["expected a finite number > 0"]),
@@ -685,7 +694,11 @@ def test_limits_of_the_checked_ranges_are_accepted():
     """The boundaries just inside each range of test_bad_parameter_is_refused_at_exit_
     initialization are accepted: tau1 = tau2 = Ts (a forward-Euler filter needs tau >= Ts),
     omega1 = omega2 just below 2/Ts, observer_substeps = 1000, nom_B = nom_A_f = nom_C_t = 0."""
-    inst = Instance("vsphs_controller").init(tau1=1e-3, tau2=1e-3, omega1=1999.0, omega2=1999.0)
+    inst = Instance("vsphs_controller").init(discretization=1, tau1=1e-3, tau2=1e-3,
+                                             omega1=1999.0, omega2=1999.0)
+    inst.free()
+    # the default discretization (linearly implicit, ZOH filters) has no such bounds
+    inst = Instance("vsphs_controller").init(tau1=1e-6, tau2=1e-6, omega1=1e5, omega2=1e5)
     inst.free()
     inst = Instance("vsphs_controller").init(observer_substeps=1000, nom_B=0.0, nom_A_f=0.0,
                                              nom_C_t=0.0)
@@ -729,19 +742,23 @@ def test_angle_outside_the_nominal_travel_is_an_error_at_do_step(mode, angle):
 
 
 def test_warns_when_the_euler_observer_is_unstable():
-    """model.c: with Ts/observer_substeps*(nom_B + nom_A_f/v_s)/nom_J_A >= 2 (the
-    forward-Euler observer is unstable on the steepest part of the nominal friction, see
-    test_error_dynamics_premises) the controller warns at initialization, with the value
-    (30.3 at the defaults) and the number of sub-steps that avoids it (ceil(30.33/2) = 16);
-    with v_s = 1, with 16 sub-steps, or in mode 3 (no observer) it does not."""
+    """model.c: with forward Euler (discretization 1 or 2) and
+    Ts/observer_substeps*(nom_B + nom_A_f/v_s)/nom_J_A >= 2 (the forward-Euler observer is
+    unstable on the steepest part of the nominal friction, see test_error_dynamics_premises)
+    the controller warns at initialization, with the value (30.3 at the defaults) and the
+    number of sub-steps that avoids it (ceil(30.33/2) = 16); with v_s = 1, with 16 sub-steps,
+    in mode 3 (no observer) or with the default linearly implicit step it does not."""
     p = DEFAULTS
     slope = p["Ts"] * (p["nom_B"] + p["nom_A_f"] / p["v_s"]) / p["nom_J_A"]
-    for params, warns in (({}, True), ({"v_s": 1.0}, False), ({"observer_substeps": 16}, False),
-                          ({"observer_substeps": 15}, True), ({"mode": 3}, False)):
-        inst = Instance("vsphs_controller").init(**params)
+    for params, warns in (({"discretization": 1}, True), ({"discretization": 1, "v_s": 1.0}, False),
+                          ({"discretization": 2, "observer_substeps": 16}, False),
+                          ({"discretization": 2, "observer_substeps": 15}, True),
+                          ({"discretization": 1, "mode": 3}, False), ({}, False),
+                          ({"v_s": 1e-9}, False)):
+        inst = Instance("vsphs_controller").init(**{"tau1": 2e-3, "tau2": 2e-3, **params})
         warnings = [m for s, _c, m in inst.messages if s == 1]
         assert bool(warnings) == warns, (params, warnings)
-        if params == {}:
+        if params == {"discretization": 1}:
             assert f"= {slope:.3g} >= 2" in warnings[0]
-            assert "observer_substeps >= 16 avoids it" in warnings[0]
+            assert "2 with observer_substeps >= 16, avoids it" in warnings[0]
         inst.free()

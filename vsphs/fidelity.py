@@ -10,7 +10,8 @@ cases; about 200 runs, a few minutes on one core.
 
 The default criterion (docs/fidelity.md, README "Results"): among stable settings that do not
 warn, the mean relative difference of the four OFRBC M_e figures from the rig's, with
-DESO-OFRBC below SESO-OFRBC in both cases as on the rig.
+DESO-OFRBC below SESO-OFRBC in both cases as on the rig; a setting whose command jumps by
+more than a pump motor follows (MAX_JUMP) is not a candidate.
 """
 
 from __future__ import annotations
@@ -49,7 +50,10 @@ OLD = {"controller.discretization": 1, "controller.observer_substeps": 1,
        "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 # The defaults chosen by this study (variables.def): written out so that the study states them
 NEW = {"controller.discretization": 3, "controller.observer_substeps": 1,
-       "controller.tau1": 1e-3, "controller.tau2": 1e-3, "plant.C_e": 0.1 * C_T}
+       "controller.tau1": 3e-3, "controller.tau2": 1e-3, "plant.C_e": 0.1 * C_T}
+# The largest per-sample command change a pump motor can follow (tests/test_discretization.py,
+# MAX_JUMP): about 1e5 rad/s^2 of peak acceleration times Ts = 1 ms
+MAX_JUMP = 100.0
 
 
 @dataclass
@@ -177,16 +181,20 @@ def table_full(variants: Sequence[Variant]) -> list[str]:
 
 def table_criterion(variants: Sequence[Variant]) -> list[str]:
     lines = ["| setting | warns | case 1 DESO M_e | case 1 SESO M_e | case 2 DESO M_e | "
-             "case 2 SESO M_e | mean rel. diff. from rig | DESO < SESO in both |",
-             "|---|---|---|---|---|---|---|---|"]
+             "case 2 SESO M_e | mean rel. diff. from rig | DESO < SESO in both | "
+             "largest command jump, case 1 / case 2 [rad/s per sample] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for v in variants:
         mrd, order = criterion(v.metrics)
         vals = [v.metrics[case][c]["M_e"] for case, _ in CASES for c in ("deso", "seso")]
+        jumps = [max(v.metrics[case][c]["max_jump"] for c in OFRBC) for case, _ in CASES]
         lines.append(f"| {v.label} | {'yes' if euler_warns(v.settings) else 'no'} | "
                      + " | ".join(_fmt(x) for x in vals)
-                     + f" | {100 * mrd:.1f} % | {'yes' if order else 'no'} |")
+                     + f" | {100 * mrd:.1f} % | {'yes' if order else 'no'} | "
+                     + " / ".join(f"{j:.0f}" for j in jumps)
+                     + (" (beyond the motor)" if max(jumps) >= MAX_JUMP else "") + " |")
     lines.append(f"| rig (SPEC 7) | | {RIG[1]['deso'][0]} | {RIG[1]['seso'][0]} | "
-                 f"{RIG[2]['deso'][0]} | {RIG[2]['seso'][0]} | | yes |")
+                 f"{RIG[2]['deso'][0]} | {RIG[2]['seso'][0]} | | yes | |")
     return lines
 
 
@@ -346,7 +354,7 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
     try:
         # 1. discretizations, at SPEC's tau/leakage and at the new defaults
         for title, base in (("SPEC's filters (tau1 = tau2 = 2 ms), C_e = 0", OLD),
-                            ("the new defaults' filters and leakage (tau1 = tau2 = 1 ms, C_e = 0.1*C_t)", NEW)):
+                            ("the new defaults' filters and leakage (tau1 = 3 ms, tau2 = 1 ms, C_e = 0.1*C_t)", NEW)):
             log(f"discretizations, {title}")
             vs = [Variant("1 SPEC Euler", {**base, "controller.discretization": 1,
                                            "controller.observer_substeps": 1})]
@@ -362,17 +370,19 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
 
         # 2. sensitivity around the new defaults (OFRBC only)
         sweeps = [
-            ("tau1 = tau2 [s]", [(x, {"controller.tau1": x, "controller.tau2": x})
+            ("tau1 = tau2 [s] (C_e = 0.1 C_t)", [(x, {"controller.tau1": x, "controller.tau2": x})
                                  for x in (0.75e-3, 1e-3, 1.25e-3, 1.5e-3, 2e-3, 5e-3)]),
             ("tau2 [s] (tau1 = 1 ms)", [(x, {"controller.tau2": x}) for x in (0.5e-3, 1e-3, 2e-3)]),
-            ("tau1 [s] (tau2 = 1 ms)", [(x, {"controller.tau1": x}) for x in (0.5e-3, 2e-3, 5e-3)]),
+            ("tau1 [s] (tau2 = 1 ms)", [(x, {"controller.tau1": x})
+                                        for x in (0.5e-3, 1e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3)]),
             ("omega1 = omega2 [rad/s]", [(x, {"controller.omega1": x, "controller.omega2": x})
                                          for x in (30.0, 40.0, 50.0, 60.0, 80.0)]),
             ("controller v_s [rad/s]", [(x, {"controller.v_s": x}) for x in (0.003, 0.01, 0.03, 0.1)]),
             ("plant v_s [rad/s]", [(x, {"plant.v_s": x}) for x in (0.003, 0.01, 0.03, 0.1)]),
             ("C_e / C_t", [(x, {"plant.C_e": x * C_T}) for x in (0.0, 0.01, 0.03, 0.1, 0.3, 1.0)]),
-            ("Ts [s] (tau = Ts)", [(x, {"controller.Ts": x, "controller.tau1": x, "controller.tau2": x})
-                                   for x in (0.5e-3, 1e-3)]),
+            ("Ts [s] (tau2 = Ts, tau1 = 3 Ts)", [(x, {"controller.Ts": x, "controller.tau1": 3 * x,
+                                                     "controller.tau2": x})
+                                                 for x in (0.5e-3, 1e-3)]),
         ]
         sweep_rows = []
         for name, pts in sweeps:
@@ -386,7 +396,7 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
             md += [f"## Sensitivity around the new defaults: {name}", ""] \
                 + table_criterion([v for _, v in vs]) + [""]
             out[f"sweep: {name}"] = {v.label: v.metrics for _, v in vs}
-        figure_sweep([r for r in sweep_rows if r[0] != "Ts [s] (tau = Ts)"],
+        figure_sweep([r for r in sweep_rows if not r[0].startswith("Ts [s]")],
                      out_dir / "sensitivity.png")
 
         # 3. leakage
@@ -405,7 +415,7 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         log("figures")
         sig = [Variant("SPEC Euler, tau 2 ms, C_e 0 (old default)", OLD),
                Variant("lin. implicit, tau 2 ms, C_e 0", {**OLD, "controller.discretization": 3}),
-               Variant("lin. implicit, tau 1 ms, C_e 0.1 C_t (new default)", NEW)]
+               Variant("lin. implicit, tau1 3 ms, tau2 1 ms, C_e 0.1 C_t (new default)", NEW)]
         figure_reversal(study, "case2_fast", 9.9, 10.7, sig, out_dir / "case2_reversal.png")
         figure_reversal(study, "case1_slow", 19.5, 21.5, sig, out_dir / "case1_reversal.png")
     finally:

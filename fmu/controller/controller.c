@@ -56,6 +56,8 @@ static int check_bounds(const Vars *v, char *msg, size_t len) {
            || check_range("tau1", v->tau1, 0.0, 1e3, msg, len)
            || check_range("tau2", v->tau2, 0.0, 1e3, msg, len)
            || check_range("u_max", v->u_max, 0.0, 1e9, msg, len)
+           || check_range("omega1", v->omega1, 0.0, 1e5, msg, len)
+           || check_range("omega2", v->omega2, 0.0, 1e5, msg, len)
            || check_range("k1", v->k1, -1e6, 1e6, msg, len)
            || check_range("k2", v->k2, -1e6, 1e6, msg, len)
            || check_range("k3", v->k3, -1e6, 1e6, msg, len)

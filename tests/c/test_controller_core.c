@@ -41,10 +41,15 @@ static void test_params(void) {
     expect(controller_check_params(&d, msg, sizeof msg) == 0, "defaults accepted");
     Vars v = d; v.mode = 4; expect_rejected("mode = 4", v);
     v = d; v.Ts = 0.0; expect_rejected("Ts = 0", v);
-    v = d; v.tau1 = 5e-4; expect_rejected("tau1 < Ts", v);
+    v = d; v.discretization = 1; v.tau1 = 5e-4; expect_rejected("tau1 < Ts (forward Euler)", v);
+    v = d; v.tau1 = 0.0; expect_rejected("tau1 = 0 (ZOH filter)", v);
+    v = d; v.tau1 = 5e-4;
+    expect(controller_check_params(&v, msg, sizeof msg) == 0, "tau1 < Ts accepted by the ZOH filter");
     v = d; v.k2 = NAN; expect_rejected("k2 = NaN", v);
-    v = d; v.omega1 = 2000.0; expect_rejected("omega1*Ts = 2", v);
-    v = d; v.omega2 = 2500.0; expect_rejected("omega2*Ts = 2.5", v);
+    v = d; v.discretization = 1; v.omega1 = 2000.0; expect_rejected("omega1*Ts = 2 (forward Euler)", v);
+    v = d; v.discretization = 2; v.omega2 = 2500.0; expect_rejected("omega2*Ts = 2.5 (forward Euler)", v);
+    v = d; v.discretization = 0; expect_rejected("discretization = 0", v);
+    v = d; v.discretization = 1; v.observer_substeps = 2; expect_rejected("substeps with discretization 1", v);
     v = d; v.nom_D_P = 0.0; expect_rejected("nom_D_P = 0", v);
     v = d; v.nom_C_t = -1e-12; expect_rejected("nom_C_t < 0", v);
     v = d; v.omega1 = 1999.0; v.omega2 = 1999.0;

@@ -135,7 +135,12 @@ static void test_lu(Tally *t) {
 
 /* ---- plant checks ----------------------------------------------------------------------- */
 
-static void defaults(Vars *v) { vars_set_defaults(v); }
+/* The checks below reason about SPEC section 1 without external leakage (C_e = 0, its first
+ * revision) unless they set it; the Jacobian check covers C_e > 0 too. */
+static void defaults(Vars *v) {
+    vars_set_defaults(v);
+    v->C_e = 0.0;
+}
 
 static double jac_fd_error(const Vars *v, const double *x0) {
     double jac[PLANT_NX * PLANT_NX], worst = 0.0;
@@ -183,7 +188,10 @@ static void test_jacobian(Tally *t) {
     for (size_t k = 0; k < sizeof states / sizeof states[0]; k++) worst = fmax(worst, jac_fd_error(&v, states[k]));
     v.tau_m = 0.02;
     worst = fmax(worst, jac_fd_error(&v, states[0]));
-    check(t, worst < 1e-6, "analytic Jacobian vs central differences (14 states, lag on/off)", worst);
+    v.tau_m = 0.0;
+    v.C_e = 4.267e-12; /* external leakage (SPEC 1): its entries -beta_e/V_i*C_e */
+    for (size_t k = 0; k < sizeof states / sizeof states[0]; k++) worst = fmax(worst, jac_fd_error(&v, states[k]));
+    check(t, worst < 1e-6, "analytic Jacobian vs central differences (14 states, lag on/off, C_e on/off)", worst);
 }
 
 static void test_params(Tally *t) {

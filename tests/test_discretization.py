@@ -5,7 +5,6 @@ controller through a strict importer that treats any status but fmi2OK as failur
 from __future__ import annotations
 
 import gzip
-import io
 import math
 import subprocess
 from ctypes import CDLL, POINTER, byref, c_double, c_int
@@ -35,15 +34,16 @@ SPEC_SETTINGS = {"controller.discretization": 1, "controller.observer_substeps":
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["case1_slow", "case2_fast"])
-def test_spec_euler_reproduces_the_old_references_bit_for_bit(fmu_dir, case):
+def test_spec_euler_reproduces_the_old_references_bit_for_bit(fmu_dir, case, tmp_path):
     """discretization = 1 with SPEC's filters and C_e = 0 gives exactly the numbers shipped
     before issue 13 (tests/references_spec_euler, every 100th point): the reference algorithm
     stays reproducible, not merely close."""
     sc = load_scenario(REPO / "scenarios" / f"{case}.toml", fmu_dir=fmu_dir)
     with System(sc) as system:
         for ctrl in CONTROLLERS:
-            old = read_csv(io.StringIO(gzip.decompress(
-                (SPEC_EULER / case / f"{ctrl}.csv.gz").read_bytes()).decode()))
+            csv = tmp_path / f"{ctrl}.csv"
+            csv.write_bytes(gzip.decompress((SPEC_EULER / case / f"{ctrl}.csv.gz").read_bytes()))
+            old = read_csv(str(csv))
             res = system.run(parameters={**SPEC_SETTINGS, "controller.mode": controller_mode(ctrl)},
                              progress=False)
             new = decimate(res, every=100)

@@ -372,7 +372,7 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         sweeps = [
             ("tau1 = tau2 [s] (C_e = 0.1 C_t)", [(x, {"controller.tau1": x, "controller.tau2": x})
                                  for x in (0.75e-3, 1e-3, 1.25e-3, 1.5e-3, 2e-3, 5e-3)]),
-            ("tau2 [s] (tau1 = 1 ms)", [(x, {"controller.tau2": x}) for x in (0.5e-3, 1e-3, 2e-3)]),
+            ("tau2 [s] (tau1 = 3 ms)", [(x, {"controller.tau2": x}) for x in (0.5e-3, 1e-3, 2e-3)]),
             ("tau1 [s] (tau2 = 1 ms)", [(x, {"controller.tau1": x})
                                         for x in (0.5e-3, 1e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3)]),
             ("omega1 = omega2 [rad/s]", [(x, {"controller.omega1": x, "controller.omega2": x})

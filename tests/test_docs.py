@@ -132,7 +132,8 @@ def test_leakage_figures_of_the_docs(fmu_dir):
     from the torque and flow balances (q_p = D_A*w, D_A*(p1 - p2) = tau_l + B*w +
     A_f*tanh(w/v_s)). Tolerance 1e-4 relative: a steady velocity the integrator (rtol 1e-6)
     reaches to far better than that after 8 s; the slowest settling is the creep at 1000 rad/s,
-    whose time constant (J/B-scale plus the leakage's) is well below a second."""
+    whose time constant (J/B-scale plus the leakage's) is well below a second. The figures are those
+    of the pump's own leakage C_t (Table 1), so the external leakage C_e is set to 0 here."""
     from fmpy import simulate_fmu
     from scipy.optimize import brentq
     D_A, B, A_f, C_t, D_P, v_s = 5.8442e-6, 50.0, 45.0, 4.267e-12, 0.1544e-7, 0.01
@@ -145,7 +146,7 @@ def test_leakage_figures_of_the_docs(fmu_dir):
                    - D_A * w, -1.0, 10.0)
         r = simulate_fmu(str(Path(fmu_dir) / "vsphs_plant.fmu"), stop_time=8.0,
                          output_interval=1e-2, output=["angle", "velocity"],
-                         start_values={"pump_speed_cmd": w_p, "encoder_ppr": 0})
+                         start_values={"pump_speed_cmd": w_p, "encoder_ppr": 0, "C_e": 0.0})
         if w_p == hold:
             assert abs(w) < 1e-12 and abs(r["angle"][-1] - r["angle"][0]) < 1e-9
         else:

@@ -462,12 +462,13 @@ def _local(job: _Job, tasks: list[_Task], workers: int, progress: bool | None,
         _collect((f.result() for f in as_completed(futures)), len(tasks), progress,
                  job.scenario.name, sink, rows)
     except BaseException:
-        for f in futures:
-            f.cancel()
-        # the runs in flight are abandoned: stop their processes rather than wait for them
+        # the runs in flight are abandoned: stop their processes rather than wait for them. The
+        # futures are not cancelled first: Python 3.11's pool, finding its processes gone, sets
+        # an exception on every pending future and raises InvalidStateError (a traceback on
+        # stderr) for one that was cancelled meanwhile.
         for proc in list(getattr(pool, "_processes", {}).values()):
             proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown(wait=True)
         raise
     pool.shutdown(wait=True)
 

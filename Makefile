@@ -13,7 +13,7 @@ SANITIZERS ?= address,undefined,float-cast-overflow
 MINGW_CC := x86_64-w64-mingw32-gcc
 JOBS ?= 2
 
-.PHONY: all venv win64 fmus test test-fast test-sanitize cases bench clean
+.PHONY: all venv win64 fmus test test-fast test-sanitize cases fair bench clean
 
 all: fmus
 
@@ -68,6 +68,12 @@ test-sanitize: fmus
 
 cases: fmus
 	$(PY) -m vsphs cases
+
+# all three controllers tuned with the same objective, budget and plant samples on case 1 and
+# case 2, then compared (docs/fair-comparison.md); FAIR_ARGS e.g. "--budget 24 --workers 2"
+FAIR_ARGS ?=
+fair: fmus
+	$(PY) -m vsphs fair $(FAIR_ARGS)
 
 # native loop, FMUs from C, master, libcosim; plant cost per controller; accuracy vs cost; sweep
 bench: fmus

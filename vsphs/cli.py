@@ -1,4 +1,4 @@
-"""Command line: ``python -m vsphs {run,compare,plot,cases,sweep,describe,check,
+"""Command line: ``python -m vsphs {run,compare,plot,cases,sweep,tune,fair,describe,check,
 references,export,libcosim} ...``.
 
 Exit codes: 0 success, 1 a simulation failed (or another run-time error), 2 a bad scenario or
@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -17,6 +18,7 @@ from .master import SimulationError, System
 from .metrics import metrics_of
 from .report import compare_results, format_markdown, format_text, to_json
 from .results import Result, read_result
+from .overlay import Overlay, check_overlay, overlay_parameters, read_overlay, scoped_controllers
 from .scenario import CONTROLLERS, Scenario, ScenarioError, controller_mode, controller_name, \
     load_scenario
 
@@ -51,9 +53,27 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
     return out
 
 
+def _overlays(args: argparse.Namespace) -> list[Overlay]:
+    return [read_overlay(p) for p in getattr(args, "params_file", None) or ()]
+
+
 def _load(args: argparse.Namespace, path: str | Path, controller: str | None = None) -> Scenario:
-    return load_scenario(_scenario_path(str(path)), controller=controller, fmu_dir=args.fmu_dir,
-                         parameters=_parse_sets(getattr(args, "set", None)))
+    """The scenario with the --params-file overlays (those tuned for another controller are
+    left for the runs of that controller) and then --set applied."""
+    overlays = _overlays(args)
+    params = overlay_parameters(overlays, controller)
+    params.update(_parse_sets(getattr(args, "set", None)))
+    scenario = load_scenario(_scenario_path(str(path)), controller=controller,
+                             fmu_dir=args.fmu_dir, parameters=params)
+    for o in overlays:
+        check_overlay(scenario, o)
+    return scenario
+
+
+def _scoped(args: argparse.Namespace, controller: str) -> dict[str, Any]:
+    """Run parameters of one controller's runs: the overlays tuned for it, then --set."""
+    scoped = [o for o in _overlays(args) if o.tuned_for is not None]
+    return {**overlay_parameters(scoped, controller), **_parse_sets(getattr(args, "set", None))}
 
 
 def _progress(args: argparse.Namespace) -> bool | None:
@@ -69,7 +89,8 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
         for ctrl in controllers:
             csv = csv_dir / f"{ctrl}.csv" if csv_dir is not None else None
             try:
-                results.append(system.run(parameters={"controller.mode": controller_mode(ctrl)},
+                results.append(system.run(parameters={**_scoped(args, ctrl),
+                                                      "controller.mode": controller_mode(ctrl)},
                                           coupling=args.coupling, progress=_progress(args),
                                           csv=csv))
             except SimulationError as err:
@@ -84,8 +105,21 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
 # commands
 
 
+def _run_controller(args: argparse.Namespace) -> str | None:
+    """--controller, else the one controller the --params-file overlays were tuned for."""
+    scoped = scoped_controllers(_overlays(args))
+    ctrl = controller_name(controller_mode(args.controller)) if args.controller else None
+    if ctrl is None and len(scoped) > 1:
+        raise _UsageError(f"--params-file: overlays tuned for {', '.join(scoped)}; choose one"
+                          " with --controller")
+    if ctrl is not None and scoped and ctrl not in scoped:
+        raise _UsageError(f"--params-file: the overlays are tuned for {', '.join(scoped)},"
+                          f" not for --controller {ctrl}")
+    return ctrl or (scoped[0] if scoped else None)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario = _load(args, args.scenario, args.controller)
+    scenario = _load(args, args.scenario, _run_controller(args))
     for note in scenario.order_notes if args.verbose else ():
         print(f"note: {note}", file=sys.stderr)
     with System(scenario) as system:
@@ -211,9 +245,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise _UsageError(f"--samples {args.samples}: expected an integer >= 1")
     if args.workers is not None and args.workers < 0:
         raise _UsageError(f"--workers {args.workers}: expected an integer >= 0")
-    res = run_sweep(scenario, samples=args.samples, seed=args.seed, controllers=controllers,
-                    workers=args.workers, scheduler=args.scheduler, coupling=args.coupling,
-                    progress=_progress(args))
+    scoped = scoped_controllers(_overlays(args))
+    if not scoped:
+        res = run_sweep(scenario, samples=args.samples, seed=args.seed, controllers=controllers,
+                        workers=args.workers, scheduler=args.scheduler, coupling=args.coupling,
+                        progress=_progress(args))
+    else:   # overlays tuned per controller: one sweep per controller, the same samples
+        parts = [run_sweep(_load(args, args.scenario, c), samples=args.samples, seed=args.seed,
+                           controllers=[c], workers=args.workers, scheduler=args.scheduler,
+                           coupling=args.coupling, progress=_progress(args))
+                 for c in (controllers or scenario.sweep.controllers)]
+        order = {c: i for i, p in enumerate(parts) for c in p.controllers}
+        res = replace(parts[0], controllers=tuple(order),
+                      rows=sorted((r for p in parts for r in p.rows),
+                                  key=lambda r: (r["sample"], order[r["controller"]])),
+                      wall_time=sum(p.wall_time for p in parts))
     out = Path(args.out_dir) if args.out_dir else REPO / "results" / "sweep" / scenario.name
     res.files["csv"] = str(res.write_csv(out / "samples.csv"))
     if not args.no_plot:
@@ -357,6 +403,16 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
 
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from .fair import tune_command
+    return tune_command(args, lambda path: _load(args, path), _parse_sets(args.set))
+
+
+def cmd_fair(args: argparse.Namespace) -> int:
+    from .fair import fair_command
+    return fair_command(args, lambda path: _load(args, path), _parse_sets(args.set), REPO)
+
+
 # ---------------------------------------------------------------------------------------------
 # parser
 
@@ -375,6 +431,10 @@ def build_parser() -> argparse.ArgumentParser:
                             help="override the scenario's coupling")
             sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                             help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
+            sp.add_argument("--params-file", action="append", metavar="TUNED.toml",
+                            help="parameter overlay, e.g. written by `tune` (repeatable; one"
+                            " tuned for a controller applies to that controller's runs only;"
+                            " --set wins)")
             g = sp.add_mutually_exclusive_group()
             g.add_argument("--progress", action="store_true", default=None,
                            help="always show a progress bar")
@@ -445,6 +505,29 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
     common(sp)
     sp.set_defaults(func=cmd_sweep)
+
+    from .fair import add_fair_arguments, add_tune_arguments
+    sp = sub.add_parser("tune", help="tune a controller's gains (CMA-ES, robust over plant"
+                        " samples)", description="Tune the controller's parameters on the"
+                        " scenario with CMA-ES, over the nominal plant or N samples of its"
+                        " [sweep] table; runs that fail, saturate the command too long or whose"
+                        " observer chatters are rejected (penalized). Writes the overlay"
+                        " (--params-file for run, compare, cases, sweep), a convergence plot and"
+                        " the default-against-tuned table on held-out scenarios. Ctrl-C writes"
+                        " the best so far (exit code 130). See docs/tuning.md.")
+    add_tune_arguments(sp)
+    common(sp)
+    sp.set_defaults(func=cmd_tune)
+
+    sp = sub.add_parser("fair", help="tune all three controllers equally and compare them",
+                        description="Tune VF-PID, SESO-OFRBC and DESO-OFRBC with the same"
+                        " objective, budget and plant samples on case 1 and on case 2; score"
+                        " default and tuned on both cases and a held-out sweep; write the"
+                        " table, overlays and figures to results/fair/. See"
+                        " docs/fair-comparison.md.")
+    add_fair_arguments(sp)
+    common(sp)
+    sp.set_defaults(func=cmd_fair)
 
     sp = sub.add_parser("describe", help="print a scenario as loaded",
                         description="Load and check a scenario; print its stepping order,"

@@ -284,8 +284,9 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
     for sc in cases:
         if sc.sweep is None:
             raise TuneUsageError(f"--cases: {sc.path} has no [sweep] table")
-    nominal = {name: load(name) for name in dict.fromkeys(
-        NOMINAL.get(sc.name, sc.name) for sc in cases)}
+    # scored on the nominal plant of each case (a case without a known nominal scenario: itself)
+    nominal = {NOMINAL.get(sc.name, sc.name): load(NOMINAL[sc.name]) if sc.name in NOMINAL
+               else sc for sc in cases}
     tuned: dict[str, dict[str, TuneResult]] = {}
     for sc in cases:
         tuned[sc.name] = {}
@@ -405,19 +406,21 @@ def _fair_markdown(args: argparse.Namespace, sets: Mapping[str, Any], cases: Seq
             lines.append(f"- {case}, {CONTROLLERS[c][1]}: objective {_f(r.start.objective)}"
                          f" -> {_f(r.best.objective)}, {len(r.history)} evaluations, {r.runs}"
                          f" runs, {r.rejected_runs} rejected runs")
-    lines += ["", "Lowest M_e per column among the tuned controllers (each tuned on the case of"
-              " the column's plant where that applies):", ""]
+    lines += ["", "Ranking by M_e of the tuned controllers (lowest first), per scenario scored:"
+              " tuned on that case, and tuned on the other case (held out)", ""]
+    own = {NOMINAL.get(sc.name, sc.name): sc.name for sc in cases}
+    own.update({label: case for case, label in held.items()})
     for w in where:
-        ranks = []
-        for c in controllers:
-            for sc in cases:
-                s = scores.get(w, {}).get(f"{c} tuned on {sc.name}")
-                if s is not None:
-                    ranks.append((s.M_e if math.isfinite(s.M_e) else math.inf, c, sc.name))
-        ranks.sort()
-        if ranks:
-            lines.append(f"- {w}: " + ", ".join(f"{CONTROLLERS[c][1]} (tuned on {n})"
-                                                f" {_f(m)}" for m, c, n in ranks))
+        for kind, picks in (("tuned on it", [own.get(w)]),
+                            ("tuned on the other case",
+                             [sc.name for sc in cases if sc.name != own.get(w)])):
+            ranks = sorted((s.M_e if math.isfinite(s.M_e) else math.inf, c, s.rejected)
+                           for c in controllers for case in picks
+                           if (s := scores.get(w, {}).get(f"{c} tuned on {case}")) is not None)
+            if ranks:
+                lines.append(f"- {w}, {kind}: " + ", ".join(
+                    f"{CONTROLLERS[c][1]} {_f(m)}" + (f" ({r} rejected runs)" if r else "")
+                    for m, c, r in ranks))
     return "\n".join(lines) + "\n"
 
 

@@ -193,6 +193,20 @@ def test_same_seed_same_result_for_one_and_two_workers(tmp_path, fmu_dir):
     assert [e.values for e in other.history] != [e.values for e in one.history]
 
 
+def test_dask_cluster_gives_the_local_result(tmp_path, fmu_dir):
+    """The runs on a Dask LocalCluster (FMUs sent as bytes) tune exactly as in this process."""
+    distributed = pytest.importorskip("distributed")
+    sc = load_scenario(short_case2(tmp_path, stop=1.0), fmu_dir=fmu_dir)
+    kw = dict(robust=1, budget=4, seed=2, popsize=4, progress=False)
+    local = tune(sc, "pid", workers=0, **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = tune(sc, "pid", scheduler=cluster.scheduler_address, **kw)
+    assert remote.backend.startswith("dask") and remote.workers == 2
+    assert [e.score for e in remote.history] == [e.score for e in local.history]
+    assert remote.best.values == local.best.values
+
+
 def test_interrupt_keeps_the_best_so_far(tmp_path, fmu_dir):
     """KeyboardInterrupt after the second generation: the result holds those two."""
     sc = load_scenario(short_case2(tmp_path, stop=2.0), fmu_dir=fmu_dir)
@@ -290,6 +304,11 @@ def test_overlay_round_trips_through_params_file(tmp_path, fmu_dir):
     by = {row["controller"]: row for row in json.loads(cmp.stdout)["rows"]}
     assert by["pid"]["M_e"] == tuned_nominal          # the overlay applies to VF-PID's run
     assert by["deso"]["M_e"] != tuned_nominal         # and not to the others'
+    cases = cli("cases", str(sc), "--params-file", str(out), "--out-dir", str(tmp_path / "c"),
+                "--json", "--fmu-dir", str(fmu_dir))
+    assert cases.returncode == 0, cases.stderr
+    by = {row["controller"]: row for row in json.loads(cases.stdout)[0]["rows"]}
+    assert by["pid"]["M_e"] == tuned_nominal
     # a scoped overlay does not fit another controller's run
     bad = cli("run", str(sc), "--params-file", str(out), "--controller", "deso",
               "--fmu-dir", str(fmu_dir))

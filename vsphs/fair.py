@@ -370,6 +370,12 @@ def _fair_markdown(args: argparse.Namespace, sets: Mapping[str, Any], cases: Seq
              f" {args.max_chatter:g}. {runs} tuning runs in {wall:.0f} s."
              + (f" Set for every run: {', '.join(f'{k} = {v}' for k, v in sets.items())}."
                 if sets else ""), ""]
+    ctrl = cases[0].fmus["controller"]
+    setting = [f"{n} = {sets.get(f'controller.{n}', ctrl.start_value(n))}"
+               for n in ("discretization", "observer_substeps") if n in ctrl.variables]
+    if setting:
+        lines += [f"Controller observer setting: {', '.join(setting)} (FMU {ctrl.path.name},"
+                  f" GUID {ctrl.model.guid}).", ""]
     where = list(nominal) + [held[sc.name] for sc in cases if sc.name in held]
     lines.append("M_e / sigma_e [deg], pump energy [J] (held-out sweeps: means over the samples,"
                  " and the 95th percentile of M_e)")

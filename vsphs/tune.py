@@ -49,7 +49,7 @@ import sys
 import time as _time
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
@@ -295,13 +295,17 @@ def probe(result: Result) -> dict[str, Any]:
     return out
 
 
-def _failed(err: SimulationError, span: float, t0: float) -> dict[str, Any]:
-    done = 0.0
-    if err.result is not None and len(err.result.data):
-        done = (float(err.result.time[-1]) - t0) / span if span > 0 else 0.0
+def _failed(done_until: float | None, scenario: Scenario, error: str) -> dict[str, Any]:
+    """The row of a run that stopped early (at ``done_until``, None: before the first step)."""
+    span = scenario.stop_time - scenario.start_time
+    done = 0.0 if done_until is None else (done_until - scenario.start_time) / span
     return {"M_e": math.nan, "sigma_e": math.nan, "mu_e": math.nan, "energy": math.nan,
             "saturated": math.nan, "chatter": math.nan, "completed": False,
-            "fraction": min(max(done, 0.0), 1.0), "error": str(err)}
+            "fraction": min(max(done, 0.0), 1.0), "error": error}
+
+
+def _last_time(result: Result | None) -> float | None:
+    return float(result.time[-1]) if result is not None and len(result.data) else None
 
 
 def violation(row: Mapping[str, Any], constraints: Constraints) -> tuple[float, list[str]]:
@@ -335,7 +339,9 @@ def _run_one(job: Any, params: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
         res = _sweep._system(job).run(parameters=dict(params), coupling=job.coupling,
                                       progress=False)
     except SimulationError as err:
-        return _failed(err, sc.stop_time - sc.start_time, sc.start_time)
+        return _failed(_last_time(err.result), sc, str(err))
+    if not res.completed:                 # an engine that stops a run cleanly but early
+        return _failed(_last_time(res), sc, str(res.error))
     return probe(res)
 
 
@@ -362,7 +368,9 @@ def lean(scenario: Scenario) -> Scenario:
     want = [*(scenario.metrics.error or ("reference.angle_ref", "plant.angle")),
             scenario.metrics.energy, "controller.pump_speed_cmd", "controller.x2_hat"]
     have = {f"{f}.{v}" for f, spec in scenario.fmus.items() for v in spec.variables}
-    return replace(scenario, record=[q for q in dict.fromkeys(want) if q and q in have])
+    every = {"record_every": 1} if any(f.name == "record_every" for f in fields(scenario)) \
+        else {}                           # every sample: the chatter index needs them all
+    return replace(scenario, record=[q for q in dict.fromkeys(want) if q and q in have], **every)
 
 
 class RunPool:

@@ -168,8 +168,13 @@ def test_tuning_improves_vf_pid_on_a_short_case(tmp_path, fmu_dir):
     """16 CMA-ES candidates, seed 1, over 2 plant samples of case 2's [sweep] table: VF-PID's
     mean M_e falls from 4.32 deg (SPEC 2.4 gains) to 0.2026 deg (measured, linux64). The bound
     0.22 deg leaves 8 % for last-bit differences of another platform's libm, which could change
-    CMA-ES's ranking of two candidates; the default's value is a plain run (tight)."""
-    sc = load_scenario(short_case2(tmp_path), fmu_dir=fmu_dir)
+    CMA-ES's ranking of two candidates; the default's value is a plain run (tight). The plant
+    is SPEC's first-revision one (no external leakage: C_e = 0 where the plant has C_e), so
+    that the figures do not move with that parameter's default."""
+    path = short_case2(tmp_path)
+    plant = load_scenario(path, fmu_dir=fmu_dir).fmus["plant"]
+    sc = load_scenario(path, fmu_dir=fmu_dir,
+                       parameters={"plant.C_e": 0.0} if "C_e" in plant.variables else {})
     res = tune(sc, "pid", objective="M_e", robust=2, budget=16, seed=1, workers=0,
                progress=False)
     assert res.start.admissible and res.start.objective == pytest.approx(4.3165, abs=1e-3)

@@ -533,7 +533,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def cmd_fair(args: argparse.Namespace) -> int:
     from .fair import fair_command
-    return fair_command(args, lambda path: _load(args, path), _parse_sets(args.set), REPO)
+    return fair_command(args, lambda path: _load(args, path), _parse_sets(args.set),
+                        _results_dir())
 
 
 # ---------------------------------------------------------------------------------------------

@@ -258,16 +258,17 @@ def _names(text: str, what: str) -> list[str]:
 
 
 def fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any],
-                 repo: Path) -> int:
+                 results: Path) -> int:
+    """``results``: the default output folder's parent (<repo>/results in a checkout)."""
     try:
-        return _fair_command(args, load, sets, repo)
+        return _fair_command(args, load, sets, results)
     except TuneUsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
 
 
 def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any],
-                  repo: Path) -> int:
+                  results: Path) -> int:
     _check_counts(args)
     try:
         controllers = [controller_name(controller_mode(c))
@@ -279,7 +280,7 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
     if args.robust < 1:
         raise TuneUsageError(f"--robust {args.robust}: the fair comparison tunes over plant"
                              " samples; expected >= 1")
-    out = Path(args.out_dir) if args.out_dir else repo / "results" / "fair"
+    out = Path(args.out_dir) if args.out_dir else results / "fair"
     cases = [load(c) for c in _names(args.cases, "cases")]
     for sc in cases:
         if sc.sweep is None:

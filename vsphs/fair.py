@@ -99,7 +99,7 @@ def add_fair_arguments(sp: argparse.ArgumentParser) -> None:
                     help="tuning scenarios (default sweep_case1,sweep_case2: case 1 and case 2"
                     " with their [sweep] tables)")
     sp.add_argument("--controllers", default="deso,seso,pid", metavar="LIST")
-    _common_tuning(sp, budget=48, robust=4, objective=FAIR_OBJECTIVE)
+    _common_tuning(sp, budget=32, robust=3, objective=FAIR_OBJECTIVE)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -33,9 +33,9 @@ Format (all times in seconds, all values in the FMUs' SI units)::
     every = 1                           # optional: keep every n-th communication point
 
     [metrics]                           # optional
-    error = ["reference.angle_ref", "plant.angle"]  # e = first - second, in degrees (SPEC 6)
+    error = ["reference.angle_ref", "plant.angle"]  # e = first - second, in degrees (docs/metrics.md)
     energy = "plant.pump_energy"        # reported at the end of the run
-    paper_case = 1                      # compare with the paper's rig figures (SPEC 7)
+    paper_case = 1                      # compare with the paper's rig figures (docs/metrics.md)
 
     [sweep]                             # optional: Monte Carlo samples (python -m vsphs sweep)
     samples = 64                        # number of parameter samples, >= 1
@@ -70,7 +70,7 @@ study's parts (controller choice, default step from ``Ts``, [metrics], [sweep]) 
 
 The controller (``controller`` argument of :func:`load_scenario`) sets the Integer parameter
 ``mode`` of the FMU instance named ``controller``: ``deso`` = 1 (DESO-OFRBC), ``seso`` = 2
-(SESO-OFRBC), ``pid`` = 3 (VF-PID), SPEC section 2.4. The numbers 1, 2, 3 are accepted too.
+(SESO-OFRBC), ``pid`` = 3 (VF-PID), docs/controller.md. The numbers 1, 2, 3 are accepted too.
 """
 
 from __future__ import annotations

@@ -53,7 +53,7 @@ def test_default_spaces_are_log_where_gains_span_decades():
     assert [p.name for p in parse_space("seso")] == ["k1", "k2", "k3", "omega1"]
     assert [p.name for p in parse_space("pid")] == ["KP", "KI", "KD", "KV"]
     assert all(p.log for p in deso)
-    # SPEC 2.4's settings lie inside the default bounds
+    # the paper's settings lie inside the default bounds
     for p, x in zip(parse_space("pid"), (3.5e4, 3.5e3, 5e2, 2e3)):
         assert p.low < x < p.high
         assert p.from_unit(p.to_unit(x)) == pytest.approx(x, rel=1e-12)
@@ -166,10 +166,10 @@ def test_cli_usage_errors_exit_2(tmp_path, fake_fmu_dir, capsys):
 
 def test_tuning_improves_vf_pid_on_a_short_case(tmp_path, fmu_dir):
     """16 CMA-ES candidates, seed 1, over 2 plant samples of case 2's [sweep] table: VF-PID's
-    mean M_e falls from 4.32 deg (SPEC 2.4 gains) to 0.2026 deg (measured, linux64). The bound
+    mean M_e falls from 4.32 deg (the paper's gains) to 0.2026 deg (measured, linux64). The bound
     0.22 deg leaves 8 % for last-bit differences of another platform's libm, which could change
     CMA-ES's ranking of two candidates; the default's value is a plain run (tight). The plant
-    is SPEC's first-revision one (no external leakage: C_e = 0 where the plant has C_e), so
+    is the first-revision one (no external leakage: C_e = 0 where the plant has C_e), so
     that the figures do not move with that parameter's default."""
     path = short_case2(tmp_path)
     plant = load_scenario(path, fmu_dir=fmu_dir).fmus["plant"]

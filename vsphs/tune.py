@@ -103,7 +103,7 @@ def _log_scale(low: float, high: float) -> bool:
     return low > 0 and high / low >= 10.0
 
 
-# Bounds: about an order of magnitude either side of SPEC 2.4's settings (k1 = 80, k2 = 15,
+# Bounds: about an order of magnitude either side of the paper's settings (k1 = 80, k2 = 15,
 # k3 = 30, omega = 50; KP = 3.5e4, KI = 3.5e3, KD = 500, KV = 2e3), the observer bandwidths up to
 # the forward-Euler limit omega*Ts < 2 at Ts = 1 ms that the controller FMU enforces.
 DEFAULT_SPACES: dict[str, tuple[Param, ...]] = {

@@ -5,7 +5,10 @@
 #   cmake -S . -B build/cmake-win64 -DCMAKE_TOOLCHAIN_FILE=cmake/mingw-w64.cmake
 #   cmake --build build/cmake-win64
 #   cmake -S . -B build/cmake -DVSPHS_WIN64_DIR=build/cmake-win64 && cmake --build build/cmake
-# The FMI 2.0 headers come from FMI2_INCLUDE_DIR or, by default, the installed fmpy package.
+# The FMI 2.0 headers come from FMI2_INCLUDE_DIR or, by default, the installed fmpy package;
+# the FMI 3.0 headers (fmi3Functions.h etc.) from the same folder (FMI3_INCLUDE_DIR to override).
+# Each FMU is built twice from the same sources and tables: FMI 2.0 into build/, FMI 3.0 into
+# build/fmi3/ (platform tuples x86_64-linux and x86_64-windows).
 cmake_minimum_required(VERSION 3.16)
 project(vsphs VERSION 0.1.0 LANGUAGES C)
 
@@ -34,11 +37,17 @@ if(NOT EXISTS "${FMI2_INCLUDE_DIR}/fmi2Functions.h")
   message(FATAL_ERROR "fmi2Functions.h not found in FMI2_INCLUDE_DIR = ${FMI2_INCLUDE_DIR}")
 endif()
 message(STATUS "FMI 2.0 headers: ${FMI2_INCLUDE_DIR}")
+set(FMI3_INCLUDE_DIR "${FMI2_INCLUDE_DIR}" CACHE PATH "Folder with fmi3Functions.h (default: that of the FMI 2.0 headers)")
+if(NOT EXISTS "${FMI3_INCLUDE_DIR}/fmi3Functions.h")
+  message(FATAL_ERROR "fmi3Functions.h not found in FMI3_INCLUDE_DIR = ${FMI3_INCLUDE_DIR}")
+endif()
 
 if(CMAKE_SYSTEM_NAME STREQUAL "Windows")
   set(FMU_PLATFORM win64)
+  set(FMU3_PLATFORM x86_64-windows)
 else()
   set(FMU_PLATFORM linux64)
+  set(FMU3_PLATFORM x86_64-linux)
 endif()
 
 # A cross build makes the FMU libraries only: modelDescription.xml comes from the host build's
@@ -51,61 +60,86 @@ if(VSPHS_WIN64_DIR)
 endif()
 
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
-set(COMMON_SOURCES ${COMMON_DIR}/fmi2_core.c ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c)
-set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/checks.h)
+set(COMMON_SOURCES ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c ${COMMON_DIR}/snapshot.c)
+set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/checks.h
+    ${COMMON_DIR}/snapshot.h ${COMMON_DIR}/me_table.h)
 set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 
-# add_fmu(<modelIdentifier> <model folder> <model sources...>)
-function(add_fmu name dir)
+# add_fmu_version(<2|3> <modelIdentifier> <model folder> <model sources...>): the FMI 2.0 FMU
+# (target <modelIdentifier>, build/<id>.fmu) or the FMI 3.0 one (target <id>_fmi3, library in
+# <binary dir>/fmi3/, build/fmi3/<id>.fmu), from the same sources and variable table.
+function(add_fmu_version fmi name dir)
   set(model_dir "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${dir}")
-  set(sources ${COMMON_SOURCES})
+  set(sources ${COMMON_DIR}/fmi${fmi}_core.c ${COMMON_SOURCES})
   foreach(s ${ARGN})
     list(APPEND sources "${model_dir}/${s}")
   endforeach()
   file(GLOB model_headers "${model_dir}/*.h")
-  set(files_for_sources ${sources} ${COMMON_HEADERS} ${model_headers} "${model_dir}/variables.def")
+  file(GLOB model_defs "${model_dir}/*.def")
+  set(files_for_sources ${sources} ${COMMON_HEADERS} ${model_headers} ${model_defs})
+  if(fmi EQUAL 3)
+    set(target ${name}_fmi3)
+    set(platform ${FMU3_PLATFORM})
+    set(out_dir "${FMU_OUTPUT_DIR}/fmi3")
+    set(lib_dir "${CMAKE_CURRENT_BINARY_DIR}/fmi3")
+    set(win_dir "${VSPHS_WIN64_DIR}/fmi3")
+    set(win_platform x86_64-windows)
+  else()
+    set(target ${name})
+    set(platform ${FMU_PLATFORM})
+    set(out_dir "${FMU_OUTPUT_DIR}")
+    set(lib_dir "${CMAKE_CURRENT_BINARY_DIR}")
+    set(win_dir "${VSPHS_WIN64_DIR}")
+    set(win_platform win64)
+  endif()
+  set(defs VSPHS_VERSION="${PROJECT_VERSION}" VSPHS_FMI_VERSION=${fmi})
 
-  add_library(${name} SHARED ${sources})
-  set_target_properties(${name} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
-  target_include_directories(${name} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
-  target_compile_definitions(${name} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  add_library(${target} SHARED ${sources})
+  set_target_properties(${target} PROPERTIES PREFIX "" OUTPUT_NAME ${name} C_VISIBILITY_PRESET hidden
+                        LIBRARY_OUTPUT_DIRECTORY "${lib_dir}" RUNTIME_OUTPUT_DIRECTORY "${lib_dir}")
+  target_include_directories(${target} PRIVATE ${COMMON_DIR} ${model_dir})
+  # the standard's headers as system headers: fmi3FunctionTypes.h declares `()` callbacks,
+  # which -Wstrict-prototypes would refuse
+  target_include_directories(${target} SYSTEM PRIVATE ${FMI2_INCLUDE_DIR} ${FMI3_INCLUDE_DIR})
+  target_compile_definitions(${target} PRIVATE ${defs})
   if(MINGW)
     # C99 printf family (%zu) instead of msvcrt's, linked into the DLL
-    target_compile_definitions(${name} PRIVATE __USE_MINGW_ANSI_STDIO=1)
+    target_compile_definitions(${target} PRIVATE __USE_MINGW_ANSI_STDIO=1)
   endif()
-  target_compile_options(${name} PRIVATE ${STRICT_FLAGS})
+  target_compile_options(${target} PRIVATE ${STRICT_FLAGS})
   if(VSPHS_SANITIZE)
-    target_compile_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
-    target_link_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE})
+    target_compile_options(${target} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=${VSPHS_SANITIZE})
   endif()
   if(NOT WIN32)
-    target_link_libraries(${name} PRIVATE m)
+    target_link_libraries(${target} PRIVATE m)
   else()
     # no libgcc DLL beside the FMU's DLL: it imports only from Windows' own DLLs
-    target_link_options(${name} PRIVATE -static-libgcc)
+    target_link_options(${target} PRIVATE -static-libgcc)
   endif()
   if(VSPHS_BINARIES_ONLY)
     return()
   endif()
 
   # the modelDescription generator: the same variable table, compiled for the build machine
-  set(md_gen md_gen_${name})
+  set(md_gen md_gen_${target})
   add_executable(${md_gen} ${COMMON_DIR}/md_gen.c ${sources})
-  target_include_directories(${md_gen} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
-  target_compile_definitions(${md_gen} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  target_include_directories(${md_gen} PRIVATE ${COMMON_DIR} ${model_dir})
+  target_include_directories(${md_gen} SYSTEM PRIVATE ${FMI2_INCLUDE_DIR} ${FMI3_INCLUDE_DIR})
+  target_compile_definitions(${md_gen} PRIVATE ${defs})
   target_compile_options(${md_gen} PRIVATE ${STRICT_FLAGS})
   if(NOT WIN32)
     target_link_libraries(${md_gen} PRIVATE m)
   endif()
 
-  set(stage "${CMAKE_CURRENT_BINARY_DIR}/stage/${name}")
-  set(fmu "${FMU_OUTPUT_DIR}/${name}.fmu")
+  set(stage "${CMAKE_CURRENT_BINARY_DIR}/stage/${target}")
+  set(fmu "${out_dir}/${name}.fmu")
   set(extra_binaries "")
   set(extra_depends "")
   if(VSPHS_WIN64_DIR AND NOT FMU_PLATFORM STREQUAL "win64")
-    set(dll "${VSPHS_WIN64_DIR}/${name}.dll")
-    set(extra_binaries COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/win64"
-                       COMMAND ${CMAKE_COMMAND} -E copy "${dll}" "${stage}/binaries/win64/")
+    set(dll "${win_dir}/${name}.dll")
+    set(extra_binaries COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${win_platform}"
+                       COMMAND ${CMAKE_COMMAND} -E copy "${dll}" "${stage}/binaries/${win_platform}/")
     set(extra_depends "${dll}")
   endif()
   set(source_names "")
@@ -116,16 +150,21 @@ function(add_fmu name dir)
   add_custom_command(
     OUTPUT "${fmu}"
     COMMAND ${CMAKE_COMMAND} -E rm -rf "${stage}"
-    COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${FMU_PLATFORM}" "${stage}/sources" "${FMU_OUTPUT_DIR}"
+    COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${platform}" "${stage}/sources" "${out_dir}"
     COMMAND $<TARGET_FILE:${md_gen}> "${stage}/modelDescription.xml" ${source_names}
-    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${name}> "${stage}/binaries/${FMU_PLATFORM}/"
+    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${target}> "${stage}/binaries/${platform}/"
     ${extra_binaries}
     COMMAND ${CMAKE_COMMAND} -E copy ${files_for_sources} "${stage}/sources/"
     COMMAND ${CMAKE_COMMAND} -E chdir "${stage}" ${CMAKE_COMMAND} -E tar cf "${fmu}" --format=zip modelDescription.xml binaries sources
-    DEPENDS ${name} ${md_gen} ${files_for_sources} ${extra_depends}
+    DEPENDS ${target} ${md_gen} ${files_for_sources} ${extra_depends}
     COMMENT "Packaging ${fmu}"
     VERBATIM)
-  add_custom_target(${name}_fmu ALL DEPENDS "${fmu}")
+  add_custom_target(${target}_fmu ALL DEPENDS "${fmu}")
+endfunction()
+
+function(add_fmu name dir)
+  add_fmu_version(2 ${name} ${dir} ${ARGN})
+  add_fmu_version(3 ${name} ${dir} ${ARGN})
 endfunction()
 
 add_fmu(vsphs_reference reference model.c trajectory.c)

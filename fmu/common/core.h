@@ -1,4 +1,6 @@
-/* The FMI 2.0 co-simulation core shared by every FMU of the project.
+/* The FMI core shared by every FMU of the project: FMI 2.0 (fmi2_core.c) or, built with
+ * VSPHS_FMI_VERSION=3, FMI 3.0 (fmi3_core.c); co-simulation and, for models with
+ * MODEL_HAS_ME and an me.def, Model Exchange.
  *
  * A model provides, besides its variables.def:
  *   model.h   MODEL_IDENTIFIER, MODEL_NAME_DESCRIPTION, MODEL_STATE_VERSION, the defaults of
@@ -10,9 +12,28 @@
 #ifndef VSPHS_CORE_H
 #define VSPHS_CORE_H
 
+#ifndef VSPHS_FMI_VERSION
+#define VSPHS_FMI_VERSION 2
+#endif
+#if VSPHS_FMI_VERSION == 3
+#include "fmi3Functions.h"
+/* the model hooks below report an fmi2Status in both builds (the FMI 3.0 glue maps it to the
+ * fmi3Status of the same name and value) */
+#include "fmi2FunctionTypes.h"
+#else
 #include "fmi2Functions.h"
+#endif
 #include "vartable.h"
 #include "model.h"
+
+/* a model whose model.h defines MODEL_HAS_ME 1 carries Model Exchange beside co-simulation,
+ * with the structure of its me.def */
+#ifndef MODEL_HAS_ME
+#define MODEL_HAS_ME 0
+#endif
+#if MODEL_HAS_ME
+#include "me_table.h"
+#endif
 
 #ifndef VSPHS_VERSION
 #define VSPHS_VERSION "0.1.0"
@@ -26,23 +47,32 @@ typedef enum {
     ST_StepFailed = 1 << 4,
     ST_Terminated = 1 << 5,
     ST_Error = 1 << 6,
-    ST_Fatal = 1 << 7
-} FmuState;
+    ST_Fatal = 1 << 7,
+    ST_EventMode = 1 << 8,          /* Model Exchange (FMI 2.0 and 3.0) */
+    ST_ContinuousTimeMode = 1 << 9  /* Model Exchange (FMI 2.0 and 3.0) */
+} FmuState;                         /* ST_StepComplete is FMI 3.0's Step Mode */
 
 typedef struct ModelInstance {
     char *instance_name;
     char guid[40];         /* core_guid(), computed once at fmi2Instantiate */
     unsigned long long state_tag; /* marks this FMU's FMU states (fmi2_core.c) */
+#if VSPHS_FMI_VERSION == 3
+    fmi3InstanceEnvironment env;
+    fmi3LogMessageCallback logger;
+#else
     fmi2CallbackFunctions cb;
-    fmi2Boolean logging_on_at_instantiate;
-    fmi2Boolean logging_on;
+#endif
+    int model_exchange;    /* instantiated for Model Exchange, else co-simulation */
+    int logging_on_at_instantiate;
+    int logging_on;
     unsigned int log_mask; /* bit per LogCategory; LOG_ERROR and LOG_WARNING always pass */
     FmuState state;
     double time;
     double start_time;
     double stop_time;
     int stop_time_defined;
-    int outputs_stale; /* a parameter or input changed in initialization mode */
+    int outputs_stale; /* a parameter or input changed in initialization mode; in Model
+                          Exchange also the time or the continuous states */
     Vars v;
     ModelState s;
 } ModelInstance;
@@ -80,7 +110,25 @@ fmi2Status model_initialize(ModelInstance *m);
  * Must not allocate.  The core sets m->time afterwards. */
 fmi2Status model_do_step(ModelInstance *m, double h);
 
-/* The GUID, a hash of MODEL_IDENTIFIER and the variable table: {xxxxxxxx-xxxx-...}. */
+#if MODEL_HAS_ME
+/* ---- Model Exchange hooks (models with MODEL_HAS_ME; the continuous states, their
+ * derivative variables and the event indicators are listed in the model's me.def) ---- */
+
+/* The continuous states, in me.def's order, from the model state / into it. */
+void model_me_get_states(const ModelInstance *m, double x[]);
+void model_me_set_states(ModelInstance *m, const double x[]);
+
+/* Sets the outputs, the derivative variables and the event-indicator variables from m->time,
+ * the continuous states, the inputs and the parameters. */
+fmi2Status model_me_evaluate(ModelInstance *m);
+
+/* Handles an event at m->time (state, time or step event; also the initial one) and returns
+ * the time of the next time event after m->time, or INFINITY. */
+fmi2Status model_me_event(ModelInstance *m, double *next_event_time);
+#endif
+
+/* The GUID (FMI 3.0: instantiation token), a hash of MODEL_IDENTIFIER, the FMI version (3.0
+ * only, so that FMI 2.0 GUIDs stay as they were) and the variable table: {xxxxxxxx-xxxx-...}. */
 void core_guid(char out[39]);
 
 #endif

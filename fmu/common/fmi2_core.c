@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "core.h"
+#include "snapshot.h"
 
 const char *const LOG_CATEGORY_NAMES[N_LOG_CATEGORIES] = {"logEvents", "logStatusWarning",
                                                            "logStatusError", "logCalls"};
@@ -23,30 +24,39 @@ const char *const LOG_CATEGORY_DESCRIPTIONS[N_LOG_CATEGORIES] = {
 
 /* ---------------------------------------------------------------- states allowed per call */
 
+#define ME_MODES (ST_EventMode | ST_ContinuousTimeMode)
 #define ANY_LIVE_STATE                                                                     \
     (ST_Instantiated | ST_InitializationMode | ST_StepComplete | ST_StepFailed |           \
-     ST_Terminated | ST_Error)
+     ST_Terminated | ST_Error | ME_MODES)
 
 #define ALLOW_SetDebugLogging ANY_LIVE_STATE
 #define ALLOW_SetupExperiment ST_Instantiated
 #define ALLOW_EnterInitializationMode ST_Instantiated
 #define ALLOW_ExitInitializationMode ST_InitializationMode
-#define ALLOW_Terminate (ST_StepComplete | ST_StepFailed)
+#define ALLOW_Terminate (ST_StepComplete | ST_StepFailed | ME_MODES)
 #define ALLOW_Reset ANY_LIVE_STATE
-#define ALLOW_Get (ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error)
-#define ALLOW_Set (ST_Instantiated | ST_InitializationMode | ST_StepComplete)
-#define ALLOW_GetFMUstate (ST_Instantiated | ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error)
-#define ALLOW_SetFMUstate (ST_Instantiated | ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error)
+#define ALLOW_Get (ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error | ME_MODES)
+#define ALLOW_Set (ST_Instantiated | ST_InitializationMode | ST_StepComplete | ME_MODES)
+#define ALLOW_GetFMUstate ANY_LIVE_STATE
+#define ALLOW_SetFMUstate ANY_LIVE_STATE
 #define ALLOW_FreeFMUstate ANY_LIVE_STATE
 #define ALLOW_SerializedFMUstateSize ANY_LIVE_STATE
 #define ALLOW_SerializeFMUstate ANY_LIVE_STATE
-#define ALLOW_DeSerializeFMUstate (ST_Instantiated | ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error)
-#define ALLOW_GetDirectionalDerivative (ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error)
+#define ALLOW_DeSerializeFMUstate ANY_LIVE_STATE
+#define ALLOW_GetDirectionalDerivative (ST_InitializationMode | ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error | ME_MODES)
 #define ALLOW_SetRealInputDerivatives (ST_Instantiated | ST_InitializationMode | ST_StepComplete)
 #define ALLOW_GetRealOutputDerivatives (ST_StepComplete | ST_StepFailed | ST_Terminated | ST_Error)
 #define ALLOW_DoStep ST_StepComplete
 #define ALLOW_CancelStep 0
 #define ALLOW_GetStatus (ST_StepComplete | ST_StepFailed | ST_Terminated)
+/* Model Exchange (FMI 2.0.x section 3.2.3) */
+#define ALLOW_EnterEventMode ST_ContinuousTimeMode
+#define ALLOW_NewDiscreteStates ST_EventMode
+#define ALLOW_EnterContinuousTimeMode ST_EventMode
+#define ALLOW_ContinuousTime ST_ContinuousTimeMode
+#define ALLOW_SetTime (ST_EventMode | ST_ContinuousTimeMode)
+#define ALLOW_GetStates (ST_InitializationMode | ME_MODES | ST_Terminated | ST_Error)
+#define ALLOW_Nominals (ST_Instantiated | ALLOW_GetStates)
 
 static const char *state_name(FmuState s) {
     switch (s) {
@@ -58,6 +68,8 @@ static const char *state_name(FmuState s) {
     case ST_Terminated: return "Terminated";
     case ST_Error: return "Error";
     case ST_Fatal: return "Fatal";
+    case ST_EventMode: return "EventMode";
+    case ST_ContinuousTimeMode: return "ContinuousTimeMode";
     }
     return "?";
 }
@@ -68,7 +80,7 @@ static void allowed_names(unsigned int mask, char *buf, size_t len) {
         snprintf(buf, len, "none");
         return;
     }
-    for (unsigned int bit = 1; bit <= ST_Fatal; bit <<= 1) {
+    for (unsigned int bit = 1; bit <= ST_ContinuousTimeMode; bit <<= 1) {
         if (mask & bit) {
             size_t n = strlen(buf);
             snprintf(buf + n, len - n, "%s%s", n ? ", " : "", state_name((FmuState)bit));
@@ -214,10 +226,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     char why[256];
     if (!instanceName || !instanceName[0]) {
         reason = "fmi2Instantiate: instanceName is missing; expected a non-empty string.";
-    } else if (fmuType != fmi2CoSimulation) {
-        snprintf(why, sizeof why, "fmi2Instantiate: fmuType is %s (%d); this FMU supports only "
-                 "fmi2CoSimulation.", fmuType == fmi2ModelExchange ? "fmi2ModelExchange" : "unknown",
-                 (int)fmuType);
+    } else if (fmuType != fmi2CoSimulation && !(MODEL_HAS_ME && fmuType == fmi2ModelExchange)) {
+        snprintf(why, sizeof why, "fmi2Instantiate: fmuType is %s (%d); this FMU supports %s.",
+                 fmuType == fmi2ModelExchange ? "fmi2ModelExchange" : "unknown", (int)fmuType,
+                 MODEL_HAS_ME ? "fmi2ModelExchange and fmi2CoSimulation" : "only fmi2CoSimulation");
         reason = why;
     } else if (!fmuGUID || strcmp(fmuGUID, guid) != 0) {
         snprintf(why, sizeof why, "fmi2Instantiate: expected GUID %s but was %s.", guid,
@@ -243,6 +255,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     /* the GUID's first 8 hex digits as a number: differs between the FMUs */
     m->state_tag = strtoull(guid + 1, NULL, 16) ^ 0x5653504853534e50ULL;
     m->logging_on_at_instantiate = loggingOn;
+    m->model_exchange = fmuType == fmi2ModelExchange;
     to_instantiated(m);
     core_log(m, LOG_EVENTS, "Instantiated %s (%s).", MODEL_IDENTIFIER, guid);
     return m;
@@ -309,6 +322,12 @@ static fmi2Status initialize_now(ModelInstance *m) {
     Vars before = m->v;
     fmi2Status st = model_check(m);
     if (st <= fmi2Warning) st = model_initialize(m);
+#if MODEL_HAS_ME
+    if (m->model_exchange && st <= fmi2Warning) {
+        fmi2Status st2 = model_me_evaluate(m);
+        if (st2 > st) st = st2;
+    }
+#endif
     if (!outputs_finite(m, &before, "Initialization") && st <= fmi2Warning) st = fmi2Error;
     if (st <= fmi2Warning) m->outputs_stale = 0;
     return st;
@@ -318,7 +337,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     CHECK_STATE(fmi2ExitInitializationMode, ALLOW_ExitInitializationMode);
     fmi2Status st = initialize_now(m);
     if (st > fmi2Warning) return fail(m);
-    m->state = ST_StepComplete;
+    m->state = m->model_exchange ? ST_EventMode : ST_StepComplete;
     core_log(m, LOG_EVENTS, "Initialized at t = %.16g.", m->time);
     return st;
 }
@@ -357,8 +376,20 @@ static const VarInfo *lookup(ModelInstance *m, const char *fn, fmi2ValueReferenc
 
 /* In initialization mode outputs are computed on demand. */
 static fmi2Status refresh_outputs(ModelInstance *m) {
-    if (m->state != ST_InitializationMode || !m->outputs_stale) return fmi2OK;
-    return initialize_now(m);
+    if (!m->outputs_stale) return fmi2OK;
+    if (m->state == ST_InitializationMode) return initialize_now(m);
+#if MODEL_HAS_ME
+    /* Model Exchange: outputs, derivatives and event indicators follow the time, the states
+     * and the inputs; evaluated when read after any of them changed */
+    if (m->model_exchange && (m->state & ME_MODES)) {
+        Vars before = m->v;
+        fmi2Status st = model_me_evaluate(m);
+        if (!outputs_finite(m, &before, "Model evaluation") && st <= fmi2Warning) st = fmi2Error;
+        if (st <= fmi2Warning) m->outputs_stale = 0;
+        return st;
+    }
+#endif
+    return fmi2OK;
 }
 
 #define DEFINE_GET(TYPE, CTYPE)                                                            \
@@ -386,9 +417,16 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
     const char *why = NULL;
     if (x->causality == CA_output)
         why = "it is an output";
+    else if (x->causality == CA_local)
+        why = "it is calculated by the FMU";
     else if (x->causality == CA_parameter && x->variability == VA_fixed &&
-             m->state == ST_StepComplete)
+             (m->state & (ST_StepComplete | ME_MODES)))
         why = "it is a fixed parameter, settable only before fmi2ExitInitializationMode";
+    else if (x->causality == CA_parameter && m->state == ST_ContinuousTimeMode)
+        why = "a tunable parameter changes only in event mode";
+    else if (x->causality == CA_input && m->state == ST_ContinuousTimeMode &&
+             x->variability != VA_continuous)
+        why = "a discrete input changes only in event mode";
     if (!why) return 1;
     core_log(m, LOG_ERROR, "%s: cannot set %s: %s.", fn, x->name, why);
     return 0;
@@ -419,7 +457,7 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
                 (VSPHS_CTYPE_##TYPE)value[i];                                              \
         }                                                                                  \
         m->outputs_stale = 1;                                                              \
-        if (params && m->state == ST_StepComplete) {                                       \
+        if (params && (m->state & (ST_StepComplete | ME_MODES))) {                                       \
             if (model_check(m) > fmi2Warning) {                                            \
                 m->v = before;                                                             \
                 return fail(m);                                                            \
@@ -560,50 +598,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 /* ------------------------------------------------------------------------- FMU state */
 
-/* The state is plain numbers: the variable values, the model's internal state, the time and
- * the FMI state.  Serialized, it is preceded by a header that identifies it. */
-typedef struct Snapshot {
-    uint64_t tag;  /* the instance's state_tag: refuses pointers that are not a state of this FMU */
-    double time, start_time, stop_time;
-    int32_t stop_time_defined, state, outputs_stale;
-    Vars v;
-    ModelState s;
-} Snapshot;
-
-typedef struct SerialHeader {
-    char magic[8];        /* "VSPHSFMU" */
-    uint32_t version;     /* SERIAL_VERSION */
-    uint32_t model_state_version;
-    uint64_t size;        /* of header and snapshot */
-    char guid[40];
-} SerialHeader;
-
-#define SERIAL_VERSION 2u
-
-
-static void take_snapshot(const ModelInstance *m, Snapshot *p) {
-    memset(p, 0, sizeof *p);
-    p->tag = m->state_tag;
-    p->time = m->time;
-    p->start_time = m->start_time;
-    p->stop_time = m->stop_time;
-    p->stop_time_defined = m->stop_time_defined;
-    p->state = (int32_t)m->state;
-    p->outputs_stale = m->outputs_stale;
-    p->v = m->v;
-    p->s = m->s;
-}
-
-static void restore_snapshot(ModelInstance *m, const Snapshot *p) {
-    m->time = p->time;
-    m->start_time = p->start_time;
-    m->stop_time = p->stop_time;
-    m->stop_time_defined = p->stop_time_defined;
-    m->state = (FmuState)p->state;
-    m->outputs_stale = p->outputs_stale;
-    m->v = p->v;
-    m->s = p->s;
-}
+/* FMU states are snapshots (snapshot.c): plain numbers, serialized behind a checked header. */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     CHECK_STATE(fmi2GetFMUstate, ALLOW_GetFMUstate);
@@ -612,24 +607,17 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
         return refuse(m, "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU.");
     Snapshot *p = *FMUstate ? (Snapshot *)*FMUstate : mem_alloc(&m->cb, sizeof *p);
     if (!p) return refuse(m, "fmi2GetFMUstate: out of memory.");
-    take_snapshot(m, p);
+    snapshot_take(m, p);
     *FMUstate = p;
     return fmi2OK;
-}
-
-static int state_ok(int32_t state) {
-    return state == ST_Instantiated || state == ST_InitializationMode ||
-           state == ST_StepComplete || state == ST_StepFailed || state == ST_Terminated ||
-           state == ST_Error;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     CHECK_STATE(fmi2SetFMUstate, ALLOW_SetFMUstate);
     if (!FMUstate) return refuse(m, "fmi2SetFMUstate: FMUstate is NULL.");
-    const Snapshot *p = FMUstate;
-    if (p->tag != m->state_tag || !state_ok(p->state))
+    if (!snapshot_valid(m, FMUstate))
         return refuse(m, "fmi2SetFMUstate: FMUstate is not a state of this FMU.");
-    restore_snapshot(m, p);
+    snapshot_restore(m, FMUstate);
     return fmi2OK;
 }
 
@@ -648,62 +636,32 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     CHECK_STATE(fmi2SerializedFMUstateSize, ALLOW_SerializedFMUstateSize);
     if (!FMUstate || !size)
         return refuse(m, "fmi2SerializedFMUstateSize: FMUstate or size is NULL.");
-    *size = sizeof(SerialHeader) + sizeof(Snapshot);
+    *size = snapshot_serialized_size();
     return fmi2OK;
-}
-
-static void make_header(const ModelInstance *m, SerialHeader *h) {
-    memset(h, 0, sizeof *h);
-    memcpy(h->magic, "VSPHSFMU", 8);
-    h->version = SERIAL_VERSION;
-    h->model_state_version = MODEL_STATE_VERSION;
-    h->size = sizeof(SerialHeader) + sizeof(Snapshot);
-    memcpy(h->guid, m->guid, sizeof h->guid);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
                                  fmi2Byte serializedState[], size_t size) {
     CHECK_STATE(fmi2SerializeFMUstate, ALLOW_SerializeFMUstate);
-    size_t need = sizeof(SerialHeader) + sizeof(Snapshot);
+    size_t need = snapshot_serialized_size();
     if (!FMUstate || !serializedState || size < need)
         return refuse(m, "fmi2SerializeFMUstate: expected a state and a buffer of %zu bytes but "
                       "got %s, %zu bytes.", need, FMUstate ? "a state" : "NULL", size);
     if (((const Snapshot *)FMUstate)->tag != m->state_tag)
         return refuse(m, "fmi2SerializeFMUstate: FMUstate is not a state of this FMU.");
-    SerialHeader h;
-    make_header(m, &h);
-    memcpy(serializedState, &h, sizeof h);
-    memcpy(serializedState + sizeof h, FMUstate, sizeof(Snapshot));
+    snapshot_serialize(m, FMUstate, (unsigned char *)serializedState);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
                                    size_t size, fmi2FMUstate *FMUstate) {
     CHECK_STATE(fmi2DeSerializeFMUstate, ALLOW_DeSerializeFMUstate);
-    size_t need = sizeof(SerialHeader) + sizeof(Snapshot);
     if (!serializedState || !FMUstate)
         return refuse(m, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL.");
-    SerialHeader want, got;
-    make_header(m, &want);
-    if (size < sizeof got)
-        return refuse(m, "fmi2DeSerializeFMUstate: expected %zu bytes but got %zu.", need, size);
-    memcpy(&got, serializedState, sizeof got);
-    const char *what = memcmp(got.magic, want.magic, 8) ? "not a serialized state of this project"
-                       : got.version != want.version ? "serialization version differs"
-                       : got.model_state_version != want.model_state_version
-                           ? "model state version differs"
-                       : memcmp(got.guid, want.guid, sizeof got.guid) ? "state of a different FMU (GUID differs)"
-                       : got.size != need || size != need ? "size differs"
-                       : NULL;
-    if (what)
-        return refuse(m, "fmi2DeSerializeFMUstate: %s; expected %zu bytes of %s state version "
-                      "%u.%u, got %zu bytes.", what, need, MODEL_IDENTIFIER, SERIAL_VERSION,
-                      (unsigned)MODEL_STATE_VERSION, size);
     Snapshot snap;
-    memcpy(&snap, serializedState + sizeof got, sizeof snap);
-    if (snap.tag != m->state_tag || !state_ok(snap.state))
-        return refuse(m, "fmi2DeSerializeFMUstate: invalid FMI state %d in the buffer.",
-                      (int)snap.state);
+    char why[512];
+    if (snapshot_deserialize(m, (const unsigned char *)serializedState, size, &snap, why, sizeof why))
+        return refuse(m, "fmi2DeSerializeFMUstate: %s.", why);
     if (*FMUstate && ((const Snapshot *)*FMUstate)->tag != m->state_tag)
         return refuse(m, "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of "
                       "this FMU.");
@@ -713,3 +671,117 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     *FMUstate = p;
     return fmi2OK;
 }
+
+/* ------------------------------------------------------------ Model Exchange (me.def) */
+
+#if MODEL_HAS_ME
+static int n_ok(ModelInstance *m, const char *fn, size_t n, size_t want, const void *a) {
+    if (n == want && (n == 0 || a)) return 1;
+    core_log(m, LOG_ERROR, "%s: expected an array of %zu values but got %zu%s.", fn, want, n,
+             a ? "" : " (NULL)");
+    return 0;
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    CHECK_STATE(fmi2EnterEventMode, ALLOW_EnterEventMode);
+    m->state = ST_EventMode;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    CHECK_STATE(fmi2NewDiscreteStates, ALLOW_NewDiscreteStates);
+    if (!info) return refuse(m, "fmi2NewDiscreteStates: fmi2EventInfo is NULL.");
+    double next = INFINITY;
+    fmi2Status st = model_me_event(m, &next);
+    if (st > fmi2Warning) return fail(m);
+    m->outputs_stale = 1;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = isfinite(next) ? fmi2True : fmi2False;
+    info->nextEventTime = isfinite(next) ? next : 0.0;
+    return st;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    CHECK_STATE(fmi2EnterContinuousTimeMode, ALLOW_EnterContinuousTimeMode);
+    m->state = ST_ContinuousTimeMode;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    CHECK_STATE(fmi2CompletedIntegratorStep, ALLOW_ContinuousTime);
+    if (!enterEventMode || !terminateSimulation)
+        return refuse(m, "fmi2CompletedIntegratorStep: enterEventMode or terminateSimulation is NULL.");
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    CHECK_STATE(fmi2SetTime, ALLOW_SetTime);
+    if (!isfinite(time) || time < m->start_time)
+        return refuse(m, "fmi2SetTime: expected a finite time >= startTime = %.16g but was %.16g.",
+                      m->start_time, time);
+    m->time = time;
+    m->outputs_stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    CHECK_STATE(fmi2SetContinuousStates, ALLOW_ContinuousTime);
+    if (!n_ok(m, "fmi2SetContinuousStates", nx, N_STATES, x)) return fail(m);
+    for (size_t i = 0; i < nx; i++)
+        if (!isfinite(x[i]))
+            return refuse(m, "fmi2SetContinuousStates: %s = %g is not finite.",
+                          VAR_TABLE[ME_STATES[i].state].name, x[i]);
+    model_me_set_states(m, x);
+    m->outputs_stale = 1;
+    return fmi2OK;
+}
+
+/* Reads derivatives (idx NULL) or event indicators after an evaluation. */
+static fmi2Status get_locals(ModelInstance *m, const char *fn, const int *idx, size_t want,
+                             fmi2Real out[], size_t n) {
+    if (!n_ok(m, fn, n, want, out)) return fail(m);
+    fmi2Status st = refresh_outputs(m);
+    if (st > fmi2Warning) return fail(m);
+    for (size_t i = 0; i < n; i++) {
+        int k = idx ? idx[i] : ME_STATES[i].derivative;
+        out[i] = *(const double *)((const char *)&m->v + VAR_TABLE[k].offset);
+        if (!isfinite(out[i]))
+            return refuse(m, "%s at t = %.16g: %s = %g is not finite.", fn, m->time,
+                          VAR_TABLE[k].name, out[i]);
+    }
+    return st;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
+    CHECK_STATE(fmi2GetDerivatives, ALLOW_GetStates);
+    return get_locals(m, "fmi2GetDerivatives", NULL, N_STATES, dx, nx);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz) {
+    CHECK_STATE(fmi2GetEventIndicators, ALLOW_GetStates);
+    return get_locals(m, "fmi2GetEventIndicators", ME_EVENT_INDICATORS, N_EVENT_INDICATORS, z, nz);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    CHECK_STATE(fmi2GetContinuousStates, ALLOW_GetStates);
+    if (!n_ok(m, "fmi2GetContinuousStates", nx, N_STATES, x)) return fail(m);
+    fmi2Status st = refresh_outputs(m); /* in initialization mode: the initial states */
+    if (st > fmi2Warning) return fail(m);
+    model_me_get_states(m, x);
+    return st;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real nominals[], size_t nx) {
+    CHECK_STATE(fmi2GetNominalsOfContinuousStates, ALLOW_Nominals);
+    if (!n_ok(m, "fmi2GetNominalsOfContinuousStates", nx, N_STATES, nominals)) return fail(m);
+    for (size_t i = 0; i < nx; i++) nominals[i] = ME_STATES[i].nominal;
+    return fmi2OK;
+}
+#endif

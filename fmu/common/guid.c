@@ -19,6 +19,10 @@ void core_guid(char out[39]) {
     char line[512];
     a = fnv1a(a, MODEL_IDENTIFIER);
     b = fnv1a(b, MODEL_IDENTIFIER);
+#if VSPHS_FMI_VERSION == 3
+    a = fnv1a(a, "|fmi3");
+    b = fnv1a(b, "|fmi3");
+#endif
     for (int i = 0; i < N_VARS; i++) {
         const VarInfo *x = &VAR_TABLE[i];
         snprintf(line, sizeof line, "|%s;%u;%d;%d;%d;%d;%.17g;%s", x->name, x->vr, (int)x->type,

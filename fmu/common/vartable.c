@@ -23,3 +23,24 @@ void vars_set_defaults(Vars *v) {
 #include "variables.def"
 #undef VAR
 }
+
+#include "model.h"
+#if defined(MODEL_HAS_ME) && MODEL_HAS_ME
+#include "me_table.h"
+
+const MeState ME_STATES[N_STATES + 1] = {
+#define STATE(s, d, nominal) {IDX_##s, IDX_##d, nominal},
+#define EVENT_INDICATOR(z)
+#include "me.def"
+#undef STATE
+#undef EVENT_INDICATOR
+    {-1, -1, 0.0}};
+
+const int ME_EVENT_INDICATORS[N_EVENT_INDICATORS + 1] = {
+#define STATE(s, d, nominal)
+#define EVENT_INDICATOR(z) IDX_##z,
+#include "me.def"
+#undef STATE
+#undef EVENT_INDICATOR
+    -1};
+#endif

@@ -4,7 +4,8 @@
  *   VAR(type, name, vr, causality, variability, initial, start, unit, description)
  *
  *   type         Real | Integer | Boolean
- *   causality    parameter | input | output
+ *   causality    parameter | input | output | local (calculated, continuous: derivatives
+ *                and event indicators of Model Exchange, me.def)
  *   variability  fixed | tunable | discrete | continuous
  *   initial      exact | calculated | none   (none: inputs, which take no initial attribute)
  *   start        a number (Booleans: 0 or 1); ignored for calculated outputs
@@ -45,7 +46,7 @@ enum {
 };
 
 typedef enum { VT_Real, VT_Integer, VT_Boolean } VarType;
-typedef enum { CA_parameter, CA_input, CA_output } Causality;
+typedef enum { CA_parameter, CA_input, CA_output, CA_local } Causality;
 typedef enum { VA_fixed, VA_tunable, VA_discrete, VA_continuous } Variability;
 typedef enum { IN_exact, IN_calculated, IN_none } Initial;
 

@@ -203,6 +203,8 @@ void plant_rhs(const Vars *v, const double x[PLANT_NX], double dx[PLANT_NX]) {
         for (int i = 0; i < PLANT_NX; i++) dx[i] = NAN;
 }
 
+double plant_motor_input(const Vars *v) { return sat(v->pump_speed_cmd, v->w_max); }
+
 void plant_jacobian(const Vars *v, const double x[PLANT_NX], double jac[PLANT_NX * PLANT_NX]) {
     PlantCoeffs c;
     double f[PLANT_NX];

@@ -82,6 +82,9 @@ void plant_outputs(Vars *v, const double x[PLANT_NX]);
  * Outside the domain (a chamber volume <= 0) dx, and below jac, are NaN. */
 void plant_rhs(const Vars *v, const double x[PLANT_NX], double dx[PLANT_NX]);
 
+/* The pump speed the motor is driven to: sat(pump_speed_cmd, w_max) [rad/s]. */
+double plant_motor_input(const Vars *v);
+
 /* jac = df/dx, row-major PLANT_NX*PLANT_NX (jac[i*PLANT_NX + j] = df_i/dx_j), analytic. */
 void plant_jacobian(const Vars *v, const double x[PLANT_NX], double jac[PLANT_NX * PLANT_NX]);
 

@@ -1,4 +1,6 @@
 /* Reference FMU: the outputs are the trajectory and its derivatives at the current time. */
+#include <math.h>
+
 #include "core.h"
 #include "trajectory.h"
 
@@ -26,5 +28,29 @@ fmi2Status model_initialize(ModelInstance *m) {
 
 fmi2Status model_do_step(ModelInstance *m, double h) {
     set_outputs(m, m->time + h);
+    return fmi2OK;
+}
+
+/* ---- Model Exchange: no continuous states; the outputs are functions of time. */
+
+void model_me_get_states(const ModelInstance *m, double x[]) { (void)m, (void)x; }
+
+void model_me_set_states(ModelInstance *m, const double x[]) { (void)m, (void)x; }
+
+fmi2Status model_me_evaluate(ModelInstance *m) {
+    set_outputs(m, m->time);
+    return fmi2OK;
+}
+
+/* Time events at the corners (trajectory.h): the ramp's start and end (shape 3), the sine's
+ * start (4), the chirp's start and the end of its sweep (5); shapes 1 and 2 are C2. */
+fmi2Status model_me_event(ModelInstance *m, double *next_event_time) {
+    const Vars *v = &m->v;
+    double corners[2] = {INFINITY, INFINITY};
+    if (v->shape == 3 || v->shape == 4 || v->shape == 5) corners[0] = v->t_start;
+    if (v->shape == 3 || v->shape == 5) corners[1] = v->t_start + v->duration;
+    *next_event_time = INFINITY;
+    for (int i = 0; i < 2; i++)
+        if (corners[i] > m->time && corners[i] < *next_event_time) *next_event_time = corners[i];
     return fmi2OK;
 }

@@ -25,6 +25,13 @@ FMI2_FUNCTIONS = {
     "fmi2GetRealOutputDerivatives", "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus",
     "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
 }
+# FMI 2.0 section 3.2: exported too by the FMUs that carry Model Exchange (plant, reference)
+FMI2_ME_FUNCTIONS = {
+    "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates",
+    "fmi2GetDerivatives", "fmi2GetEventIndicators", "fmi2GetContinuousStates",
+    "fmi2GetNominalsOfContinuousStates",
+}
 
 
 # Inputs that make each FMU do something non-trivial: a pump-speed profile that reverses, a
@@ -82,7 +89,7 @@ def test_binary_exports_exactly_the_fmi2_functions(name):
     out = subprocess.run(["nm", "-D", "--defined-only", so], capture_output=True, text=True,
                          check=True).stdout
     symbols = {line.split()[-1] for line in out.splitlines() if line.split()[1] in "TtDdBb"}
-    assert symbols == FMI2_FUNCTIONS
+    assert symbols == FMI2_FUNCTIONS | (FMI2_ME_FUNCTIONS if md.modelExchange else set())
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)

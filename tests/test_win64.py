@@ -1,6 +1,6 @@
 """The win64 binaries that every FMU carries beside its linux64 one (cross-compiled with
 mingw-w64): a 64-bit DLL named after the modelIdentifier that exports exactly the FMI 2.0
-co-simulation functions and imports only from Windows' own DLLs, so that a Windows importer can
+co-simulation functions (and, for the FMUs with Model Exchange, the ME ones) and imports only from Windows' own DLLs, so that a Windows importer can
 load it. Read from the DLL's PE tables (tests/pe_image.py), checked against binutils' objdump
 when it is installed."""
 
@@ -19,7 +19,7 @@ import pytest
 from fmi_harness import FMU_NAMES, unzipped
 from pe_image import IMAGE_FILE_MACHINE_AMD64, read_pe
 
-# Model Exchange only: not part of a co-simulation FMU's interface (FMI 2.0 sections 3.2, 4.2)
+# Model Exchange only: not part of a co-simulation-only FMU's interface (FMI 2.0 sections 3.2, 4.2)
 _ME_ONLY = {"fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
             "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates",
             "fmi2GetDerivatives", "fmi2GetEventIndicators", "fmi2GetContinuousStates",
@@ -64,12 +64,14 @@ def test_fmu_carries_win64_dll_beside_linux64(fmu_dir, name):
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
-def test_dll_is_x64_and_exports_exactly_the_fmi2_cs_functions(dlls, name):
+def test_dll_is_x64_and_exports_exactly_the_fmi2_functions(dlls, name):
     image = read_pe(dlls[name])
     assert image.machine == IMAGE_FILE_MACHINE_AMD64 and image.is_dll
     assert image.dll_name == f"{name}.dll"
     expected = _cs_functions()
     assert len(expected) == 34
+    if unzipped(name)[1].modelExchange is not None:
+        expected |= _ME_ONLY
     assert set(image.exports) == expected, (
         f"missing {sorted(expected - set(image.exports))},"
         f" extra {sorted(set(image.exports) - expected)}")

@@ -148,3 +148,26 @@ def test_reference_in_model_exchange_has_time_events_at_the_ramp_corners(fmu_dir
     for corner in (0.25, 0.75):
         assert np.count_nonzero(np.abs(t - corner) < 1e-12) >= 2  # before and after the event
     assert r["angle_ref_der"][np.abs(t - 0.5) < 1e-12][0] == 1.0
+
+
+def test_mixed_loop_example_matches_the_co_simulation_loop(fmu_dir):
+    """docs/examples/mixed_loop.py (ME plant integrated by scipy against the CS controller and
+    reference) over case 1's first 0.5 s equals the all-co-simulation loop within the plant's
+    accuracy: the plant's own integrator keeps the angle within 1e-7 rad of the exact solution
+    (SPEC section 1, tests/test_plant.py) and the host's LSODA at rtol 1e-8 does better, so two
+    loops fed the same commands differ by at most 2e-7 rad; the commands themselves agree to
+    a part in 1e9 (the encoder quantizes the angle to 3e-4 rad, far above these differences)."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "docs" / "examples"))
+    import mixed_loop
+    from test_fmi3 import Loop
+
+    me = mixed_loop.run(fmu_dir, 0.5)
+    loop = Loop(fmu_dir, False)
+    cs = loop.run(0.5)
+    loop.free()
+    assert np.array_equal(cs[:, 0], me["time"])
+    assert np.abs(cs[:, 2] - me["angle"]).max() <= 2e-7
+    assert np.abs(cs[:, 1] - me["pump_speed_cmd"]).max() <= 1e-9 * np.abs(cs[:, 1]).max()
+    for i, p in ((4, "p1"), (5, "p2")):
+        assert np.abs(cs[:, i] - me[p]).max() <= 2 * (1e-7 * 1e6 + 1e-6 * np.abs(cs[:, i]).max())

@@ -52,7 +52,7 @@ endif()
 
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
 set(COMMON_SOURCES ${COMMON_DIR}/fmi2_core.c ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c)
-set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/checks.h)
+set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/vardef.h ${COMMON_DIR}/checks.h)
 set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 
 # add_fmu(<modelIdentifier> <model folder> <model sources...>)

@@ -1,66 +1,55 @@
 """Interface-only FMUs for tests that need no binaries: a zip holding just the
-modelDescription.xml written from an FMU's fmu/<name>/variables.def, so that scenario loading
-and validation are tested even before (or without) `make fmus`."""
+modelDescription.xml that md_gen (fmu/common/md_gen.c) writes from an FMU's variables.def, so
+that scenario loading and validation are tested even before (or without) `make fmus`.
+
+md_gen is compiled here with gcc from the model's sources (the same files CMake compiles it
+from: fmu/common/*.c and fmu/<part>/*.c), once per test session."""
 
 from __future__ import annotations
 
-import re
+import os
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 REPO = Path(__file__).resolve().parent.parent
-_VAR = re.compile(r'^\s*VAR\(\s*(\w+)\s*,\s*(\w+)\s*,\s*(\d+)\s*,\s*(\w+)\s*,\s*(\w+)\s*,\s*(\w+)\s*,'
-                  r'\s*([^,]+?)\s*,\s*"([^"]*)"\s*,\s*"([^"]*)"\s*\)', re.M)
+_DESCRIPTIONS: dict[str, bytes] = {}
 
 
-def read_variables(def_file: Path) -> list[dict[str, str]]:
-    keys = ("type", "name", "vr", "causality", "variability", "initial", "start", "unit",
-            "description")
-    return [dict(zip(keys, m.groups())) for m in _VAR.finditer(def_file.read_text())]
+def _fmi_headers() -> str:
+    import fmpy
+    return os.path.join(os.path.dirname(fmpy.__file__), "c-code")
 
 
-def model_description(identifier: str, variables: list[dict[str, str]]) -> str:
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<fmiModelDescription fmiVersion="2.0" modelName="{identifier}"'
-             f' guid="{{00000000-0000-0000-0000-{abs(hash(identifier)) % 10**12:012d}}}"'
-             ' variableNamingConvention="flat" numberOfEventIndicators="0">',
-             f'  <CoSimulation modelIdentifier="{identifier}"'
-             ' canHandleVariableCommunicationStepSize="true"/>',
-             ]
-    units = sorted({v["unit"] for v in variables if v["type"] == "Real" and v["unit"]})
-    if units:
-        lines.append('  <UnitDefinitions>' + "".join(f'<Unit name="{u}"/>' for u in units)
-                     + '</UnitDefinitions>')
-    lines += ['  <DefaultExperiment startTime="0" stepSize="0.001"/>', '  <ModelVariables>']
-    outputs = []
-    for i, v in enumerate(variables, start=1):
-        attrs = (f'name="{v["name"]}" valueReference="{v["vr"]}" causality="{v["causality"]}"'
-                 f' variability="{v["variability"]}"')
-        if v["initial"] != "none":
-            attrs += f' initial="{v["initial"]}"'
-        attrs += f' description={quoteattr(v["description"])}'
-        inner = ""
-        if v["type"] == "Real" and v["unit"]:
-            inner += f' unit="{v["unit"]}"'
-        if v["initial"] != "calculated":
-            start = v["start"]
-            if v["type"] == "Boolean":
-                start = "true" if float(start) else "false"
-            inner += f' start="{start}"'
-        lines.append(f'    <ScalarVariable {attrs}><{v["type"]}{inner}/></ScalarVariable>')
-        if v["causality"] == "output":
-            outputs.append(i)
-    lines.append('  </ModelVariables>')
-    lines.append('  <ModelStructure>')
-    if outputs:
-        lines.append('    <Outputs>' + "".join(f'<Unknown index="{i}"/>' for i in outputs)
-                     + '</Outputs>')
-        lines.append('    <InitialUnknowns>' + "".join(f'<Unknown index="{i}"/>' for i in outputs)
-                     + '</InitialUnknowns>')
-    lines.append('  </ModelStructure>')
-    lines.append('</fmiModelDescription>')
-    return "\n".join(lines) + "\n"
+def md_gen_output(part: str) -> bytes:
+    """modelDescription.xml of fmu/<part>, as md_gen writes it."""
+    if part not in _DESCRIPTIONS:
+        common, model = REPO / "fmu" / "common", REPO / "fmu" / part
+        sources = sorted(str(p) for p in common.glob("*.c") if p.name != "md_gen.c")
+        sources += sorted(str(p) for p in model.glob("*.c"))
+        with tempfile.TemporaryDirectory(prefix=f"md_gen_{part}_") as tmp:
+            exe, xml = Path(tmp) / "md_gen", Path(tmp) / "modelDescription.xml"
+            env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+            subprocess.run(["gcc", "-std=c11", "-O0", f"-I{common}", f"-I{model}",
+                            f"-I{_fmi_headers()}", str(common / "md_gen.c"), *sources, "-lm",
+                            "-o", str(exe)], check=True, env=env)
+            subprocess.run([str(exe), str(xml)], check=True, env=env)
+            _DESCRIPTIONS[part] = xml.read_bytes()
+    return _DESCRIPTIONS[part]
+
+
+def model_description(part: str, overrides: dict[str, str] | None = None) -> bytes:
+    """md_gen's modelDescription.xml of fmu/<part>; ``overrides`` = {"<variable>": {attribute:
+    value}} edits attributes of ScalarVariable elements."""
+    if not overrides:
+        return md_gen_output(part)
+    root = ET.fromstring(md_gen_output(part))
+    for var in root.iter("ScalarVariable"):
+        for attr, value in overrides.get(var.get("name"), {}).items():
+            var.set(attr, value)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
 def write_fake_fmus(directory: Path, overrides: dict[str, dict[str, str]] | None = None) -> Path:
@@ -68,9 +57,8 @@ def write_fake_fmus(directory: Path, overrides: dict[str, dict[str, str]] | None
     ``overrides`` = {"plant.angle_meas": {"variability": "discrete"}} edits variables."""
     directory.mkdir(parents=True, exist_ok=True)
     for part in ("plant", "controller", "reference"):
-        variables = read_variables(REPO / "fmu" / part / "variables.def")
-        for v in variables:
-            v.update((overrides or {}).get(f"{part}.{v['name']}", {}))
+        mine = {k.split(".", 1)[1]: v for k, v in (overrides or {}).items()
+                if k.split(".", 1)[0] == part}
         with zipfile.ZipFile(directory / f"vsphs_{part}.fmu", "w") as z:
-            z.writestr("modelDescription.xml", model_description(f"vsphs_{part}", variables))
+            z.writestr("modelDescription.xml", model_description(part, mine))
     return directory

@@ -10,11 +10,12 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from vsphs.master import LogBook, log_callbacks
+from vsphs.scenario import read_fmu_description
 
 REPO = Path(__file__).resolve().parent.parent
 BUILD = Path(os.environ.get("VSPHS_FMU_DIR") or REPO / "build")  # as tests/conftest.py
@@ -38,7 +39,7 @@ def unzipped(name: str):
     if name not in _UNZIPPED:
         path = fmu_path(name)
         _UNZIPPED[name] = (extract(str(path), tempfile.mkdtemp(prefix=name + "_")),
-                           read_model_description(str(path)))
+                           read_fmu_description(path))
     return _UNZIPPED[name]
 
 

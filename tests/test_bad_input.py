@@ -68,8 +68,10 @@ def initialize_with(name: str, var: str, value, type_: str = "Real") -> tuple[Ra
     inst = Raw(name)
     if type_ == "Real":
         assert inst.set_real(var, value) == OK, inst.last_error()
-    else:
-        assert inst.SetInteger(vr_array(inst.vr(var)), 1, (c_int * 1)(value)) == OK
+    else:  # an Integer outside its declared range is refused at once (fmi2SetInteger)
+        st = inst.SetInteger(vr_array(inst.vr(var)), 1, (c_int * 1)(value))
+        if st != OK:
+            return inst, st
     assert inst.SetupExperiment(0, 0.0, 0.0, 0, 0.0) == OK
     assert inst.EnterInitializationMode() == OK
     return inst, inst.ExitInitializationMode()
@@ -137,10 +139,11 @@ def test_absurd_parameters_are_refused_or_harmless(name):
     assert accepted  # the physical ones (zero friction, tiny leakage, ...) run
 
 
-@pytest.mark.parametrize("value", (1e300, -1e300, 1e30, 2e4))
+@pytest.mark.parametrize("value", (1e9, -1e9, 1e6, 2e4))
 def test_pump_command_beyond_w_max_is_clipped_with_a_warning(value):
     """SPEC section 1: w_p = sat(u, w_max). The first step of each stretch of clipping returns
-    fmi2Warning with a logged reason; the pump then runs at +-w_max."""
+    fmi2Warning with a logged reason; the pump then runs at +-w_max. (Beyond the input's
+    declared range, +-1e9 rad/s, the step is refused: test_input_beyond_its_declared_range.)"""
     inst = Raw("vsphs_plant").initialize()
     statuses = []
     for k in range(4):
@@ -181,20 +184,20 @@ def test_controller_refuses_inputs_beyond_its_bounds():
     drive(inst, 2)
     inst.set_real("angle_ref", 1e300)
     assert inst.DoStep(2e-3, 1e-3, 1) == ERROR
-    assert "|angles| <= 10000 rad" in inst.last_error()
+    assert "angle_ref = 1e+300: expected a value in [-10000, 10000]" in inst.last_error()
     assert_outputs_finite(inst)
     inst.free()
 
 
 @pytest.mark.parametrize("name, var, value, fragment", [
-    ("vsphs_plant", "load_mass", 1e30, "load_mass = 1e+30: expected >= 0 and <= 1e+06"),
+    ("vsphs_plant", "load_mass", 1e30, "load_mass = 1e+30: expected a value in [0, 1000000] (its declared min and max)"),
     ("vsphs_plant", "phi_min", -3.0, "chamber 1 volume at the lower end stop"),
     ("vsphs_plant", "phi_max", -2.0, "phi_max"),
-    ("vsphs_plant", "atol", 1e-300, "atol = 1e-300: expected >= 1e-14 and <= 1"),
-    ("vsphs_controller", "Ts", 1e-300, "Ts = 1e-300: expected a number in [1e-06, 1]"),
+    ("vsphs_plant", "atol", 1e-300, "atol = 1e-300: expected a value in [1e-14, 1]"),
+    ("vsphs_controller", "Ts", 1e-300, "Ts = 1e-300: expected a value in [1e-06, 1]"),
     ("vsphs_controller", "KP", 1e300, "KP = 1e+300"),
     ("vsphs_reference", "t_rise", 1e-300, "t_rise = 1e-300"),
-    ("vsphs_reference", "omega", 1e30, "omega = 1e+30: expected a number in [0, 1e+06]"),
+    ("vsphs_reference", "omega", 1e30, "omega = 1e+30: expected a value in [0, 1000000]"),
 ])
 def test_range_checks_name_the_parameter_and_its_range(name, var, value, fragment):
     inst, st = initialize_with(name, var, value)

@@ -630,22 +630,21 @@ def fmt(x: float) -> str:
 BAD_PARAMETERS = [
     # (parameters, fragments of the error message giving the valid range); the message must
     # also start with "<first parameter> = <its value, %.16g>:"
-    ({"Ts": 0.0}, ["expected a finite number > 0"]),
-    ({"Ts": -1e-3}, ["expected a finite number > 0"]),
-    ({"tau1": 5e-4}, ["expected a finite number >= Ts = 0.001"]),
-    ({"tau2": 9.99e-4}, ["expected a finite number >= Ts = 0.001"]),
-    ({"mode": 0}, ["expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"]),
-    ({"mode": 4}, ["expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"]),
+    ({"Ts": 0.0}, ["expected a value in [1e-06, 1] (its declared min and max)"]),
+    ({"Ts": -1e-3}, ["expected a value in [1e-06, 1]"]),
+    ({"tau1": 5e-4}, ["expected a number >= Ts = 0.001"]),
+    ({"tau2": 9.99e-4}, ["expected a number >= Ts = 0.001"]),
+    # mode and observer_substeps outside their items or range are refused by fmi2SetInteger
+    # already (tests/test_interface_table.py)
     ({"omega1": 2000.0}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",
                           "forward-Euler ESO stability at Ts = 0.001"]),
     ({"omega2": 2500.0}, ["expected omega2*Ts < 2, i.e. omega2 < 2000", "disturbance observer"]),
     ({"omega1": 4000.0, "observer_substeps": 2}, ["i.e. omega1 < 4000", "at Ts = 0.0005"]),
-    ({"observer_substeps": 0}, ["expected 1 to 1000"]),
-    ({"nom_J_A": 0.0}, ["expected a finite number > 0"]),
-    ({"nom_D_P": 0.0}, ["expected a finite number > 0"]),
-    ({"nom_V01": 0.0}, ["expected a finite number > 0"]),
-    ({"nom_V01": -1e-5}, ["expected a finite number > 0"]),
-    ({"u_max": 0.0}, ["expected a finite number > 0"]),
+    ({"nom_J_A": 0.0}, ["expected a value in [1e-09, 1000000]"]),
+    ({"nom_D_P": 0.0}, ["expected a value in [1e-15, 0.01]"]),
+    ({"nom_V01": 0.0}, ["expected a value in [1e-12, 1]"]),
+    ({"nom_V01": -1e-5}, ["expected a value in [1e-12, 1]"]),
+    ({"u_max": 0.0}, ["expected a value in [1e-06, 1000000000]"]),
 ]
 
 
@@ -698,7 +697,7 @@ def test_nan_parameter_is_refused_at_set(name):
     inst = Instance("vsphs_controller")
     with pytest.raises(FMICallException):
         inst.set(**{name: math.nan})
-    assert f"{name} = nan is not a valid value; expected a finite number" in inst.last_error()
+    assert f"fmi2SetReal: {name} = nan: expected a finite number" in inst.last_error()
     recovers(inst)
 
 

@@ -178,8 +178,9 @@ def test_check_valve_limits_suction():
     ({"rtol": -1e-6}, "rtol = -"),
     ({"atol": 0.0}, "atol = 0"),
     ({"w_max": 0.0}, "w_max = 0"),
-    ({"encoder_ppr": -1}, "encoder_ppr = -1"),
 ])
+# (encoder_ppr = -1, outside its declared range, is refused by fmi2SetInteger already:
+# tests/test_interface_table.py)
 def test_non_physical_parameters_are_refused_by_name(params, expected):
     inst = Instance("vsphs_plant")
     inst.slave.setupExperiment(startTime=0.0)

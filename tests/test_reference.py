@@ -266,19 +266,18 @@ def test_corners_of_ramp_sine_and_chirp_return_the_value_right_of_the_corner():
 
 
 @pytest.mark.parametrize("params, fragment", [
-    ({"shape": 9}, "shape = 9: expected 1 (paper), 2 (smooth step), 3 (ramp), 4 (sine) or "
-                   "5 (chirp)"),
-    ({"shape": 0}, "shape = 0: expected 1 (paper)"),
-    ({"shape": 1, "t_rise": 0.0}, "t_rise = 0: expected > 0 for shape 1"),
-    ({"shape": 1, "t_rise": -1.0}, "t_rise = -1: expected > 0 for shape 1"),
-    ({"shape": 2, "duration": 0.0}, "duration = 0: expected > 0 for shape 2"),
-    ({"shape": 3, "duration": -1.0}, "duration = -1: expected > 0 for shape 3"),
-    ({"shape": 5, "duration": 0.0}, "duration = 0: expected > 0 for shape 5"),
-    ({"shape": 4, "omega": -1.0}, "omega = -1: expected >= 0"),
+    # a shape that is not an item of TrajectoryShape is refused by fmi2SetInteger already
+    # (tests/test_interface_table.py)
+    ({"shape": 1, "t_rise": 0.0}, "t_rise = 0: expected a value in [1e-06, 1000000000]"),
+    ({"shape": 1, "t_rise": -1.0}, "t_rise = -1: expected a value in [1e-06, 1000000000]"),
+    ({"shape": 2, "duration": 0.0}, "duration = 0: expected a value in [1e-06, 1000000000]"),
+    ({"shape": 3, "duration": -1.0}, "duration = -1: expected a value in [1e-06, 1000000000]"),
+    ({"shape": 5, "duration": 0.0}, "duration = 0: expected a value in [1e-06"),
+    ({"shape": 4, "omega": -1.0}, "omega = -1: expected a value in [0, 1000000]"),
 ])
 def test_bad_parameter_is_refused_at_exit_initialization(params, fragment):
-    """An unknown shape, t_rise <= 0 for the paper's shape, duration <= 0 for the shapes that
-    use it (smooth step, ramp, chirp), or a negative frequency make exitInitializationMode
+    """t_rise or duration below their declared min (1e-6 s), or a negative frequency make
+    exitInitializationMode
     return fmi2Error with a message naming the parameter, its value and the valid range; the
     instance then still resets, initializes with good values, steps and frees."""
     inst = Instance("vsphs_reference")

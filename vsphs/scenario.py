@@ -61,6 +61,7 @@ The controller (``controller`` argument of :func:`load_scenario`) sets the Integ
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import tomllib
@@ -92,11 +93,54 @@ __all__ = [
 Value = bool | int | float
 
 #: short name -> (mode, long name); SPEC section 2.4
-CONTROLLERS: dict[str, tuple[int, str]] = {
-    "deso": (1, "DESO-OFRBC"),
-    "seso": (2, "SESO-OFRBC"),
-    "pid": (3, "VF-PID"),
-}
+# The command line's short names for the items of the controller FMU's enumeration type
+# ControllerMode (fmu/controller/variables.def); their values and long names are read from the
+# FMU's modelDescription.xml (TypeDefinitions), so that they cannot drift from the FMU.
+_CONTROLLER_SHORT_NAMES: dict[str, str] = {"deso": "DESO-OFRBC", "seso": "SESO-OFRBC",
+                                           "pid": "VF-PID"}
+_CONTROLLER_ENUMERATION = "ControllerMode"
+
+
+def read_fmu_description(path: str | os.PathLike[str]) -> ModelDescription:
+    """fmpy's model description of an FMU, with Enumeration variables typed "Integer": FMI 2.0
+    reads and writes them with fmi2Get/SetInteger (their items stay in ``declaredType``)."""
+    model = read_model_description(str(path))
+    for var in model.modelVariables:
+        if var.type == "Enumeration":
+            var.type = "Integer"
+    return model
+
+
+@functools.lru_cache(maxsize=8)
+def _controller_items(fmu: Path) -> dict[str, int]:
+    if not fmu.is_file():
+        raise FileNotFoundError(f"{fmu} not found: the controller names come from its"
+                                f" {_CONTROLLER_ENUMERATION} enumeration; build it with `make fmus`")
+    for t in read_model_description(str(fmu)).typeDefinitions:
+        if t.name == _CONTROLLER_ENUMERATION and t.type == "Enumeration":
+            return {item.name: int(item.value) for item in t.items}
+    raise ValueError(f"{fmu}: no enumeration type {_CONTROLLER_ENUMERATION} in modelDescription.xml")
+
+
+class _ControllerTable(Mapping[str, tuple[int, str]]):
+    """short name -> (mode, long name), the mode and long name from the controller FMU."""
+
+    def __getitem__(self, short: str) -> tuple[int, str]:
+        long_name = _CONTROLLER_SHORT_NAMES[short]
+        items = _controller_items(default_fmu_dir() / "vsphs_controller.fmu")
+        if long_name not in items:
+            raise KeyError(f"controller {short!r}: no item {long_name!r} in the controller FMU's"
+                           f" {_CONTROLLER_ENUMERATION} (items: {', '.join(items)})")
+        return items[long_name], long_name
+
+    def __iter__(self):
+        return iter(_CONTROLLER_SHORT_NAMES)
+
+    def __len__(self) -> int:
+        return len(_CONTROLLER_SHORT_NAMES)
+
+
+CONTROLLERS: Mapping[str, tuple[int, str]] = _ControllerTable()
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 _SUPPORTED_TYPES = ("Real", "Integer", "Boolean")
@@ -111,7 +155,7 @@ def controller_mode(choice: str | int) -> int:
     if isinstance(choice, bool):
         raise ValueError(f"controller must be one of deso, seso, pid or 1, 2, 3, not {choice!r}")
     if isinstance(choice, int):
-        if choice in (1, 2, 3):
+        if choice in (mode for mode, _ in CONTROLLERS.values()):
             return choice
     else:
         key = str(choice).strip().lower()
@@ -450,7 +494,7 @@ def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, Fmu
                          f" --fmu-dir, $VSPHS_FMU_DIR or <repo>/build; build with `make fmus`)")
         if fmu_path not in models:
             try:
-                models[fmu_path] = read_model_description(fmu_path)
+                models[fmu_path] = read_fmu_description(fmu_path)
             except Exception as exc:  # fmpy raises assorted errors for a broken archive
                 raise r.fail(f"{where}.fmu", f"cannot read modelDescription.xml of {fmu_path}:"
                              f" {exc}") from None

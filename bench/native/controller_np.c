@@ -40,7 +40,7 @@ static void set_outputs(NpController *c) {
 
 int np_controller_init(void *ptr, double t0, char *msg, size_t len) {
     NpController *c = ptr;
-    if (controller_check_params(&c->v, msg, len)) return 1;
+    if (vars_check_range(&c->v, VARS_PARAMETERS, msg, len) || controller_check_params(&c->v, msg, len)) return 1;
     controller_reset(&c->s);
     c->t0 = t0;
     set_outputs(c);

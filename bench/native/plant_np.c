@@ -35,7 +35,7 @@ static void set_outputs(NpPlant *p) {
 
 int np_plant_init(void *ptr, char *msg, size_t len) {
     NpPlant *p = ptr;
-    if (plant_check_params(&p->v, msg, len)) return 1;
+    if (vars_check_range(&p->v, VARS_PARAMETERS, msg, len) || plant_check_params(&p->v, msg, len)) return 1;
     plant_initial_state(&p->v, p->x);
     memset(&p->integ, 0, sizeof p->integ);
     set_outputs(p);

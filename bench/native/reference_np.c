@@ -35,7 +35,7 @@ static void set_outputs(NpReference *r, double t) {
 
 int np_reference_init(void *ptr, double t0, char *msg, size_t len) {
     NpReference *r = ptr;
-    if (trajectory_check_params(&r->v, msg, len)) return 1;
+    if (vars_check_range(&r->v, VARS_PARAMETERS, msg, len)) return 1;
     set_outputs(r, t0);
     return 0;
 }

@@ -304,10 +304,21 @@ static int outputs_finite(ModelInstance *m, const Vars *before, const char *fn) 
     return 0;
 }
 
+/* The parameters against their declared ranges (vartable.h), then the model's rules between
+ * them. */
+static fmi2Status check_parameters(ModelInstance *m) {
+    char msg[640];
+    if (vars_check_range(&m->v, VARS_PARAMETERS, msg, sizeof msg)) {
+        core_log(m, LOG_ERROR, "%s", msg);
+        return fmi2Error;
+    }
+    return model_check(m);
+}
+
 /* Parameters checked, then the model initialized (outputs up to date). */
 static fmi2Status initialize_now(ModelInstance *m) {
     Vars before = m->v;
-    fmi2Status st = model_check(m);
+    fmi2Status st = check_parameters(m);
     if (st <= fmi2Warning) st = model_initialize(m);
     if (!outputs_finite(m, &before, "Initialization") && st <= fmi2Warning) st = fmi2Error;
     if (st <= fmi2Warning) m->outputs_stale = 0;
@@ -340,14 +351,16 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 static const VarInfo *lookup(ModelInstance *m, const char *fn, fmi2ValueReference vr,
                              VarType type) {
-    static const char *const type_names[] = {"Real", "Integer", "Boolean"};
+    /* FMI 2.0 reads and writes an Enumeration as an Integer (md_gen.c writes it as one) */
+    static const char *const type_names[] = {"Real", "Integer", "Boolean", "Integer"};
     int i = var_index(vr);
     if (i < 0) {
         core_log(m, LOG_ERROR, "%s: unknown value reference %u.", fn, vr);
         return NULL;
     }
     const VarInfo *x = &VAR_TABLE[i];
-    if (x->type != type) {
+    /* FMI 2.0: Enumeration variables are read and written with fmi2Get/SetInteger */
+    if (x->type != type && !(type == VT_Integer && x->type == VT_Enumeration)) {
         core_log(m, LOG_ERROR, "%s: variable %s (vr %u) is of type %s, not %s.", fn, x->name,
                  vr, type_names[x->type], type_names[type]);
         return NULL;
@@ -396,7 +409,7 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
 
 /* The values of a set call are all checked before any is written; a tunable parameter changed
  * during the simulation is checked with the model's rules, and rolled back if refused. */
-#define DEFINE_SET(TYPE, CTYPE, VALID, SHOW)                                               \
+#define DEFINE_SET(TYPE, CTYPE, VALID)                                                     \
     fmi2Status fmi2Set##TYPE(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,   \
                              const CTYPE value[]) {                                        \
         CHECK_STATE(fmi2Set##TYPE, ALLOW_Set);                                             \
@@ -405,9 +418,9 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
         for (size_t i = 0; i < nvr; i++) {                                                 \
             const VarInfo *x = lookup(m, "fmi2Set" #TYPE, vr[i], VT_##TYPE);               \
             if (!x || !settable(m, "fmi2Set" #TYPE, x)) return fail(m);                    \
+            char why[640];                                                                 \
             if (!(VALID)) {                                                                \
-                core_log(m, LOG_ERROR, "fmi2Set" #TYPE ": %s = " SHOW " is not a valid "   \
-                         "value; expected a finite number.", x->name, value[i]);           \
+                core_log(m, LOG_ERROR, "fmi2Set" #TYPE ": %s.", why);                      \
                 return fail(m);                                                            \
             }                                                                              \
             params |= x->causality == CA_parameter;                                        \
@@ -415,12 +428,11 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
         Vars before = m->v;                                                                \
         for (size_t i = 0; i < nvr; i++) {                                                 \
             const VarInfo *x = &VAR_TABLE[var_index(vr[i])];                               \
-            *(VSPHS_CTYPE_##TYPE *)((char *)&m->v + x->offset) =                           \
-                (VSPHS_CTYPE_##TYPE)value[i];                                              \
+            *(VSPHS_CTYPE_##TYPE *)((char *)&m->v + x->offset) = STORE(value[i]);          \
         }                                                                                  \
         m->outputs_stale = 1;                                                              \
         if (params && m->state == ST_StepComplete) {                                       \
-            if (model_check(m) > fmi2Warning) {                                            \
+            if (check_parameters(m) > fmi2Warning) {                                            \
                 m->v = before;                                                             \
                 return fail(m);                                                            \
             }                                                                              \
@@ -429,9 +441,20 @@ static int settable(ModelInstance *m, const char *fn, const VarInfo *x) {
         return fmi2OK;                                                                     \
     }
 
-DEFINE_SET(Real, fmi2Real, isfinite(value[i]), "%.16g")
-DEFINE_SET(Integer, fmi2Integer, 1, "%d")
-DEFINE_SET(Boolean, fmi2Boolean, 1, "%d")
+/* Reals must be finite (their range is checked with the parameters, see vartable.h);
+ * Integers and Enumerations must lie in their declared range or items; Booleans are stored
+ * as fmi2True or fmi2False whatever nonzero value came. */
+#define VALID_REAL !var_check_finite(x, value[i], why, sizeof why)
+#define VALID_INTEGER !var_check_value(x, (double)value[i], why, sizeof why)
+#define STORE_AS_IS(x) (x)
+#define STORE_BOOLEAN(x) ((x) != fmi2False ? fmi2True : fmi2False)
+#define STORE STORE_AS_IS
+DEFINE_SET(Real, fmi2Real, VALID_REAL)
+DEFINE_SET(Integer, fmi2Integer, VALID_INTEGER)
+#undef STORE
+#define STORE STORE_BOOLEAN
+DEFINE_SET(Boolean, fmi2Boolean, 1)
+#undef STORE
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
@@ -470,6 +493,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (!(t + h > t))
         return refuse(m, "fmi2DoStep: communicationStepSize = %.16g is below the resolution of "
                       "the time %.16g; expected a step that advances the time.", h, t);
+    char why[640];
+    if (vars_check_range(&m->v, VARS_INPUTS, why, sizeof why))
+        return refuse(m, "fmi2DoStep at t = %.16g: input %s.", t, why);
     m->time = t;
     Vars before = m->v;
     fmi2Status st = model_do_step(m, h);

@@ -21,8 +21,20 @@ void core_guid(char out[39]) {
     b = fnv1a(b, MODEL_IDENTIFIER);
     for (int i = 0; i < N_VARS; i++) {
         const VarInfo *x = &VAR_TABLE[i];
-        snprintf(line, sizeof line, "|%s;%u;%d;%d;%d;%d;%.17g;%s", x->name, x->vr, (int)x->type,
-                 (int)x->causality, (int)x->variability, (int)x->initial, x->start, x->unit);
+        snprintf(line, sizeof line, "|%s;%u;%d;%d;%d;%d;%.17g;%.17g;%.17g;%.17g;%s;%d", x->name,
+                 x->vr, (int)x->type, (int)x->causality, (int)x->variability, (int)x->initial,
+                 x->start, x->min, x->max, x->nominal, x->unit, x->enum_type);
+        a = fnv1a(a, line);
+        b = fnv1a(b, line);
+    }
+    for (int i = 0; i < N_ENUM_TYPES; i++) {
+        snprintf(line, sizeof line, "|T%s", ENUM_TYPES[i].name);
+        a = fnv1a(a, line);
+        b = fnv1a(b, line);
+    }
+    for (int i = 0; i < N_ENUM_ITEMS; i++) {
+        snprintf(line, sizeof line, "|I%d;%d;%s", ENUM_ITEMS[i].enum_type, ENUM_ITEMS[i].value,
+                 ENUM_ITEMS[i].name);
         a = fnv1a(a, line);
         b = fnv1a(b, line);
     }

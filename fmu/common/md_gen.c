@@ -5,7 +5,10 @@
  *
  * Fails when a variable uses a unit missing from units.def or breaks an FMI 2.0 rule on the
  * combination of causality, variability and initial. */
+#include <limits.h>
+#include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "core.h"
@@ -26,7 +29,7 @@ static const char *const BASE_UNITS[8] = {"kg", "m", "s", "A", "K", "mol", "cd",
 static const char *const CAUSALITY[] = {"parameter", "input", "output"};
 static const char *const VARIABILITY[] = {"fixed", "tunable", "discrete", "continuous"};
 static const char *const INITIAL[] = {"exact", "calculated", ""};
-static const char *const TYPE[] = {"Real", "Integer", "Boolean"};
+static const char *const TYPE[] = {"Real", "Integer", "Boolean", "Enumeration"};
 
 static void xml_text(FILE *f, const char *s) {
     for (; *s; s++) {
@@ -64,6 +67,26 @@ static int check_table(void) {
             why = "inputs and outputs are discrete or continuous";
         else if (x->type != VT_Real && x->variability == VA_continuous)
             why = "only Real variables may be continuous";
+        else if ((x->type == VT_Real || x->type == VT_Integer) && x->causality != CA_output &&
+                 !(isfinite(x->min) && isfinite(x->max)))
+            why = "every Real or Integer parameter and input declares a finite min and max";
+        else if (!(x->min <= x->max))
+            why = "min > max";
+        else if (x->initial != IN_calculated && (x->start < x->min || x->start > x->max))
+            why = "its start value lies outside [min, max]";
+        else if (x->type == VT_Integer && ((isfinite(x->min) && (x->min != floor(x->min) || x->min < INT_MIN)) ||
+                                           (isfinite(x->max) && (x->max != floor(x->max) || x->max > INT_MAX))))
+            why = "an Integer's min and max are 32-bit integers";
+        else if (x->type != VT_Real && x->nominal != NO_NOMINAL)
+            why = "only Real variables take a nominal value";
+        else if (x->type == VT_Real && x->nominal < 0.0)
+            why = "a nominal value is > 0";
+        else if (x->type == VT_Boolean && (isfinite(x->min) || isfinite(x->max)))
+            why = "a Boolean takes no min or max";
+        else if ((x->type == VT_Enumeration) != (x->enum_type != ET_NoEnum))
+            why = "an Enumeration variable (EVAR) names its enumeration type, nothing else does";
+        else if (x->type == VT_Enumeration && !enum_item(x->enum_type, (int)x->start))
+            why = "its start value is not an item of its enumeration type";
         for (int j = 0; j < i && !why; j++) {
             if (VAR_TABLE[j].vr == x->vr) why = "its value reference is used twice";
             if (!strcmp(VAR_TABLE[j].name, x->name)) why = "its name is used twice";
@@ -73,8 +96,68 @@ static int check_table(void) {
             bad = 1;
         }
     }
+    for (int t = 0; t < N_ENUM_TYPES; t++) {
+        int n = 0;
+        for (int i = 0; i < N_ENUM_ITEMS; i++) {
+            const EnumItemInfo *e = &ENUM_ITEMS[i];
+            if (e->enum_type != t) continue;
+            n++;
+            for (int j = 0; j < i; j++)
+                if (ENUM_ITEMS[j].enum_type == t &&
+                    (ENUM_ITEMS[j].value == e->value || !strcmp(ENUM_ITEMS[j].name, e->name))) {
+                    fprintf(stderr, "md_gen: %s: enumeration %s: item %s (%d) repeats a value or "
+                            "a name\n", MODEL_IDENTIFIER, ENUM_TYPES[t].name, e->name, e->value);
+                    bad = 1;
+                }
+        }
+        if (n == 0) {
+            fprintf(stderr, "md_gen: %s: enumeration %s has no items\n", MODEL_IDENTIFIER,
+                    ENUM_TYPES[t].name);
+            bad = 1;
+        }
+    }
     return bad;
 }
+
+/* A number as FMI writes it: shortest form that reads back to the same double. */
+static void write_number(FILE *f, const char *attr, double x) {
+    char buf[40];
+    for (int prec = 1; prec <= 17; prec++) {
+        snprintf(buf, sizeof buf, "%.*g", prec, x);
+        if (strtod(buf, NULL) == x) break;
+    }
+    fprintf(f, " %s=\"%s\"", attr, buf);
+}
+
+static void write_type_definitions(FILE *f) {
+    if (N_ENUM_TYPES == 0) return;
+    fputs("  <TypeDefinitions>\n", f);
+    for (int t = 0; t < N_ENUM_TYPES; t++) {
+        fprintf(f, "    <SimpleType name=\"%s\" description=\"", ENUM_TYPES[t].name);
+        xml_text(f, ENUM_TYPES[t].description);
+        fputs("\">\n      <Enumeration>\n", f);
+        for (int i = 0; i < N_ENUM_ITEMS; i++) {
+            const EnumItemInfo *e = &ENUM_ITEMS[i];
+            if (e->enum_type != t) continue;
+            fputs("        <Item name=\"", f);
+            xml_text(f, e->name);
+            fprintf(f, "\" value=\"%d\" description=\"", e->value);
+            xml_text(f, e->description);
+            fputs("\"/>\n", f);
+        }
+        fputs("      </Enumeration>\n    </SimpleType>\n", f);
+    }
+    fputs("  </TypeDefinitions>\n", f);
+}
+
+/* FMI 2.0 importers that know only Real, Integer, Boolean and String variables cannot set an
+ * Enumeration variable: libcosim (libcosimpy 0.0.6) answers "No such variable" to an
+ * Integer initial value of one, and neither OSP-IS nor its SSP parser has an Enumeration
+ * value.  So in FMI 2.0 an enumerated variable is written as an Integer with min and max from
+ * its items (fmi2SetInteger is how FMI 2.0 sets an Enumeration anyway), and its enumeration
+ * type goes to TypeDefinitions, where importers read the item names; its description names the
+ * type.  Set to 1 to write <Enumeration declaredType=...> variables instead. */
+static const int FMI2_ENUMERATION_VARIABLES = 0;
 
 static void write_variable(FILE *f, const VarInfo *x) {
     fprintf(f, "    <ScalarVariable name=\"%s\" valueReference=\"%u\" causality=\"%s\" "
@@ -83,12 +166,29 @@ static void write_variable(FILE *f, const VarInfo *x) {
     if (x->initial != IN_none) fprintf(f, " initial=\"%s\"", INITIAL[x->initial]);
     fputs(" description=\"", f);
     xml_text(f, x->description);
+    const int as_enum = x->type == VT_Enumeration && FMI2_ENUMERATION_VARIABLES;
+    if (x->type == VT_Enumeration && !as_enum) {
+        int lo, hi;
+        enum_range(x->enum_type, &lo, &hi);
+        fprintf(f, " (enumeration type %s)\">\n      <Integer start=\"%d\" min=\"%d\" max=\"%d\"/>\n"
+                "    </ScalarVariable>\n", ENUM_TYPES[x->enum_type].name, (int)x->start, lo, hi);
+        return;
+    }
     fprintf(f, "\">\n      <%s", TYPE[x->type]);
+    if (as_enum) fprintf(f, " declaredType=\"%s\"", ENUM_TYPES[x->enum_type].name);
     if (x->initial != IN_calculated) {
         if (x->type == VT_Real) fprintf(f, " start=\"%.17g\"", x->start);
-        else if (x->type == VT_Integer) fprintf(f, " start=\"%d\"", (int)x->start);
-        else fprintf(f, " start=\"%s\"", x->start != 0.0 ? "true" : "false");
+        else if (x->type == VT_Boolean) fprintf(f, " start=\"%s\"", x->start != 0.0 ? "true" : "false");
+        else fprintf(f, " start=\"%d\"", (int)x->start);
     }
+    if (x->type == VT_Real) {
+        if (isfinite(x->min)) write_number(f, "min", x->min);
+        if (isfinite(x->max)) write_number(f, "max", x->max);
+    } else if (x->type == VT_Integer) {
+        if (isfinite(x->min)) fprintf(f, " min=\"%d\"", (int)x->min);
+        if (isfinite(x->max)) fprintf(f, " max=\"%d\"", (int)x->max);
+    }
+    if (x->type == VT_Real && x->nominal > 0.0) write_number(f, "nominal", x->nominal);
     if (x->unit[0]) {
         fputs(" unit=\"", f);
         xml_text(f, x->unit);
@@ -111,13 +211,16 @@ static void write_model_description(FILE *f, int nsources, char **sources) {
             "canRunAsynchronuously=\"false\"\n"
             "    canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\"\n"
             "    canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" "
-            "providesDirectionalDerivative=\"false\">\n"
-            "    <SourceFiles>\n", MODEL_IDENTIFIER);
-    for (int i = 0; i < nsources; i++) {
-        const char *base = strrchr(sources[i], '/');
-        fprintf(f, "      <File name=\"%s\"/>\n", base ? base + 1 : sources[i]);
+            "providesDirectionalDerivative=\"false\">\n", MODEL_IDENTIFIER);
+    if (nsources > 0) { /* the schema wants at least one File in a SourceFiles element */
+        fputs("    <SourceFiles>\n", f);
+        for (int i = 0; i < nsources; i++) {
+            const char *base = strrchr(sources[i], '/');
+            fprintf(f, "      <File name=\"%s\"/>\n", base ? base + 1 : sources[i]);
+        }
+        fputs("    </SourceFiles>\n", f);
     }
-    fputs("    </SourceFiles>\n  </CoSimulation>\n  <UnitDefinitions>\n", f);
+    fputs("  </CoSimulation>\n  <UnitDefinitions>\n", f);
     for (size_t u = 0; u < N_UNITS; u++) {
         if (!unit_used(UNITS[u].name)) continue;
         fputs("    <Unit name=\"", f);
@@ -127,7 +230,9 @@ static void write_model_description(FILE *f, int nsources, char **sources) {
             if (UNITS[u].exp[k]) fprintf(f, " %s=\"%d\"", BASE_UNITS[k], UNITS[u].exp[k]);
         fputs("/></Unit>\n", f);
     }
-    fputs("  </UnitDefinitions>\n  <LogCategories>\n", f);
+    fputs("  </UnitDefinitions>\n", f);
+    write_type_definitions(f);
+    fputs("  <LogCategories>\n", f);
     for (int k = 0; k < N_LOG_CATEGORIES; k++)
         fprintf(f, "    <Category name=\"%s\" description=\"%s\"/>\n", LOG_CATEGORY_NAMES[k],
                 LOG_CATEGORY_DESCRIPTIONS[k]);

@@ -9,26 +9,13 @@ void controller_reset(ControllerState *s) {
     *s = (ControllerState){0};
 }
 
-/* ---- parameter checks ---- */
-
-static int check_positive(const char *name, double x, char *msg, size_t len) {
-    return isfinite(x) && x > 0.0
-               ? 0
-               : check_report(msg, len, "%s = %.16g: expected a finite number > 0", name, x);
-}
-
-static int check_nonnegative(const char *name, double x, char *msg, size_t len) {
-    return isfinite(x) && x >= 0.0
-               ? 0
-               : check_report(msg, len, "%s = %.16g: expected a finite number >= 0", name, x);
-}
+/* ---- rules between parameters (each one's range: variables.def) ---- */
 
 /* A forward-Euler filter needs tau >= Ts (SPEC 2.4). */
 static int check_filter(const char *name, double tau, double Ts, char *msg, size_t len) {
-    return isfinite(tau) && tau >= Ts
-               ? 0
-               : check_report(msg, len, "%s = %.16g: expected a finite number >= Ts = %.16g", name,
-                        tau, Ts);
+    return tau >= Ts ? 0
+                     : check_report(msg, len, "%s = %.16g: expected a number >= Ts = %.16g", name,
+                                    tau, Ts);
 }
 
 /* Forward-Euler stability of an observer whose error polynomial is (s + w)^n. */
@@ -42,77 +29,13 @@ static int check_euler(const char *name, double w, double Ts, double w_Ts_max, c
                         name, w, name, w_Ts_max, name, w_Ts_max / Ts, what, Ts);
 }
 
-/* Generous bounds (orders of magnitude around any hydraulic drive) that keep every product in
- * the law and the observers finite, so that an absurd value is refused by name up front. */
-static int check_range(const char *name, double x, double lo, double hi, char *msg, size_t len) {
-    return x >= lo && x <= hi
-               ? 0
-               : check_report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
-}
-
-static int check_bounds(const Vars *v, char *msg, size_t len) {
-    return check_range("Ts", v->Ts, 1e-6, 1.0, msg, len)
-           || check_range("tau1", v->tau1, 0.0, 1e3, msg, len)
-           || check_range("tau2", v->tau2, 0.0, 1e3, msg, len)
-           || check_range("u_max", v->u_max, 0.0, 1e9, msg, len)
-           || check_range("k1", v->k1, -1e6, 1e6, msg, len)
-           || check_range("k2", v->k2, -1e6, 1e6, msg, len)
-           || check_range("k3", v->k3, -1e6, 1e6, msg, len)
-           || check_range("KP", v->KP, -1e12, 1e12, msg, len)
-           || check_range("KI", v->KI, -1e12, 1e12, msg, len)
-           || check_range("KD", v->KD, -1e12, 1e12, msg, len)
-           || check_range("KV", v->KV, -1e12, 1e12, msg, len)
-           || check_range("v_s", v->v_s, 1e-9, 1e3, msg, len)
-           || check_range("nom_J_A", v->nom_J_A, 1e-9, 1e6, msg, len)
-           || check_range("nom_D_A", v->nom_D_A, 1e-12, 1e-1, msg, len)
-           || check_range("nom_B", v->nom_B, 0.0, 1e7, msg, len)
-           || check_range("nom_A_f", v->nom_A_f, 0.0, 1e7, msg, len)
-           || check_range("nom_beta_e", v->nom_beta_e, 1e5, 1e11, msg, len)
-           || check_range("nom_C_t", v->nom_C_t, 0.0, 1e-6, msg, len)
-           || check_range("nom_V01", v->nom_V01, 1e-12, 1.0, msg, len)
-           || check_range("nom_V02", v->nom_V02, 1e-12, 1.0, msg, len)
-           || check_range("nom_D_P", v->nom_D_P, 1e-15, 1e-2, msg, len);
-}
-
-static int check_sampling(const Vars *v, char *msg, size_t len) {
-    if (v->mode < 1 || v->mode > 3)
-        return check_report(msg, len, "mode = %d: expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)",
-                      v->mode);
-    if (v->observer_substeps < 1 || v->observer_substeps > 1000)
-        return check_report(msg, len, "observer_substeps = %d: expected 1 to 1000", v->observer_substeps);
-    return check_positive("Ts", v->Ts, msg, len) || check_filter("tau1", v->tau1, v->Ts, msg, len)
-           || check_filter("tau2", v->tau2, v->Ts, msg, len)
-           || check_positive("u_max", v->u_max, msg, len);
-}
-
-static int check_gains(const Vars *v, char *msg, size_t len) {
-    return check_finite("k1", v->k1, msg, len) || check_finite("k2", v->k2, msg, len)
-           || check_finite("k3", v->k3, msg, len) || check_finite("KP", v->KP, msg, len)
-           || check_finite("KI", v->KI, msg, len) || check_finite("KD", v->KD, msg, len)
-           || check_finite("KV", v->KV, msg, len)
-           || check_positive("omega1", v->omega1, msg, len)
-           || check_positive("omega2", v->omega2, msg, len)
-           || check_euler("omega1", v->omega1, v->Ts / v->observer_substeps, ESO_EULER_W_TS_MAX, "ESO", msg, len)
-           || check_euler("omega2", v->omega2, v->Ts / v->observer_substeps, DOB_EULER_W_TS_MAX,
-                          "disturbance observer", msg, len);
-}
-
-static int check_nominal(const Vars *v, char *msg, size_t len) {
-    return check_positive("nom_J_A", v->nom_J_A, msg, len)
-           || check_positive("nom_D_A", v->nom_D_A, msg, len)
-           || check_nonnegative("nom_B", v->nom_B, msg, len)
-           || check_nonnegative("nom_A_f", v->nom_A_f, msg, len)
-           || check_positive("nom_beta_e", v->nom_beta_e, msg, len)
-           || check_nonnegative("nom_C_t", v->nom_C_t, msg, len)
-           || check_positive("nom_V01", v->nom_V01, msg, len)
-           || check_positive("nom_V02", v->nom_V02, msg, len)
-           || check_positive("nom_D_P", v->nom_D_P, msg, len)
-           || check_positive("v_s", v->v_s, msg, len);
-}
-
 int controller_check_params(const Vars *v, char *msg, size_t len) {
-    return check_sampling(v, msg, len) || check_gains(v, msg, len) || check_nominal(v, msg, len)
-           || check_bounds(v, msg, len);
+    const double dt = v->Ts / v->observer_substeps;
+    return check_filter("tau1", v->tau1, v->Ts, msg, len)
+           || check_filter("tau2", v->tau2, v->Ts, msg, len)
+           || check_euler("omega1", v->omega1, dt, ESO_EULER_W_TS_MAX, "ESO", msg, len)
+           || check_euler("omega2", v->omega2, dt, DOB_EULER_W_TS_MAX, "disturbance observer",
+                          msg, len);
 }
 
 /* ---- one sample ---- */

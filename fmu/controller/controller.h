@@ -49,7 +49,9 @@ typedef struct ControllerState {
 /* Every state 0 (SPEC 2: "Initial controller state"); the next sample is the first. */
 void controller_reset(ControllerState *s);
 
-/* 0 if the parameters of v are usable, else 1 with msg = "<name> = <value>: expected <range>". */
+/* The rules between parameters (each one's range: variables.def, vars_check_range): tau1,
+ * tau2 >= Ts and forward-Euler stability of the observers at Ts/observer_substeps.  0 if they
+ * hold, else 1 with msg = "<name> = <value>: expected <what>". */
 int controller_check_params(const Vars *v, char *msg, size_t len);
 
 /* One sample at measured angle y [rad], reference x1d [rad] and dx1d [rad/s].  On CONTROLLER_OK

@@ -216,58 +216,6 @@ static int fail(char *msg, size_t len, const char *name, double value, const cha
     return 1;
 }
 
-static int check_finite(const Vars *v, char *msg, size_t len) {
-    for (int i = 0; i < N_VARS; i++) {
-        const VarInfo *vi = &VAR_TABLE[i];
-        if (vi->causality != CA_parameter || vi->type != VT_Real) continue;
-        double value = *(const double *)((const char *)v + vi->offset);
-        if (!isfinite(value)) return fail(msg, len, vi->name, value, "a finite number");
-    }
-    return 0;
-}
-
-/* Every Real parameter's accepted range.  The bounds are generous (orders of magnitude around
- * any hydraulic drive); they exist so that no product in the right-hand side can overflow and
- * an absurd value is refused by name before the first step. */
-typedef struct Range {
-    const char *name;
-    double value, lo, hi;
-    int lo_open; /* 1: value > lo, 0: value >= lo */
-} Range;
-
-static int check_ranges(const Vars *v, char *msg, size_t len) {
-    const Range r[] = {
-        {"J_A", v->J_A, 0.0, 1e6, 0},          {"D_A", v->D_A, 0.0, 1e-1, 1},
-        {"B", v->B, 0.0, 1e7, 0},              {"A_f", v->A_f, 0.0, 1e7, 0},
-        {"beta_e", v->beta_e, 1e5, 1e11, 0},   {"C_t", v->C_t, 0.0, 1e-6, 0},
-        {"V01", v->V01, 0.0, 1.0, 1},          {"V02", v->V02, 0.0, 1.0, 1},
-        {"D_P", v->D_P, 0.0, 1e-2, 1},         {"v_s", v->v_s, 1e-9, 1e3, 0},
-        {"load_mass", v->load_mass, 0.0, 1e6, 0}, {"drum_radius", v->drum_radius, 0.0, 10.0, 0},
-        {"g", v->g, -100.0, 100.0, 0},         {"p_tank", v->p_tank, -1e5, 1e8, 0},
-        {"p_crack", v->p_crack, 0.0, 1e8, 0},  {"p_relief", v->p_relief, -1e5, 1e9, 0},
-        {"K_cv", v->K_cv, 0.0, 1e-3, 0},       {"K_rv", v->K_rv, 0.0, 1e-3, 0},
-        {"dp_smooth", v->dp_smooth, 1e-3, 1e7, 0}, {"tau_m", v->tau_m, 0.0, 1e3, 0},
-        {"w_max", v->w_max, 0.0, 1e6, 1},      {"p_base", v->p_base, -1e5, 1e9, 0},
-        {"rtol", v->rtol, 1e-14, 1e-1, 0},     {"atol", v->atol, 1e-14, 1.0, 0},
-        {"phi_min", v->phi_min, -1e3, 1e3, 0}, {"phi_max", v->phi_max, -1e3, 1e3, 0},
-        {"K_stop", v->K_stop, 0.0, 1e10, 1},   {"C_stop", v->C_stop, 0.0, 1e8, 0},
-        {"stop_smooth", v->stop_smooth, 1e-9, 1.0, 0}, {"p_cav", v->p_cav, -1e6, 1e8, 0},
-        {"K_cav", v->K_cav, 0.0, 1e-3, 0},
-    };
-    for (size_t i = 0; i < sizeof r / sizeof r[0]; i++) {
-        const Range *x = &r[i];
-        int ok = (x->lo_open ? x->value > x->lo : x->value >= x->lo) && x->value <= x->hi;
-        if (!ok) {
-            char expected[96];
-            snprintf(expected, sizeof expected, "%s %.3g and <= %.3g", x->lo_open ? ">" : ">=",
-                     x->lo, x->hi);
-            return fail(msg, len, x->name, x->value, expected);
-        }
-    }
-    if (v->encoder_ppr < 0) return fail(msg, len, "encoder_ppr", v->encoder_ppr, ">= 0");
-    return 0;
-}
-
 /* A value that must exceed another parameter: "<name> = <value>: expected > <other> = <x>". */
 static int above(char *msg, size_t len, const char *name, double value, const char *other,
                  double bound) {
@@ -305,8 +253,7 @@ static int check_geometry(const Vars *v, char *msg, size_t len) {
 }
 
 int plant_check_params(const Vars *v, char *msg, size_t len) {
-    if (check_finite(v, msg, len) || check_ranges(v, msg, len) || check_geometry(v, msg, len))
-        return 1;
+    if (check_geometry(v, msg, len)) return 1;
     if (msg && len) msg[0] = '\0';
     return 0;
 }

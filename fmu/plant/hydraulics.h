@@ -54,10 +54,11 @@ typedef struct PlantIntegrator {
     double last_steps; /* accepted internal steps in the last plant_advance call */
 } PlantIntegrator;
 
-/* 0 if the parameters are physical; else nonzero, and msg = "<name> = <value>: expected <range>".
- * Every Real parameter has a generous range (hydraulics.c, check_ranges); the end stops lie
- * where both chamber volumes are positive, phi_min <= phi0 <= phi_max, p_cav <= p_base <=
- * p_relief and p_tank < p_relief. */
+/* The rules between parameters (each parameter's own range is declared in variables.def and
+ * checked by vars_check_range): J_A + m*r_d^2 > 0, the end stops lie where both chamber
+ * volumes are positive, phi_min < phi_max, phi_min <= phi0 <= phi_max, p_cav <= p_base <=
+ * p_relief and p_tank < p_relief.  0 if they hold; else nonzero, and msg = "<name> = <value>:
+ * expected <what>". */
 int plant_check_params(const Vars *v, char *msg, size_t len);
 
 /* Initial state: at rest at phi0; with init_equilibrium (tau_l = m*g*r_d + tau_ext)

@@ -3,11 +3,7 @@
 #include "trajectory.h"
 
 fmi2Status model_check(ModelInstance *m) {
-    char msg[512];
-    if (trajectory_check_params(&m->v, msg, sizeof msg)) {
-        core_log(m, LOG_ERROR, "%s", msg);
-        return fmi2Error;
-    }
+    (void)m; /* no rules between parameters beyond their declared ranges */
     return fmi2OK;
 }
 

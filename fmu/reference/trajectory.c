@@ -2,7 +2,6 @@
 
 #include <math.h>
 
-#include "checks.h"
 
 static void set(double out[3], double x, double dx, double d2x) {
     out[0] = x;
@@ -73,52 +72,4 @@ void trajectory_eval(const Vars *v, double t, double out[3]) {
         break;
     default: set(out, NAN, NAN, NAN); break;
     }
-}
-
-static int check_positive(const char *name, double x, int shape, char *msg, size_t len) {
-    return x > 0.0 ? 0
-                   : check_report(msg, len, "%s = %.16g: expected > 0 for shape %d", name, x, shape);
-}
-
-static int check_nonnegative(const char *name, double x, char *msg, size_t len) {
-    return x >= 0.0 ? 0 : check_report(msg, len, "%s = %.16g: expected >= 0", name, x);
-}
-
-/* Bounds that keep every output finite: |A|*omega^2, |A|/t_rise^2, |A|/duration^2 and the
- * chirp's |A|*rate stay below about 1e16, and the chirp phase below 1e30. */
-static int check_range(const char *name, double x, double lo, double hi, char *msg, size_t len) {
-    return x >= lo && x <= hi
-               ? 0
-               : check_report(msg, len, "%s = %.16g: expected a number in [%g, %g]", name, x, lo, hi);
-}
-
-static int check_bounds(const Vars *v, char *msg, size_t len) {
-    return check_range("offset", v->offset, -1e3, 1e3, msg, len)
-           || check_range("amplitude", v->amplitude, -1e3, 1e3, msg, len)
-           || check_range("omega", v->omega, 0.0, 1e6, msg, len)
-           || check_range("omega_end", v->omega_end, 0.0, 1e6, msg, len)
-           || check_range("t_rise", v->t_rise, 1e-6, 1e9, msg, len)
-           || check_range("t_start", v->t_start, -1e9, 1e9, msg, len)
-           || check_range("duration", v->duration, 1e-6, 1e9, msg, len);
-}
-
-int trajectory_check_params(const Vars *v, char *msg, size_t len) {
-    const int s = v->shape;
-    if (s < 1 || s > 5)
-        return check_report(msg, len,
-                      "shape = %d: expected 1 (paper), 2 (smooth step), 3 (ramp), 4 (sine) or "
-                      "5 (chirp)",
-                      s);
-    return check_finite("offset", v->offset, msg, len)
-           || check_finite("amplitude", v->amplitude, msg, len)
-           || check_finite("omega", v->omega, msg, len)
-           || check_finite("t_rise", v->t_rise, msg, len)
-           || check_finite("t_start", v->t_start, msg, len)
-           || check_finite("duration", v->duration, msg, len)
-           || check_finite("omega_end", v->omega_end, msg, len)
-           || check_nonnegative("omega", v->omega, msg, len)
-           || check_nonnegative("omega_end", v->omega_end, msg, len)
-           || (s == 1 && check_positive("t_rise", v->t_rise, s, msg, len))
-           || ((s == 2 || s == 3 || s == 5) && check_positive("duration", v->duration, s, msg, len))
-           || check_bounds(v, msg, len);
 }

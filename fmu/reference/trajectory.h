@@ -24,7 +24,8 @@
 /* out = {x1d, dx1d, d2x1d} at time t [s]. */
 void trajectory_eval(const Vars *v, double t, double out[3]);
 
-/* 0 if the parameters of v are usable, else 1 with msg = "<name> = <value>: expected <range>". */
-int trajectory_check_params(const Vars *v, char *msg, size_t len);
+/* The trajectory has no rules between parameters: each one's declared range (variables.def)
+ * keeps every output finite (|A|*omega^2, |A|/t_rise^2, |A|/duration^2 and the chirp's
+ * |A|*rate below about 1e16, the chirp phase below 1e30). */
 
 #endif

@@ -18,6 +18,11 @@
 
 #define PI 3.14159265358979323846
 
+/* The declared ranges (variables.def) and the model's rules between parameters. */
+static int check_all(const Vars *v, char *msg, size_t len) {
+    return vars_check_range(v, VARS_PARAMETERS, msg, len) || controller_check_params(v, msg, len);
+}
+
 static int failures = 0;
 
 static void expect(int ok, const char *what) {
@@ -29,7 +34,7 @@ static void expect(int ok, const char *what) {
 
 static void expect_rejected(const char *what, Vars v) {
     char msg[256] = "";
-    const int bad = controller_check_params(&v, msg, sizeof msg);
+    const int bad = check_all(&v, msg, sizeof msg);
     printf("%s  rejects %-22s -> \"%s\"\n", bad ? "ok  " : "FAIL", what, msg);
     if (!bad) failures++;
 }
@@ -38,7 +43,7 @@ static void test_params(void) {
     Vars d;
     vars_set_defaults(&d);
     char msg[256] = "";
-    expect(controller_check_params(&d, msg, sizeof msg) == 0, "defaults accepted");
+    expect(check_all(&d, msg, sizeof msg) == 0, "defaults accepted");
     Vars v = d; v.mode = 4; expect_rejected("mode = 4", v);
     v = d; v.Ts = 0.0; expect_rejected("Ts = 0", v);
     v = d; v.tau1 = 5e-4; expect_rejected("tau1 < Ts", v);
@@ -48,7 +53,7 @@ static void test_params(void) {
     v = d; v.nom_D_P = 0.0; expect_rejected("nom_D_P = 0", v);
     v = d; v.nom_C_t = -1e-12; expect_rejected("nom_C_t < 0", v);
     v = d; v.omega1 = 1999.0; v.omega2 = 1999.0;
-    expect(controller_check_params(&v, msg, sizeof msg) == 0, "omega*Ts = 1.999 accepted");
+    expect(check_all(&v, msg, sizeof msg) == 0, "omega*Ts = 1.999 accepted");
 
     ControllerState s, before;
     controller_reset(&s);

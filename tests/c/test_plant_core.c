@@ -21,6 +21,11 @@
 #include "hydraulics.h"
 #include "rosenbrock.h"
 
+/* The declared ranges (variables.def) and the model's rules between parameters. */
+static int check_all(const Vars *v, char *msg, size_t len) {
+    return vars_check_range(v, VARS_PARAMETERS, msg, len) || plant_check_params(v, msg, len);
+}
+
 static const double PI = 3.14159265358979323846;
 
 typedef struct Tally { int failed, passed; } Tally;
@@ -190,24 +195,24 @@ static void test_params(Tally *t) {
     Vars v;
     char msg[200];
     defaults(&v);
-    int ok = plant_check_params(&v, msg, sizeof msg) == 0;
+    int ok = check_all(&v, msg, sizeof msg) == 0;
     v.D_A = -1.0;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0 && strstr(msg, "D_A = -1") != NULL;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0 && strstr(msg, "D_A = -1") != NULL;
     printf("      message: %s\n", msg);
     defaults(&v);
     v.phi0 = 4.0;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     printf("      message: %s\n", msg);
     defaults(&v);
     v.beta_e = NAN;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     defaults(&v);
     v.p_relief = -1.0;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     printf("      message: %s\n", msg);
     defaults(&v);
     v.rtol = 1e-16;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     check(t, ok, "plant_check_params accepts defaults, rejects bad values", 0.0);
 }
 

@@ -9,6 +9,11 @@
 #include "trajectory.h"
 #include "vartable.h"
 
+/* The declared ranges (variables.def) and the model's rules between parameters. */
+static int check_all(const Vars *v, char *msg, size_t len) {
+    return vars_check_range(v, VARS_PARAMETERS, msg, len);
+}
+
 static int failures = 0;
 
 static void expect(int ok, const char *what) {
@@ -54,7 +59,7 @@ int main(void) {
     Vars d;
     vars_set_defaults(&d);
     char msg[256] = "";
-    expect(trajectory_check_params(&d, msg, sizeof msg) == 0, "defaults accepted");
+    expect(check_all(&d, msg, sizeof msg) == 0, "defaults accepted");
 
     double o[3];
     trajectory_eval(&d, 10.0, o); /* case 1: 5 + 30*(1 - cos(pi))*(1 - exp(-10)) deg */
@@ -100,13 +105,13 @@ int main(void) {
            "shape 5 phase and frequency continuous at the end of the sweep");
 
     v = d; v.shape = 6;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.shape = 2; v.duration = 0.0;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.t_rise = -1.0;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.omega = NAN;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
 
     printf("%s (%d failures)\n", failures ? "FAILED" : "PASSED", failures);
     return failures != 0;

@@ -51,16 +51,19 @@ if(VSPHS_WIN64_DIR)
 endif()
 
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
-set(COMMON_SOURCES ${COMMON_DIR}/fmi2_core.c ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c)
-set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/vardef.h ${COMMON_DIR}/checks.h)
+set(COMMON_SOURCES ${COMMON_DIR}/core.c ${COMMON_DIR}/fmi2_functions.c ${COMMON_DIR}/vartable.c
+    ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c ${COMMON_DIR}/model_api.c)
+set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/vardef.h ${COMMON_DIR}/checks.h
+    ${COMMON_DIR}/model_api.h ${COMMON_DIR}/rosenbrock.h)
 set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 
-# add_fmu(<modelIdentifier> <model folder> <model sources...>)
+# add_fmu(<modelIdentifier> <model folder> <sources...>), the sources relative to fmu/
+# (the model's own, and generic numerics of common/ it needs)
 function(add_fmu name dir)
   set(model_dir "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${dir}")
   set(sources ${COMMON_SOURCES})
   foreach(s ${ARGN})
-    list(APPEND sources "${model_dir}/${s}")
+    list(APPEND sources "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${s}")
   endforeach()
   file(GLOB model_headers "${model_dir}/*.h")
   set(files_for_sources ${sources} ${COMMON_HEADERS} ${model_headers} "${model_dir}/variables.def")
@@ -128,6 +131,7 @@ function(add_fmu name dir)
   add_custom_target(${name}_fmu ALL DEPENDS "${fmu}")
 endfunction()
 
-add_fmu(vsphs_reference reference model.c trajectory.c)
-add_fmu(vsphs_controller controller model.c controller.c nominal.c eso.c dob.c dsc.c pid.c)
-add_fmu(vsphs_plant plant model.c hydraulics.c rosenbrock.c)
+add_fmu(vsphs_reference reference reference/model.c reference/trajectory.c)
+add_fmu(vsphs_controller controller controller/model.c controller/controller.c controller/nominal.c
+        controller/eso.c controller/dob.c controller/dsc.c controller/pid.c)
+add_fmu(vsphs_plant plant plant/model.c plant/hydraulics.c common/rosenbrock.c)

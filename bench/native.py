@@ -2,8 +2,8 @@
 straight into one program, no FMI layer, no master.
 
 Each FMU has its own ``Vars`` struct and variable table (fmu/<model>/variables.def), so each
-model is compiled as its own unit: its sources (fmu/<model>/*.c except the FMI glue model.c),
-fmu/common/vartable.c and its wrapper bench/native/<model>_np.c, with that model's folder on
+model is compiled as its own unit: its sources (fmu/<model>/*.c, model.c being its FMI-free
+API), the FMI-free parts of fmu/common and its wrapper bench/native/<model>_np.c, with that model's folder on
 the include path, are linked into one relocatable object in which only the wrapper's
 ``np_<model>_*`` functions stay global (``ld -r`` + ``objcopy --keep-global-symbol``).  The
 compiler flags are the FMUs' (CMake Release, see CMakeLists.txt), so the machine code of the
@@ -33,9 +33,10 @@ def _run(cmd: Sequence[str]) -> None:
 
 def _model_object(model: str, work: Path) -> Path:
     src_dir = REPO / "fmu" / model
-    sources = sorted(p for p in src_dir.glob("*.c") if p.name != "model.c")
-    sources += [REPO / "fmu" / "common" / "vartable.c", REPO / "fmu" / "common" / "checks.c",
-                REPO / "bench" / "native" / f"{model}_np.c"]
+    common = REPO / "fmu" / "common"
+    sources = sorted(src_dir.glob("*.c"))  # the model and its FMI-free API (model.c)
+    sources += [common / "vartable.c", common / "checks.c", common / "model_api.c",
+                common / "rosenbrock.c", REPO / "bench" / "native" / f"{model}_np.c"]
     includes = [f"-I{src_dir}", f"-I{REPO / 'fmu' / 'common'}", f"-I{REPO / 'bench' / 'native'}"]
     objects = []
     for src in sources:

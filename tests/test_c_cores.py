@@ -15,11 +15,15 @@ import pytest
 from fmi_harness import REPO
 
 FLAGS = ["-std=c11", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-g"]
+# (model folder, sources relative to fmu/): each program links its model's FMI-free API
+# (model.c, common/model_api.c), the functions the FMU glue calls too
 PROGRAMS = {
-    "test_plant_core": ("plant", ["hydraulics.c", "rosenbrock.c"]),
-    "test_controller_core": ("controller", ["nominal.c", "eso.c", "dob.c", "dsc.c", "pid.c",
-                                            "controller.c"]),
-    "test_trajectory": ("reference", ["trajectory.c"]),
+    "test_plant_core": ("plant", ["plant/model.c", "plant/hydraulics.c", "common/rosenbrock.c"]),
+    "test_controller_core": ("controller", ["controller/model.c", "controller/nominal.c",
+                                            "controller/eso.c", "controller/dob.c",
+                                            "controller/dsc.c", "controller/pid.c",
+                                            "controller/controller.c"]),
+    "test_trajectory": ("reference", ["reference/model.c", "reference/trajectory.c"]),
 }
 
 
@@ -36,8 +40,8 @@ def test_c_core_checks_pass(program, tmp_path):
     exe = tmp_path / program
     cmd = ["gcc", *flags, f"-I{REPO / 'fmu' / 'common'}", f"-I{REPO / 'fmu' / model}",
            f"-I{fmi2_headers()}", str(REPO / "tests" / "c" / f"{program}.c"),
-           *[str(REPO / "fmu" / model / s) for s in sources],
-           str(REPO / "fmu" / "common" / "vartable.c"), str(REPO / "fmu" / "common" / "checks.c"),
+           *[str(REPO / "fmu" / s) for s in sources],
+           *[str(REPO / "fmu" / "common" / s) for s in ("vartable.c", "checks.c", "model_api.c")],
            "-lm", "-o", str(exe)]
     subprocess.run(cmd, check=True)
     env = {**os.environ, "VSPHS_NO_TIMING": "1", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",

@@ -1,15 +1,14 @@
-/* The plant model (fmu/plant/hydraulics.c, rosenbrock.c) behind plain functions, doing what the
- * plant FMU's model.c does at fmi2ExitInitializationMode and fmi2DoStep, without the FMI layer. */
+/* The plant model behind plain functions: the model API of fmu/common/model_api.h (model_start,
+ * model_advance), the same functions the FMU calls, without the FMI layer. */
 #include <stdlib.h>
-#include <string.h>
 
-#include "hydraulics.h"
+#include "model_api.h"
 #include "np_vars.h"
 
 typedef struct NpPlant {
     Vars v;
-    double x[PLANT_NX];
-    PlantIntegrator integ;
+    ModelState s;
+    double t; /* time of the last communication point */
 } NpPlant;
 
 void *np_plant_new(void) {
@@ -28,26 +27,18 @@ const double *np_plant_real(void *p, const char *name) {
     return np_vars_real(&((NpPlant *)p)->v, name);
 }
 
-static void set_outputs(NpPlant *p) {
-    plant_outputs(&p->v, p->x);
-    p->v.integrator_steps = (int)(p->integ.n_steps < 2147483647.0 ? p->integ.n_steps : 2147483647.0);
-}
-
 int np_plant_init(void *ptr, char *msg, size_t len) {
     NpPlant *p = ptr;
-    if (vars_check_range(&p->v, VARS_PARAMETERS, msg, len) || plant_check_params(&p->v, msg, len)) return 1;
-    plant_initial_state(&p->v, p->x);
-    memset(&p->integ, 0, sizeof p->integ);
-    set_outputs(p);
-    return 0;
+    p->t = 0.0;
+    return model_start(&p->s, &p->v, p->t, msg, len) == MODEL_ERROR;
 }
 
 int np_plant_step(void *ptr, double pump_speed_cmd, double h, char *msg, size_t len) {
     NpPlant *p = ptr;
     p->v.pump_speed_cmd = pump_speed_cmd;
-    int rc = plant_advance(&p->v, p->x, h, &p->integ, msg, len);
-    set_outputs(p);
+    int rc = model_advance(&p->s, &p->v, p->t, h, msg, len) == MODEL_ERROR;
+    p->t += h;
     return rc;
 }
 
-long np_plant_internal_steps(void *p) { return (long)((NpPlant *)p)->integ.n_steps; }
+long np_plant_internal_steps(void *p) { return (long)((NpPlant *)p)->s.integ.n_steps; }

@@ -1,12 +1,13 @@
-/* The reference trajectory (fmu/reference/trajectory.c) behind plain functions, doing what the
- * reference FMU's model.c does at fmi2ExitInitializationMode and fmi2DoStep. */
+/* The reference trajectory behind plain functions: the model API of fmu/common/model_api.h,
+ * the same functions the FMU calls, without the FMI layer. */
 #include <stdlib.h>
 
+#include "model_api.h"
 #include "np_vars.h"
-#include "trajectory.h"
 
 typedef struct NpReference {
     Vars v;
+    ModelState s;
 } NpReference;
 
 void *np_reference_new(void) {
@@ -25,19 +26,13 @@ const double *np_reference_real(void *r, const char *name) {
     return np_vars_real(&((NpReference *)r)->v, name);
 }
 
-static void set_outputs(NpReference *r, double t) {
-    double x[3];
-    trajectory_eval(&r->v, t, x);
-    r->v.angle_ref = x[0];
-    r->v.angle_ref_der = x[1];
-    r->v.angle_ref_der2 = x[2];
-}
-
 int np_reference_init(void *ptr, double t0, char *msg, size_t len) {
     NpReference *r = ptr;
-    if (vars_check_range(&r->v, VARS_PARAMETERS, msg, len)) return 1;
-    set_outputs(r, t0);
-    return 0;
+    return model_start(&r->s, &r->v, t0, msg, len) == MODEL_ERROR;
 }
 
-void np_reference_step(void *ptr, double t, double h) { set_outputs(ptr, t + h); }
+void np_reference_step(void *ptr, double t, double h) {
+    NpReference *r = ptr;
+    char msg[8];
+    model_advance(&r->s, &r->v, t, h, msg, sizeof msg);
+}

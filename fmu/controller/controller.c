@@ -47,13 +47,13 @@ static double clip(double u, double u_max) {
 /* DESO-OFRBC (mode 1) or SESO-OFRBC (mode 2): ESO, DOB (mode 1), DSC law. */
 static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int first, double y,
                                      double x1d, double dx1d, double *u, char *msg, size_t len) {
-    NominalModel m;
-    nominal_init(&m, v);
-    if (!nominal_volumes_positive(&m, y)) {
+    NominalModel nom;
+    nominal_init(&nom, v);
+    if (!nominal_volumes_positive(&nom, y)) {
         check_report(msg, len,
                "angle_meas = %.16g: expected %.16g < angle_meas < %.16g rad (a nominal chamber "
                "volume is <= 0 outside, g3 undefined)",
-               y, -m.V01 / m.D_A, m.V02 / m.D_A);
+               y, -nom.V01 / nom.D_A, nom.V02 / nom.D_A);
         return CONTROLLER_OUTSIDE_TRAVEL;
     }
     const int deso = v->mode == 1;
@@ -64,11 +64,11 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
     const double dt = v->Ts / v->observer_substeps;
     for (int i = 0; i < v->observer_substeps; i++) {
         const Eso before = s->eso;
-        eso_advance(&s->eso, &m, v->omega1, dt, y, s->u_prev);
-        if (deso) dob_advance(&s->dob, &m, v->omega2, dt, before.x2h, before.x3h);
+        eso_advance(&s->eso, &nom, v->omega1, dt, y, s->u_prev);
+        if (deso) dob_advance(&s->dob, &nom, v->omega2, dt, before.x2h, before.x3h);
     }
     const double xe2h = deso ? s->dob.xe2h : 0.0;
-    *u = dsc_law(&s->dsc, &m, v, first, y, x1d, dx1d, &s->eso, xe2h);
+    *u = dsc_law(&s->dsc, &nom, v, first, y, x1d, dx1d, &s->eso, xe2h);
     s->out.x2_hat = s->eso.x2h;
     s->out.x3_hat = s->eso.x3h;
     s->out.xe1_hat = s->eso.xe1h;
@@ -83,15 +83,12 @@ static int outputs_finite(const ControllerOutputs *o) {
 
 ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, double x1d,
                                    double dx1d, char *msg, size_t len) {
-    /* the bounds keep e1 and every product of the laws finite (NaN fails them too) */
-    if (!(fabs(y) <= CONTROLLER_MAX_ANGLE && fabs(x1d) <= CONTROLLER_MAX_ANGLE &&
-          fabs(dx1d) <= CONTROLLER_MAX_SPEED)) {
-        check_report(msg, len,
-               "angle_meas = %.16g, angle_ref = %.16g, angle_ref_der = %.16g: expected finite "
-               "numbers, |angles| <= %g rad, |angle_ref_der| <= %g rad/s",
-               y, x1d, dx1d, CONTROLLER_MAX_ANGLE, CONTROLLER_MAX_SPEED);
+    /* the declared input ranges keep e1 and every product of the laws finite (NaN fails
+     * them too); model_advance checks them already, a direct caller is checked here */
+    if (var_check_value(&VAR_TABLE[IDX_angle_meas], y, msg, len)
+        || var_check_value(&VAR_TABLE[IDX_angle_ref], x1d, msg, len)
+        || var_check_value(&VAR_TABLE[IDX_angle_ref_der], dx1d, msg, len))
         return CONTROLLER_BAD_INPUT;
-    }
     ControllerState n = *s; /* committed only on success */
     const int first = n.n_samples == 0;
     double u = 0.0;

@@ -13,13 +13,9 @@
 #include "pid.h"
 #include "vartable.h"
 
-/* Bounds on the inputs: beyond them a sample is refused (CONTROLLER_BAD_INPUT). */
-#define CONTROLLER_MAX_ANGLE 1e4 /* rad */
-#define CONTROLLER_MAX_SPEED 1e6 /* rad/s */
-
 typedef enum ControllerStatus {
     CONTROLLER_OK = 0,
-    CONTROLLER_BAD_INPUT,       /* an input non-finite or out of bounds, or mode not in {1, 2, 3} */
+    CONTROLLER_BAD_INPUT,       /* an input outside its declared range, or mode not an item */
     CONTROLLER_OUTSIDE_TRAVEL,  /* a nominal chamber volume <= 0 at y: g3(y) undefined */
     CONTROLLER_DIVERGED         /* the command or an estimate came out non-finite */
 } ControllerStatus;

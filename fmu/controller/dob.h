@@ -19,6 +19,6 @@ typedef struct Dob {
  * polynomial (s + w2)^2), so it is stable only for w2*Ts < 2. */
 #define DOB_EULER_W_TS_MAX 2.0
 
-void dob_advance(Dob *d, const NominalModel *m, double w2, double Ts, double x2h, double x3h);
+void dob_advance(Dob *d, const NominalModel *nom, double w2, double Ts, double x2h, double x3h);
 
 #endif

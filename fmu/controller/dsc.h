@@ -23,7 +23,7 @@ typedef struct Dsc {
 /* The unclipped command u [rad/s] from the new ESO estimates o and xe2h (0 for SESO); uses
  * k1, k2, k3, tau1, tau2, Ts of v.  first != 0 at the first sample initializes the filters.
  * g3(y) must be defined (nominal_volumes_positive). */
-double dsc_law(Dsc *f, const NominalModel *m, const Vars *v, int first, double y, double x1d,
+double dsc_law(Dsc *f, const NominalModel *nom, const Vars *v, int first, double y, double x1d,
                double dx1d, const Eso *o, double xe2h);
 
 #endif

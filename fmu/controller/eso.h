@@ -22,6 +22,6 @@ typedef struct Eso {
  * polynomial (s + w1)^4), so it is stable only for w1*Ts < 2. */
 #define ESO_EULER_W_TS_MAX 2.0
 
-void eso_advance(Eso *o, const NominalModel *m, double w1, double Ts, double y, double u);
+void eso_advance(Eso *o, const NominalModel *nom, double w1, double Ts, double y, double u);
 
 #endif

@@ -1,76 +1,72 @@
-/* Controller FMU: a sampled controller.  fmi2DoStep(t, h) executes every sample due in
- * [t, t + h) and holds the outputs in between, so any communication step may be used. */
+/* Controller model: a sampled controller.  model_step(t, h) executes every sample due in
+ * [t, t + h) and holds the outputs in between, so any communication step may be used.  The
+ * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stdio.h>
 
-#include "core.h"
+#include "model_api.h"
 
-fmi2Status model_check(ModelInstance *m) {
-    char msg[512];
-    if (controller_check_params(&m->v, msg, sizeof msg)) {
-        core_log(m, LOG_ERROR, "%s", msg);
-        return fmi2Error;
-    }
-    return fmi2OK;
+int model_check(const Vars *v, char *msg, size_t len) {
+    return controller_check_params(v, msg, len);
 }
 
-static void set_outputs(ModelInstance *m) {
-    const ControllerOutputs *o = &m->s.c.out;
-    m->v.pump_speed_cmd = o->pump_speed_cmd;
-    m->v.x2_hat = o->x2_hat;
-    m->v.x3_hat = o->x3_hat;
-    m->v.xe1_hat = o->xe1_hat;
-    m->v.xe2_hat = o->xe2_hat;
-    m->v.e1 = o->e1;
+static void set_outputs(const ModelState *s, Vars *v) {
+    const ControllerOutputs *o = &s->c.out;
+    v->pump_speed_cmd = o->pump_speed_cmd;
+    v->x2_hat = o->x2_hat;
+    v->x3_hat = o->x3_hat;
+    v->xe1_hat = o->xe1_hat;
+    v->xe2_hat = o->xe2_hat;
+    v->e1 = o->e1;
 }
 
 /* The forward-Euler observer step on the steepest part of the nominal friction curve,
  * slope (B + A_f/v_s)/J at x2 = 0: beyond 2 the observer chatters near zero velocity. */
-static fmi2Status warn_friction_stiffness(ModelInstance *m) {
-    const Vars *v = &m->v;
-    if (v->mode == 3) return fmi2OK;
+static ModelStatus warn_friction_stiffness(const Vars *v, char *msg, size_t len) {
+    if (v->mode == 3) return MODEL_OK;
     double dt = v->Ts / v->observer_substeps;
     double slope = (v->nom_B + v->nom_A_f / v->v_s) / v->nom_J_A;
-    if (dt * slope < 2.0) return fmi2OK;
-    core_log(m, LOG_WARNING, "The observers' forward-Euler step is unstable on the nominal "
-             "friction near zero velocity: Ts/observer_substeps*(nom_B + nom_A_f/v_s)/nom_J_A "
-             "= %.3g >= 2; expect chatter of x2_hat, x3_hat and the command while the "
-             "actuator is slow (observer_substeps >= %d avoids it).", dt * slope,
+    if (dt * slope < 2.0) return MODEL_OK;
+    snprintf(msg, len, "The observers' forward-Euler step is unstable on the nominal friction "
+             "near zero velocity: Ts/observer_substeps*(nom_B + nom_A_f/v_s)/nom_J_A = %.3g >= "
+             "2; expect chatter of x2_hat, x3_hat and the command while the actuator is slow "
+             "(observer_substeps >= %d avoids it).", dt * slope,
              (int)ceil(v->Ts * slope / 2.0 + 1e-9));
-    return fmi2Warning;
+    return MODEL_WARNING;
 }
 
-fmi2Status model_initialize(ModelInstance *m) {
-    fmi2Status st = warn_friction_stiffness(m);
-    controller_reset(&m->s.c);
-    m->s.t0 = m->time;
-    set_outputs(m);
+ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {
+    ModelStatus st = warn_friction_stiffness(v, msg, len);
+    controller_reset(&s->c);
+    s->t0 = t0;
+    set_outputs(s, v);
     return st;
 }
 
-fmi2Status model_do_step(ModelInstance *m, double h) {
+ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len) {
     /* every sample costs ~0.1 us: a step of more than 1e7 samples would hold the importer for
      * seconds to days, so it is refused (a master wanting it can split the step) */
-    if (h > 1e7 * m->v.Ts) {
-        core_log(m, LOG_ERROR, "fmi2DoStep: communicationStepSize = %.16g would need %.3g samples "
-                 "of Ts = %.16g; expected at most 1e7 samples per step.", h, h / m->v.Ts, m->v.Ts);
-        return fmi2Error;
+    if (h > 1e7 * v->Ts) {
+        snprintf(msg, len, "communicationStepSize = %.16g would need %.3g samples of Ts = %.16g; "
+                 "expected at most 1e7 samples per step.", h, h / v->Ts, v->Ts);
+        return MODEL_ERROR;
     }
-    /* A sample within the core's tolerance for a master's rounded time (1e-9*max(1, |t|), see
-     * fmi2DoStep) of t_end belongs to the next step; 1e-9*Ts alone is below the rounding of
-     * t = t0 + k*h beyond t ~ 1e4 s and of an accumulated t += h after a few seconds. */
-    const double t_end = m->time + h;
-    const double slack = fmin(1e-9 * fmax(1.0, fabs(t_end)), 1e-3 * m->v.Ts);
+    /* A sample within the core's tolerance for a master's rounded time (1e-9*max(1, |t|)) of
+     * t_end belongs to the next step; 1e-9*Ts alone is below the rounding of t = t0 + k*h
+     * beyond t ~ 1e4 s and of an accumulated t += h after a few seconds. */
+    const double t_end = t + h;
+    const double slack = fmin(1e-9 * fmax(1.0, fabs(t_end)), 1e-3 * v->Ts);
     for (;;) {
-        double t_sample = m->s.t0 + (double)m->s.c.n_samples * m->v.Ts;
+        double t_sample = s->t0 + (double)s->c.n_samples * v->Ts;
         if (!(t_sample < t_end - slack)) break;
-        char msg[512];
-        ControllerStatus st = controller_sample(&m->s.c, &m->v, m->v.angle_meas, m->v.angle_ref,
-                                                m->v.angle_ref_der, msg, sizeof msg);
+        char why[512];
+        ControllerStatus st = controller_sample(&s->c, v, v->angle_meas, v->angle_ref,
+                                                v->angle_ref_der, why, sizeof why);
         if (st != CONTROLLER_OK) {
-            core_log(m, LOG_ERROR, "Sample at t = %.16g: %s", t_sample, msg);
-            return fmi2Error;
+            snprintf(msg, len, "Sample at t = %.16g: %s", t_sample, why);
+            return MODEL_ERROR;
         }
     }
-    set_outputs(m);
-    return fmi2OK;
+    set_outputs(s, v);
+    return MODEL_OK;
 }

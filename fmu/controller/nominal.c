@@ -2,36 +2,36 @@
 
 #include <math.h>
 
-void nominal_init(NominalModel *m, const Vars *v) {
+void nominal_init(NominalModel *nom, const Vars *v) {
     const double J = v->nom_J_A;
-    m->B_J = v->nom_B / J;
-    m->A_f_J = v->nom_A_f / J;
-    m->v_s = v->v_s;
-    m->beta_e = v->nom_beta_e;
-    m->V01 = v->nom_V01;
-    m->V02 = v->nom_V02;
-    m->D_A = v->nom_D_A;
-    m->C_t = v->nom_C_t;
-    m->D_A2_J = v->nom_D_A * v->nom_D_A / J;
-    m->D_A_D_P_J = v->nom_D_A * v->nom_D_P / J;
+    nom->B_J = v->nom_B / J;
+    nom->A_f_J = v->nom_A_f / J;
+    nom->v_s = v->v_s;
+    nom->beta_e = v->nom_beta_e;
+    nom->V01 = v->nom_V01;
+    nom->V02 = v->nom_V02;
+    nom->D_A = v->nom_D_A;
+    nom->C_t = v->nom_C_t;
+    nom->D_A2_J = v->nom_D_A * v->nom_D_A / J;
+    nom->D_A_D_P_J = v->nom_D_A * v->nom_D_P / J;
 }
 
-int nominal_volumes_positive(const NominalModel *m, double x1) {
-    return m->V01 + m->D_A * x1 > 0.0 && m->V02 - m->D_A * x1 > 0.0;
+int nominal_volumes_positive(const NominalModel *nom, double x1) {
+    return nom->V01 + nom->D_A * x1 > 0.0 && nom->V02 - nom->D_A * x1 > 0.0;
 }
 
-double nominal_f2(const NominalModel *m, double x2) {
-    return -m->B_J * x2 - m->A_f_J * tanh(x2 / m->v_s);
+double nominal_f2(const NominalModel *nom, double x2) {
+    return -nom->B_J * x2 - nom->A_f_J * tanh(x2 / nom->v_s);
 }
 
-double nominal_G(const NominalModel *m, double x1) {
-    return m->beta_e / (m->V01 + m->D_A * x1) + m->beta_e / (m->V02 - m->D_A * x1);
+double nominal_G(const NominalModel *nom, double x1) {
+    return nom->beta_e / (nom->V01 + nom->D_A * x1) + nom->beta_e / (nom->V02 - nom->D_A * x1);
 }
 
-double nominal_f3(const NominalModel *m, double x1, double x2, double x3) {
-    return -nominal_G(m, x1) * (m->C_t * x3 + m->D_A2_J * x2);
+double nominal_f3(const NominalModel *nom, double x1, double x2, double x3) {
+    return -nominal_G(nom, x1) * (nom->C_t * x3 + nom->D_A2_J * x2);
 }
 
-double nominal_g3(const NominalModel *m, double x1) {
-    return nominal_G(m, x1) * m->D_A_D_P_J;
+double nominal_g3(const NominalModel *nom, double x1) {
+    return nominal_G(nom, x1) * nom->D_A_D_P_J;
 }

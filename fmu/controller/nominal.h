@@ -23,14 +23,14 @@ typedef struct NominalModel {
     double D_A_D_P_J;  /* D_A*D_P/J [m^6/(rad^2*kg*m^2)] */
 } NominalModel;
 
-void nominal_init(NominalModel *m, const Vars *v);
+void nominal_init(NominalModel *nom, const Vars *v);
 
 /* 1 if both nominal chamber volumes are positive at x1, i.e. G(x1) is defined. */
-int nominal_volumes_positive(const NominalModel *m, double x1);
+int nominal_volumes_positive(const NominalModel *nom, double x1);
 
-double nominal_f2(const NominalModel *m, double x2);
-double nominal_G(const NominalModel *m, double x1);
-double nominal_f3(const NominalModel *m, double x1, double x2, double x3);
-double nominal_g3(const NominalModel *m, double x1);
+double nominal_f2(const NominalModel *nom, double x2);
+double nominal_G(const NominalModel *nom, double x1);
+double nominal_f3(const NominalModel *nom, double x1, double x2, double x3);
+double nominal_g3(const NominalModel *nom, double x1);
 
 #endif

@@ -211,7 +211,7 @@ void plant_jacobian(const Vars *v, const double x[PLANT_NX], double jac[PLANT_NX
         for (int i = 0; i < PLANT_NX * PLANT_NX; i++) jac[i] = NAN;
 }
 
-static int fail(char *msg, size_t len, const char *name, double value, const char *expected) {
+static int param_error(char *msg, size_t len, const char *name, double value, const char *expected) {
     snprintf(msg, len, "%s = %.17g: expected %s", name, value, expected);
     return 1;
 }
@@ -222,14 +222,14 @@ static int above(char *msg, size_t len, const char *name, double value, const ch
     if (value > bound) return 0;
     char expected[96];
     snprintf(expected, sizeof expected, "> %s = %.17g", other, bound);
-    return fail(msg, len, name, value, expected);
+    return param_error(msg, len, name, value, expected);
 }
 
 /* The end stops lie inside the travel that keeps both chamber volumes positive, phi0 between
  * them; the pressures are ordered p_cav <= p_base <= p_relief, p_tank < p_relief. */
 static int check_geometry(const Vars *v, char *msg, size_t len) {
     double J = v->J_A + v->load_mass * v->drum_radius * v->drum_radius;
-    if (!(J > 0.0)) return fail(msg, len, "J_A + load_mass*drum_radius^2", J, "> 0");
+    if (!(J > 0.0)) return param_error(msg, len, "J_A + load_mass*drum_radius^2", J, "> 0");
     if (above(msg, len, "V01 + D_A*phi_min (chamber 1 volume at the lower end stop)",
               v->V01 + v->D_A * v->phi_min, "0", 0.0) ||
         above(msg, len, "V02 - D_A*phi_max (chamber 2 volume at the upper end stop)",
@@ -241,13 +241,13 @@ static int check_geometry(const Vars *v, char *msg, size_t len) {
         char expected[96];
         snprintf(expected, sizeof expected, "in [phi_min, phi_max] = [%.9g, %.9g]", v->phi_min,
                  v->phi_max);
-        return fail(msg, len, "phi0", v->phi0, expected);
+        return param_error(msg, len, "phi0", v->phi0, expected);
     }
     if (!(v->p_base >= v->p_cav && v->p_base <= v->p_relief)) {
         char expected[96];
         snprintf(expected, sizeof expected, "in [p_cav, p_relief] = [%.9g, %.9g]", v->p_cav,
                  v->p_relief);
-        return fail(msg, len, "p_base", v->p_base, expected);
+        return param_error(msg, len, "p_base", v->p_base, expected);
     }
     return 0;
 }
@@ -298,9 +298,9 @@ static void unpack(const PlantCoeffs *c, const double *y, double *x) {
 int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *integ, char *msg, size_t len) {
     static const double scale[PLANT_NX] = {PLANT_SCALE_PHI, PLANT_SCALE_W, PLANT_SCALE_P,
                                            PLANT_SCALE_P, PLANT_SCALE_WP, 1.0};
-    if (!(h > 0.0) || !isfinite(h)) return fail(msg, len, "communication step h", h, "> 0 and finite");
-    if (!isfinite(v->pump_speed_cmd)) return fail(msg, len, "pump_speed_cmd", v->pump_speed_cmd, "a finite number");
-    if (!isfinite(v->tau_ext)) return fail(msg, len, "tau_ext", v->tau_ext, "a finite number");
+    if (!(h > 0.0) || !isfinite(h)) return param_error(msg, len, "communication step h", h, "> 0 and finite");
+    if (!isfinite(v->pump_speed_cmd)) return param_error(msg, len, "pump_speed_cmd", v->pump_speed_cmd, "a finite number");
+    if (!isfinite(v->tau_ext)) return param_error(msg, len, "tau_ext", v->tau_ext, "a finite number");
     PlantCoeffs c;
     coeffs_from_vars(v, &c);
     if (v->tau_m <= 0.0) c.n = PLANT_NX - 1;

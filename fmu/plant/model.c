@@ -1,53 +1,52 @@
-/* Plant FMU: SPEC section 1, integrated over each communication step by hydraulics.c. */
+/* Plant model: SPEC section 1, integrated over each communication step by hydraulics.c.  The
+ * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
-#include "core.h"
+#include "model_api.h"
 
-fmi2Status model_check(ModelInstance *m) {
-    char msg[512];
-    if (plant_check_params(&m->v, msg, sizeof msg)) {
-        core_log(m, LOG_ERROR, "%s", msg);
-        return fmi2Error;
-    }
-    return fmi2OK;
+int model_check(const Vars *v, char *msg, size_t len) {
+    return plant_check_params(v, msg, len);
 }
 
-static void set_outputs(ModelInstance *m) {
-    plant_outputs(&m->v, m->s.x);
-    m->v.integrator_steps = (int)fmin(m->s.integ.n_steps, 2147483647.0);
+static void set_outputs(const ModelState *s, Vars *v) {
+    plant_outputs(v, s->x);
+    v->integrator_steps = (int)fmin(s->integ.n_steps, 2147483647.0);
 }
 
-fmi2Status model_initialize(ModelInstance *m) {
-    plant_initial_state(&m->v, m->s.x);
-    memset(&m->s.integ, 0, sizeof m->s.integ);
-    m->s.clipping = 0;
-    set_outputs(m);
-    return fmi2OK;
+ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {
+    (void)t0; /* autonomous */
+    (void)msg, (void)len;
+    plant_initial_state(v, s->x);
+    memset(&s->integ, 0, sizeof s->integ);
+    s->clipping = 0;
+    set_outputs(s, v);
+    return MODEL_OK;
 }
 
 /* SPEC section 1 clips the command to [-w_max, w_max]; the first step of each stretch of
  * clipping says so with a warning. */
-static fmi2Status check_clipping(ModelInstance *m) {
-    const double u = m->v.pump_speed_cmd;
-    const int clipping = fabs(u) > m->v.w_max;
-    const int starts = clipping && !m->s.clipping;
-    m->s.clipping = clipping;
-    if (!starts) return fmi2OK;
-    core_log(m, LOG_WARNING, "t = %.16g: pump_speed_cmd = %.16g exceeds w_max = %.16g; the pump "
-             "runs at %.16g rad/s while it does (sat(u, w_max), SPEC section 1).", m->time, u,
-             m->v.w_max, copysign(m->v.w_max, u));
-    return fmi2Warning;
+static ModelStatus check_clipping(ModelState *s, const Vars *v, double t, char *msg, size_t len) {
+    const double u = v->pump_speed_cmd;
+    const int clipping = fabs(u) > v->w_max;
+    const int starts = clipping && !s->clipping;
+    s->clipping = clipping;
+    if (!starts) return MODEL_OK;
+    snprintf(msg, len, "t = %.16g: pump_speed_cmd = %.16g exceeds w_max = %.16g; the pump runs at "
+             "%.16g rad/s while it does (sat(u, w_max), SPEC section 1).", t, u, v->w_max,
+             copysign(v->w_max, u));
+    return MODEL_WARNING;
 }
 
-fmi2Status model_do_step(ModelInstance *m, double h) {
-    char msg[512];
-    fmi2Status st = check_clipping(m);
-    if (plant_advance(&m->v, m->s.x, h, &m->s.integ, msg, sizeof msg)) {
-        core_log(m, LOG_ERROR, "fmi2DoStep from t = %.16g over h = %.16g: %s", m->time, h, msg);
-        set_outputs(m);
-        return fmi2Error;
+ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len) {
+    char why[768];
+    ModelStatus st = check_clipping(s, v, t, msg, len);
+    if (plant_advance(v, s->x, h, &s->integ, why, sizeof why)) {
+        snprintf(msg, len, "step from t = %.16g over h = %.16g: %s", t, h, why);
+        set_outputs(s, v);
+        return MODEL_ERROR;
     }
-    set_outputs(m);
+    set_outputs(s, v);
     return st;
 }

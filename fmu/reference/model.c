@@ -1,26 +1,29 @@
-/* Reference FMU: the outputs are the trajectory and its derivatives at the current time. */
-#include "core.h"
+/* Reference model: the outputs are the trajectory and its derivatives at the current time.  The
+ * model API of fmu/common/model_api.h, without FMI. */
+#include "model_api.h"
 #include "trajectory.h"
 
-fmi2Status model_check(ModelInstance *m) {
-    (void)m; /* no rules between parameters beyond their declared ranges */
-    return fmi2OK;
+int model_check(const Vars *v, char *msg, size_t len) {
+    (void)v, (void)msg, (void)len; /* no rules between parameters beyond their declared ranges */
+    return 0;
 }
 
-static void set_outputs(ModelInstance *m, double t) {
+static void set_outputs(Vars *v, double t) {
     double x[3];
-    trajectory_eval(&m->v, t, x);
-    m->v.angle_ref = x[0];
-    m->v.angle_ref_der = x[1];
-    m->v.angle_ref_der2 = x[2];
+    trajectory_eval(v, t, x);
+    v->angle_ref = x[0];
+    v->angle_ref_der = x[1];
+    v->angle_ref_der2 = x[2];
 }
 
-fmi2Status model_initialize(ModelInstance *m) {
-    set_outputs(m, m->time);
-    return fmi2OK;
+ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {
+    (void)s, (void)msg, (void)len;
+    set_outputs(v, t0);
+    return MODEL_OK;
 }
 
-fmi2Status model_do_step(ModelInstance *m, double h) {
-    set_outputs(m, m->time + h);
-    return fmi2OK;
+ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len) {
+    (void)s, (void)msg, (void)len;
+    set_outputs(v, t + h);
+    return MODEL_OK;
 }

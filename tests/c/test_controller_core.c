@@ -13,14 +13,16 @@
 #include <string.h>
 #include <time.h>
 
+#include "model_api.h"
 #include "controller.h"
 #include "vartable.h"
 
 #define PI 3.14159265358979323846
 
-/* The declared ranges (variables.def) and the model's rules between parameters. */
+/* The declared ranges (variables.def) and the model's rules between parameters: the
+ * model API's check, the one the FMU makes. */
 static int check_all(const Vars *v, char *msg, size_t len) {
-    return vars_check_range(v, VARS_PARAMETERS, msg, len) || controller_check_params(v, msg, len);
+    return model_validate(v, msg, len);
 }
 
 static int failures = 0;

@@ -18,12 +18,14 @@
 #include <string.h>
 #include <time.h>
 
+#include "model_api.h"
 #include "hydraulics.h"
 #include "rosenbrock.h"
 
-/* The declared ranges (variables.def) and the model's rules between parameters. */
+/* The declared ranges (variables.def) and the model's rules between parameters: the
+ * model API's check, the one the FMU makes. */
 static int check_all(const Vars *v, char *msg, size_t len) {
-    return vars_check_range(v, VARS_PARAMETERS, msg, len) || plant_check_params(v, msg, len);
+    return model_validate(v, msg, len);
 }
 
 static const double PI = 3.14159265358979323846;

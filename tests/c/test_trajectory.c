@@ -6,12 +6,14 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "model_api.h"
 #include "trajectory.h"
 #include "vartable.h"
 
-/* The declared ranges (variables.def) and the model's rules between parameters. */
+/* The declared ranges (variables.def) and the model's rules between parameters: the
+ * model API's check, the one the FMU makes. */
 static int check_all(const Vars *v, char *msg, size_t len) {
-    return vars_check_range(v, VARS_PARAMETERS, msg, len);
+    return model_validate(v, msg, len);
 }
 
 static int failures = 0;

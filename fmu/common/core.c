@@ -1,0 +1,552 @@
+/* The FMI-version-independent core (core.h).  Every operation is checked against the table of
+ * phases in which it is allowed; an illegal call is answered with an error and a logged
+ * reason, leaving the instance as it was.  Any other error (a refused argument or value, a
+ * failed computation) is logged and moves the instance to the Error phase (FMI 2.0.x section
+ * 2.1.3: the instance cannot go on; from Error only getters, FMU state restore, reset and free
+ * are allowed).  No output ever holds a non-finite value: one that came out non-finite keeps
+ * its last value and the call fails. */
+#include "core.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+const char *const LOG_CATEGORY_NAMES[N_LOG_CATEGORIES] = {"logEvents", "logStatusWarning",
+                                                           "logStatusError", "logCalls"};
+const char *const LOG_CATEGORY_DESCRIPTIONS[N_LOG_CATEGORIES] = {
+    "Initialization, resets and parameter changes", "Messages with status Warning",
+    "Messages with status Error", "Every call of an FMI function"};
+
+/* ------------------------------------------------------------ the state machine table */
+
+#define ANY_LIVE_PHASE                                                                     \
+    (PH_Instantiated | PH_InitializationMode | PH_StepComplete | PH_StepFailed |           \
+     PH_Terminated | PH_Error)
+#define AFTER_INSTANTIATION                                                                \
+    (PH_InitializationMode | PH_StepComplete | PH_StepFailed | PH_Terminated | PH_Error)
+
+const unsigned int CORE_ALLOWED[N_CORE_OPS] = {
+    [OP_SetDebugLogging] = ANY_LIVE_PHASE,
+    [OP_SetupExperiment] = PH_Instantiated,
+    [OP_EnterInitializationMode] = PH_Instantiated,
+    [OP_ExitInitializationMode] = PH_InitializationMode,
+    [OP_Terminate] = PH_StepComplete | PH_StepFailed,
+    [OP_Reset] = ANY_LIVE_PHASE,
+    [OP_Get] = AFTER_INSTANTIATION,
+    [OP_Set] = PH_Instantiated | PH_InitializationMode | PH_StepComplete,
+    [OP_GetFMUState] = ANY_LIVE_PHASE,
+    [OP_SetFMUState] = ANY_LIVE_PHASE,
+    [OP_FreeFMUState] = ANY_LIVE_PHASE,
+    [OP_SerializedFMUStateSize] = ANY_LIVE_PHASE,
+    [OP_SerializeFMUState] = ANY_LIVE_PHASE,
+    [OP_DeserializeFMUState] = ANY_LIVE_PHASE,
+    [OP_GetDirectionalDerivative] = AFTER_INSTANTIATION,
+    [OP_SetInputDerivatives] = PH_Instantiated | PH_InitializationMode | PH_StepComplete,
+    [OP_GetOutputDerivatives] = PH_StepComplete | PH_StepFailed | PH_Terminated | PH_Error,
+    [OP_DoStep] = PH_StepComplete,
+    [OP_CancelStep] = 0,
+    [OP_GetStatus] = PH_StepComplete | PH_StepFailed | PH_Terminated,
+};
+
+const char *core_phase_name(Phase p) {
+    switch (p) {
+    case PH_StartAndEnd: return "StartAndEnd";
+    case PH_Instantiated: return "Instantiated";
+    case PH_InitializationMode: return "InitializationMode";
+    case PH_StepComplete: return "StepComplete";
+    case PH_StepFailed: return "StepFailed";
+    case PH_Terminated: return "Terminated";
+    case PH_Error: return "Error";
+    case PH_Fatal: return "Fatal";
+    }
+    return "?";
+}
+
+static void allowed_names(unsigned int mask, char *buf, size_t len) {
+    buf[0] = '\0';
+    if (mask == 0) {
+        snprintf(buf, len, "none");
+        return;
+    }
+    for (unsigned int bit = 1; bit <= PH_Fatal; bit <<= 1) {
+        if (mask & bit) {
+            size_t n = strlen(buf);
+            snprintf(buf + n, len - n, "%s%s", n ? ", " : "", core_phase_name((Phase)bit));
+        }
+    }
+}
+
+/* ---------------------------------------------------------------------------- logging */
+
+void core_log(Instance *inst, int category, const char *fmt, ...) {
+    if (!inst || !inst->cb.log) return;
+    int always = category == LOG_ERROR || category == LOG_WARNING;
+    if (!always && !(inst->logging_on && (inst->log_mask & (1u << category)))) return;
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    CoreStatus status = category == LOG_ERROR ? CORE_ERROR
+                        : category == LOG_WARNING ? CORE_WARNING : CORE_OK;
+    inst->cb.log(inst, status, LOG_CATEGORY_NAMES[category], msg);
+}
+
+int core_allowed(Instance *inst, const char *fn, CoreOp op) {
+    if (!inst) return 0;
+    core_log(inst, LOG_CALLS, "%s", fn);
+    unsigned int mask = CORE_ALLOWED[op];
+    if (inst->phase & mask) return 1;
+    char names[256];
+    allowed_names(mask, names, sizeof names);
+    core_log(inst, LOG_ERROR, "Illegal call sequence: %s called in state %s; allowed: %s.", fn,
+             core_phase_name(inst->phase), names);
+    return 0;
+}
+
+CoreStatus core_to_error(Instance *inst) {
+    inst->phase = PH_Error;
+    return CORE_ERROR;
+}
+
+CoreStatus core_refuse(Instance *inst, const char *fmt, ...) {
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    core_log(inst, LOG_ERROR, "%s", msg);
+    return core_to_error(inst);
+}
+
+/* A model's message at the status it came with: a warning is logged as one, an error as one. */
+static CoreStatus model_status(Instance *inst, ModelStatus st, const char *fn, const char *msg) {
+    if (st == MODEL_OK) return CORE_OK;
+    if (st == MODEL_WARNING) {
+        core_log(inst, LOG_WARNING, "%s", msg);
+        return CORE_WARNING;
+    }
+    core_log(inst, LOG_ERROR, "%s%s%s", fn ? fn : "", fn ? ": " : "", msg);
+    return CORE_ERROR;
+}
+
+CoreStatus core_set_debug_logging(Instance *inst, const char *fn, int logging_on, size_t n,
+                                  const char *const categories[]) {
+    if (n > 0 && !categories)
+        return core_refuse(inst, "%s: categories is NULL with nCategories = %zu.", fn, n);
+    unsigned int mask = 0;
+    for (size_t i = 0; i < n; i++) {
+        int k = 0;
+        while (k < N_LOG_CATEGORIES && (!categories[i] || strcmp(categories[i], LOG_CATEGORY_NAMES[k])))
+            k++;
+        if (k == N_LOG_CATEGORIES) {
+            return core_refuse(inst, "%s: unknown log category \"%s\"; expected "
+                               "logEvents, logStatusWarning, logStatusError or logCalls.", fn,
+                               categories[i] ? categories[i] : "(null)");
+        }
+        mask |= 1u << k;
+    }
+    inst->logging_on = logging_on;
+    inst->log_mask = n == 0 ? ~0u : mask;
+    return CORE_OK;
+}
+
+/* ------------------------------------------------------------------ instance life cycle */
+
+void core_reset(Instance *inst) {
+    vars_set_defaults(&inst->v);
+    memset(&inst->s, 0, sizeof inst->s);
+    inst->time = 0.0;
+    inst->start_time = 0.0;
+    inst->stop_time = 0.0;
+    inst->stop_time_defined = 0;
+    inst->outputs_stale = 1;
+    inst->logging_on = inst->logging_on_at_instantiate;
+    inst->log_mask = ~0u;
+    inst->phase = PH_Instantiated;
+}
+
+void core_instance_init(Instance *inst, const char *instance_name, const CoreCallbacks *cb,
+                        int logging_on) {
+    inst->instance_name = instance_name;
+    inst->cb = *cb;
+    core_guid(inst->guid);
+    /* the GUID's first 8 hex digits as a number: differs between the FMUs */
+    inst->snapshot_tag = strtoull(inst->guid + 1, NULL, 16) ^ 0x5653504853534e50ULL;
+    inst->logging_on_at_instantiate = logging_on;
+    core_reset(inst);
+    core_log(inst, LOG_EVENTS, "Instantiated %s (%s).", MODEL_IDENTIFIER, inst->guid);
+}
+
+CoreStatus core_setup_experiment(Instance *inst, const char *fn, double start_time,
+                                 int stop_time_defined, double stop_time) {
+    if (!isfinite(start_time) || (stop_time_defined && !(isfinite(stop_time) && stop_time >= start_time))) {
+        return core_refuse(inst, "%s: expected finite startTime <= stopTime but was "
+                           "startTime = %.16g, stopTime = %.16g.", fn, start_time, stop_time);
+    }
+    inst->start_time = inst->time = start_time;
+    inst->stop_time = stop_time;
+    inst->stop_time_defined = stop_time_defined != 0;
+    return CORE_OK;
+}
+
+CoreStatus core_enter_initialization(Instance *inst) {
+    inst->phase = PH_InitializationMode;
+    inst->outputs_stale = 1;
+    return CORE_OK;
+}
+
+/* 1 if every Real output is finite; else logs the first that is not, gives every output its
+ * value from `before` back and returns 0. */
+static int outputs_finite(Instance *inst, const char *fn) {
+    const VarInfo *bad = NULL;
+    for (int i = 0; i < N_VARS && !bad; i++) {
+        const VarInfo *x = &VAR_TABLE[i];
+        if (x->causality == CA_output && x->type == VT_Real && !isfinite(vars_value(&inst->v, x)))
+            bad = x;
+    }
+    if (!bad) return 1;
+    core_log(inst, LOG_ERROR, "%s at t = %.16g: output %s = %g is not finite; every output keeps "
+             "its previous value.", fn, inst->time, bad->name, vars_value(&inst->v, bad));
+    return 0;
+}
+
+/* Every output back to its value in `before`. */
+static void restore_outputs(Instance *inst, const Vars *before) {
+    for (int i = 0; i < N_VARS; i++) {
+        const VarInfo *x = &VAR_TABLE[i];
+        if (x->causality == CA_output)
+            memcpy((char *)&inst->v + x->offset, (const char *)before + x->offset,
+                   x->type == VT_Real ? sizeof(double) : sizeof(int));
+    }
+}
+
+/* Parameters checked, then the model initialized (outputs up to date). */
+static CoreStatus initialize_now(Instance *inst) {
+    Vars before = inst->v;
+    char msg[1024];
+    CoreStatus st = model_status(inst, model_start(&inst->s, &inst->v, inst->time, msg, sizeof msg),
+                                 NULL, msg);
+    if (st <= CORE_WARNING && !outputs_finite(inst, "Initialization")) {
+        restore_outputs(inst, &before);
+        st = CORE_ERROR;
+    }
+    if (st <= CORE_WARNING) inst->outputs_stale = 0;
+    return st;
+}
+
+CoreStatus core_exit_initialization(Instance *inst) {
+    CoreStatus st = initialize_now(inst);
+    if (st > CORE_WARNING) return core_to_error(inst);
+    inst->phase = PH_StepComplete;
+    core_log(inst, LOG_EVENTS, "Initialized at t = %.16g.", inst->time);
+    return st;
+}
+
+/* ------------------------------------------------------------------------- get and set */
+
+static const VarInfo *lookup(Instance *inst, const char *fn, unsigned int vr, VarType type) {
+    /* an Enumeration is read and written as an Integer (FMI 2.0; md_gen writes it as one) */
+    static const char *const type_names[] = {"Real", "Integer", "Boolean", "Integer"};
+    int i = var_index(vr);
+    if (i < 0) {
+        core_log(inst, LOG_ERROR, "%s: unknown value reference %u.", fn, vr);
+        return NULL;
+    }
+    const VarInfo *x = &VAR_TABLE[i];
+    if (x->type != type && !(type == VT_Integer && x->type == VT_Enumeration)) {
+        core_log(inst, LOG_ERROR, "%s: variable %s (vr %u) is of type %s, not %s.", fn, x->name,
+                 vr, type_names[x->type], type_names[type]);
+        return NULL;
+    }
+    return x;
+}
+
+static int null_array(Instance *inst, const char *fn, size_t n, const void *a, const void *b) {
+    if (n > 0 && (!a || !b)) {
+        core_log(inst, LOG_ERROR, "%s: NULL array with nvr = %zu.", fn, n);
+        return 1;
+    }
+    return 0;
+}
+
+/* In initialization mode outputs are computed on demand. */
+static CoreStatus refresh_outputs(Instance *inst) {
+    if (inst->phase != PH_InitializationMode || !inst->outputs_stale) return CORE_OK;
+    return initialize_now(inst);
+}
+
+static double array_get(CoreArray kind, const void *values, size_t i) {
+    switch (kind) {
+    case ARRAY_DOUBLE: return ((const double *)values)[i];
+    case ARRAY_INT: return (double)((const int *)values)[i];
+    case ARRAY_BOOL8: return (double)((const unsigned char *)values)[i];
+    }
+    return 0.0;
+}
+
+static void array_put(CoreArray kind, void *values, size_t i, double x) {
+    switch (kind) {
+    case ARRAY_DOUBLE: ((double *)values)[i] = x; break;
+    case ARRAY_INT: ((int *)values)[i] = (int)x; break;
+    case ARRAY_BOOL8: ((unsigned char *)values)[i] = x != 0.0; break;
+    }
+}
+
+CoreStatus core_get(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                    VarType type, CoreArray kind, void *values) {
+    if (null_array(inst, fn, n, vr, values)) return core_to_error(inst);
+    for (size_t i = 0; i < n; i++) /* all checked before any is written */
+        if (!lookup(inst, fn, vr[i], type)) return core_to_error(inst);
+    CoreStatus st = refresh_outputs(inst);
+    if (st > CORE_WARNING) return core_to_error(inst);
+    for (size_t i = 0; i < n; i++) {
+        const VarInfo *x = &VAR_TABLE[var_index(vr[i])];
+        if (x->type == VT_Real && kind == ARRAY_DOUBLE)
+            ((double *)values)[i] = *(const double *)((const char *)&inst->v + x->offset);
+        else
+            array_put(kind, values, i, vars_value(&inst->v, x));
+    }
+    return st;
+}
+
+/* May variable x take a new value in the current phase? */
+static int settable(Instance *inst, const char *fn, const VarInfo *x) {
+    const char *why = NULL;
+    if (x->causality == CA_output)
+        why = "it is an output";
+    else if (x->causality == CA_parameter && x->variability == VA_fixed &&
+             inst->phase == PH_StepComplete)
+        why = "it is a fixed parameter, settable only before ExitInitializationMode";
+    if (!why) return 1;
+    core_log(inst, LOG_ERROR, "%s: cannot set %s: %s.", fn, x->name, why);
+    return 0;
+}
+
+/* Reals must be finite (their range is checked with the parameters, see vartable.h); Integers
+ * and Enumerations must lie in their declared range or items; Booleans are stored as 1 or 0
+ * whatever nonzero value came. */
+static int value_ok(const VarInfo *x, double value, char *why, size_t len) {
+    if (x->type == VT_Real) return !var_check_finite(x, value, why, len);
+    return !var_check_value(x, value, why, len);
+}
+
+static void store(Vars *v, const VarInfo *x, CoreArray kind, const void *values, size_t i) {
+    char *p = (char *)v + x->offset;
+    if (x->type == VT_Real)
+        *(double *)p = kind == ARRAY_DOUBLE ? ((const double *)values)[i] : array_get(kind, values, i);
+    else if (x->type == VT_Boolean)
+        *(int *)p = array_get(kind, values, i) != 0.0;
+    else
+        *(int *)p = (int)array_get(kind, values, i);
+}
+
+/* The tunable parameters changed in StepComplete are checked with the model's rules, and
+ * rolled back if refused. */
+CoreStatus core_set(Instance *inst, const char *fn, const unsigned int vr[], size_t n,
+                    VarType type, CoreArray kind, const void *values) {
+    if (null_array(inst, fn, n, vr, values)) return core_to_error(inst);
+    int params = 0;
+    for (size_t i = 0; i < n; i++) {
+        const VarInfo *x = lookup(inst, fn, vr[i], type);
+        if (!x || !settable(inst, fn, x)) return core_to_error(inst);
+        char why[640];
+        if (!value_ok(x, array_get(kind, values, i), why, sizeof why))
+            return core_refuse(inst, "%s: %s.", fn, why);
+        params |= x->causality == CA_parameter;
+    }
+    Vars before = inst->v;
+    for (size_t i = 0; i < n; i++) store(&inst->v, &VAR_TABLE[var_index(vr[i])], kind, values, i);
+    inst->outputs_stale = 1;
+    if (params && inst->phase == PH_StepComplete) {
+        char msg[1024];
+        if (model_validate(&inst->v, msg, sizeof msg)) {
+            inst->v = before;
+            return core_refuse(inst, "%s", msg);
+        }
+        core_log(inst, LOG_EVENTS, "Tunable parameter changed at t = %.16g.", inst->time);
+    }
+    return CORE_OK;
+}
+
+/* ------------------------------------------------------------------------------ stepping */
+
+CoreStatus core_do_step(Instance *inst, const char *fn, double t, double h) {
+    if (!(h > 0.0) || !isfinite(h))
+        return core_refuse(inst, "%s: expected communicationStepSize > 0 but was %.16g.", fn, h);
+    /* rounding of a master's accumulated time is accepted, a real mismatch is not */
+    if (!(fabs(t - inst->time) <= 1e-9 * fmax(1.0, fabs(inst->time))))
+        return core_refuse(inst, "%s: expected currentCommunicationPoint = %.16g but was "
+                           "%.16g.", fn, inst->time, t);
+    if (!(t + h > t))
+        return core_refuse(inst, "%s: communicationStepSize = %.16g is below the resolution "
+                           "of the time %.16g; expected a step that advances the time.", fn, h, t);
+    inst->time = t;
+    Vars before = inst->v;
+    char msg[1024];
+    char where[64];
+    snprintf(where, sizeof where, "%s at t = %.16g", fn, t);
+    CoreStatus st = model_status(inst, model_advance(&inst->s, &inst->v, t, h, msg, sizeof msg),
+                                 where, msg);
+    if (st <= CORE_WARNING && !outputs_finite(inst, fn)) {
+        restore_outputs(inst, &before);
+        st = CORE_ERROR;
+    }
+    if (st > CORE_WARNING) return core_to_error(inst);
+    inst->time = t + h;
+    return st;
+}
+
+/* ------------------------------------------------------------------------- FMU states */
+
+/* A snapshot is plain numbers: the variable values, the model's state, the time and the
+ * phase.  Serialized, it is preceded by a header that identifies it. */
+typedef struct Snapshot {
+    uint64_t tag;  /* the instance's snapshot_tag: refuses pointers that are not this FMU's */
+    double time, start_time, stop_time;
+    int32_t stop_time_defined, phase, outputs_stale;
+    Vars v;
+    ModelState s;
+} Snapshot;
+
+typedef struct SerialHeader {
+    char magic[8];        /* "VSPHSFMU" */
+    uint32_t version;     /* SERIAL_VERSION */
+    uint32_t model_state_version;
+    uint64_t size;        /* of header and snapshot */
+    char guid[40];
+} SerialHeader;
+
+#define SERIAL_VERSION 2u
+
+static void take_snapshot(const Instance *inst, Snapshot *p) {
+    memset(p, 0, sizeof *p);
+    p->tag = inst->snapshot_tag;
+    p->time = inst->time;
+    p->start_time = inst->start_time;
+    p->stop_time = inst->stop_time;
+    p->stop_time_defined = inst->stop_time_defined;
+    p->phase = (int32_t)inst->phase;
+    p->outputs_stale = inst->outputs_stale;
+    p->v = inst->v;
+    p->s = inst->s;
+}
+
+static void restore_snapshot(Instance *inst, const Snapshot *p) {
+    inst->time = p->time;
+    inst->start_time = p->start_time;
+    inst->stop_time = p->stop_time;
+    inst->stop_time_defined = p->stop_time_defined;
+    inst->phase = (Phase)p->phase;
+    inst->outputs_stale = p->outputs_stale;
+    inst->v = p->v;
+    inst->s = p->s;
+}
+
+static int phase_ok(int32_t phase) {
+    return phase == PH_Instantiated || phase == PH_InitializationMode ||
+           phase == PH_StepComplete || phase == PH_StepFailed || phase == PH_Terminated ||
+           phase == PH_Error;
+}
+
+CoreStatus core_get_fmu_state(Instance *inst, const char *fn, void **state) {
+    if (!state) return core_refuse(inst, "%s: FMUstate is NULL.", fn);
+    if (*state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
+        return core_refuse(inst, "%s: *FMUstate is neither NULL nor a state of this FMU.", fn);
+    Snapshot *p = *state ? (Snapshot *)*state : inst->cb.alloc(inst, sizeof *p);
+    if (!p) return core_refuse(inst, "%s: out of memory.", fn);
+    take_snapshot(inst, p);
+    *state = p;
+    return CORE_OK;
+}
+
+CoreStatus core_set_fmu_state(Instance *inst, const char *fn, const void *state) {
+    if (!state) return core_refuse(inst, "%s: FMUstate is NULL.", fn);
+    const Snapshot *p = state;
+    if (p->tag != inst->snapshot_tag || !phase_ok(p->phase))
+        return core_refuse(inst, "%s: FMUstate is not a state of this FMU.", fn);
+    restore_snapshot(inst, p);
+    return CORE_OK;
+}
+
+CoreStatus core_free_fmu_state(Instance *inst, const char *fn, void **state) {
+    if (state && *state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
+        return core_refuse(inst, "%s: *FMUstate is not a state of this FMU.", fn);
+    if (state && *state) {
+        inst->cb.free(inst, *state);
+        *state = NULL;
+    }
+    return CORE_OK;
+}
+
+size_t core_serialized_size(void) {
+    return sizeof(SerialHeader) + sizeof(Snapshot);
+}
+
+static void make_header(const Instance *inst, SerialHeader *h) {
+    memset(h, 0, sizeof *h);
+    memcpy(h->magic, "VSPHSFMU", 8);
+    h->version = SERIAL_VERSION;
+    h->model_state_version = MODEL_STATE_VERSION;
+    h->size = core_serialized_size();
+    memcpy(h->guid, inst->guid, sizeof h->guid);
+}
+
+CoreStatus core_serialize(Instance *inst, const char *fn, const void *state, unsigned char *out,
+                          size_t size) {
+    size_t need = core_serialized_size();
+    if (!state || !out || size < need)
+        return core_refuse(inst, "%s: expected a state and a buffer of %zu bytes but got %s, %zu "
+                           "bytes.", fn, need, state ? "a state" : "NULL", size);
+    if (((const Snapshot *)state)->tag != inst->snapshot_tag)
+        return core_refuse(inst, "%s: FMUstate is not a state of this FMU.", fn);
+    SerialHeader h;
+    make_header(inst, &h);
+    memcpy(out, &h, sizeof h);
+    memcpy(out + sizeof h, state, sizeof(Snapshot));
+    return CORE_OK;
+}
+
+CoreStatus core_deserialize(Instance *inst, const char *fn, const unsigned char *in, size_t size,
+                            void **state) {
+    size_t need = core_serialized_size();
+    if (!in || !state) return core_refuse(inst, "%s: serializedState or FMUstate is NULL.", fn);
+    SerialHeader want, got;
+    make_header(inst, &want);
+    if (size < sizeof got)
+        return core_refuse(inst, "%s: expected %zu bytes but got %zu.", fn, need, size);
+    memcpy(&got, in, sizeof got);
+    const char *what = memcmp(got.magic, want.magic, 8) ? "not a serialized state of this project"
+                       : got.version != want.version ? "serialization version differs"
+                       : got.model_state_version != want.model_state_version
+                           ? "model state version differs"
+                       : memcmp(got.guid, want.guid, sizeof got.guid) ? "state of a different FMU (GUID differs)"
+                       : got.size != need || size != need ? "size differs"
+                       : NULL;
+    if (what)
+        return core_refuse(inst, "%s: %s; expected %zu bytes of %s state version %u.%u, got %zu "
+                           "bytes.", fn, what, need, MODEL_IDENTIFIER, SERIAL_VERSION,
+                           (unsigned)MODEL_STATE_VERSION, size);
+    Snapshot snap;
+    memcpy(&snap, in + sizeof got, sizeof snap);
+    if (snap.tag != inst->snapshot_tag || !phase_ok(snap.phase))
+        return core_refuse(inst, "%s: invalid FMI state %d in the buffer.", fn, (int)snap.phase);
+    if (*state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
+        return core_refuse(inst, "%s: *FMUstate is neither NULL nor a state of this FMU.", fn);
+    Snapshot *p = *state ? (Snapshot *)*state : inst->cb.alloc(inst, sizeof *p);
+    if (!p) return core_refuse(inst, "%s: out of memory.", fn);
+    *p = snap;
+    *state = p;
+    return CORE_OK;
+}
+
+uint32_t core_crc32c(uint32_t crc, const unsigned char *p, size_t n) {
+    crc = ~crc;
+    for (size_t i = 0; i < n; i++) {
+        crc ^= p[i];
+        for (int k = 0; k < 8; k++) crc = (crc >> 1) ^ (0x82f63b78u & (0u - (crc & 1u)));
+    }
+    return ~crc;
+}

@@ -1,0 +1,45 @@
+/* The FMI-free model API.  Each model (fmu/<model>/model.c) implements model_check, model_init
+ * and model_step on its own Vars and ModelState (model.h), with no FMI type in sight; every
+ * caller (the FMI 2.0 glue through fmu/common/core.c, an FMI 3.0 glue beside it, the native
+ * benchmark wrappers in bench/native, the C tests in tests/c) goes through model_start and
+ * model_advance, which add the checks generated from the variable table.
+ *
+ * Messages: each function writes what went wrong, or the warning, into msg (len bytes) as
+ * "<what>: expected <what>" and returns MODEL_WARNING or MODEL_ERROR; msg is "" on MODEL_OK. */
+#ifndef VSPHS_MODEL_API_H
+#define VSPHS_MODEL_API_H
+
+#include <stddef.h>
+
+#include "vartable.h"
+#include "model.h"
+
+typedef enum ModelStatus { MODEL_OK = 0, MODEL_WARNING, MODEL_ERROR } ModelStatus;
+
+/* ---- implemented by each model (model.c) ---- */
+
+/* The rules between parameters (each parameter's own range is the table's): 0 if they hold,
+ * else 1 with msg. */
+int model_check(const Vars *v, char *msg, size_t len);
+
+/* Sets s from the parameters and inputs in v at the start time t0 and computes the outputs in
+ * v.  The parameters have been checked. */
+ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len);
+
+/* Advances s from t by h > 0, ending exactly at t + h, with the inputs in v held, and sets the
+ * outputs in v.  Must not allocate.  On MODEL_ERROR s and v may be partly advanced: the caller
+ * keeps copies (fmu/common/core.c restores the last communication point). */
+ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len);
+
+/* ---- fmu/common/model_api.c ---- */
+
+/* Every parameter against its declared range (vars_check_range), then model_check. */
+int model_validate(const Vars *v, char *msg, size_t len);
+
+/* model_validate, then model_init. */
+ModelStatus model_start(ModelState *s, Vars *v, double t0, char *msg, size_t len);
+
+/* Every input against its declared range, then model_step. */
+ModelStatus model_advance(ModelState *s, Vars *v, double t, double h, char *msg, size_t len);
+
+#endif

@@ -5,10 +5,7 @@
 #   cmake -S . -B build/cmake-win64 -DCMAKE_TOOLCHAIN_FILE=cmake/mingw-w64.cmake
 #   cmake --build build/cmake-win64
 #   cmake -S . -B build/cmake -DVSPHS_WIN64_DIR=build/cmake-win64 && cmake --build build/cmake
-# The FMI 2.0 headers come from FMI2_INCLUDE_DIR or, by default, the installed fmpy package;
-# the FMI 3.0 headers (fmi3Functions.h etc.) from the same folder (FMI3_INCLUDE_DIR to override).
-# Each FMU is built twice from the same sources and tables: FMI 2.0 into build/, FMI 3.0 into
-# build/fmi3/ (platform tuples x86_64-linux and x86_64-windows).
+# The FMI 2.0 headers come from FMI2_INCLUDE_DIR or, by default, the installed fmpy package.
 cmake_minimum_required(VERSION 3.16)
 project(vsphs VERSION 0.1.0 LANGUAGES C)
 
@@ -37,6 +34,9 @@ if(NOT EXISTS "${FMI2_INCLUDE_DIR}/fmi2Functions.h")
   message(FATAL_ERROR "fmi2Functions.h not found in FMI2_INCLUDE_DIR = ${FMI2_INCLUDE_DIR}")
 endif()
 message(STATUS "FMI 2.0 headers: ${FMI2_INCLUDE_DIR}")
+# Each FMU is built twice from the same sources and tables: FMI 2.0 into build/, FMI 3.0 into
+# build/fmi3/ (platform tuples x86_64-linux and x86_64-windows), with the FMI 3.0 headers of the
+# same folder (fmpy's c-code has both).
 set(FMI3_INCLUDE_DIR "${FMI2_INCLUDE_DIR}" CACHE PATH "Folder with fmi3Functions.h (default: that of the FMI 2.0 headers)")
 if(NOT EXISTS "${FMI3_INCLUDE_DIR}/fmi3Functions.h")
   message(FATAL_ERROR "fmi3Functions.h not found in FMI3_INCLUDE_DIR = ${FMI3_INCLUDE_DIR}")
@@ -60,19 +60,23 @@ if(VSPHS_WIN64_DIR)
 endif()
 
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
-set(COMMON_SOURCES ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c ${COMMON_DIR}/snapshot.c)
-set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/checks.h
-    ${COMMON_DIR}/snapshot.h ${COMMON_DIR}/me_table.h)
+# the FMI glue (fmi2_functions.c or fmi3_functions.c) comes first, see add_fmu_version
+set(COMMON_SOURCES ${COMMON_DIR}/core.c ${COMMON_DIR}/vartable.c
+    ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c ${COMMON_DIR}/model_api.c)
+set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/vardef.h ${COMMON_DIR}/checks.h
+    ${COMMON_DIR}/model_api.h ${COMMON_DIR}/rosenbrock.h ${COMMON_DIR}/me_table.h)
 set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 
-# add_fmu_version(<2|3> <modelIdentifier> <model folder> <model sources...>): the FMI 2.0 FMU
-# (target <modelIdentifier>, build/<id>.fmu) or the FMI 3.0 one (target <id>_fmi3, library in
+# add_fmu(<modelIdentifier> <model folder> <sources...>), the sources relative to fmu/
+# (the model's own, and generic numerics of common/ it needs)
+# add_fmu_version(<2|3> <modelIdentifier> <model folder> <sources relative to fmu/...>): the
+# FMI 2.0 FMU (target <id>, build/<id>.fmu) or the FMI 3.0 one (target <id>_fmi3, library in
 # <binary dir>/fmi3/, build/fmi3/<id>.fmu), from the same sources and variable table.
 function(add_fmu_version fmi name dir)
   set(model_dir "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${dir}")
-  set(sources ${COMMON_DIR}/fmi${fmi}_core.c ${COMMON_SOURCES})
+  set(sources ${COMMON_DIR}/fmi${fmi}_functions.c ${COMMON_SOURCES})
   foreach(s ${ARGN})
-    list(APPEND sources "${model_dir}/${s}")
+    list(APPEND sources "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${s}")
   endforeach()
   file(GLOB model_headers "${model_dir}/*.h")
   file(GLOB model_defs "${model_dir}/*.def")
@@ -167,6 +171,7 @@ function(add_fmu name dir)
   add_fmu_version(3 ${name} ${dir} ${ARGN})
 endfunction()
 
-add_fmu(vsphs_reference reference model.c trajectory.c)
-add_fmu(vsphs_controller controller model.c controller.c nominal.c eso.c dob.c dsc.c pid.c)
-add_fmu(vsphs_plant plant model.c hydraulics.c rosenbrock.c)
+add_fmu(vsphs_reference reference reference/model.c reference/trajectory.c)
+add_fmu(vsphs_controller controller controller/model.c controller/controller.c controller/nominal.c
+        controller/eso.c controller/dob.c controller/dsc.c controller/pid.c)
+add_fmu(vsphs_plant plant plant/model.c plant/hydraulics.c common/rosenbrock.c)

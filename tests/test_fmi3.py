@@ -37,17 +37,24 @@ def test_fmpy_validates_fmi3_fmu(fmi3_dir, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_same_variables_and_units_as_fmi2(fmu_dir, fmi3_dir, name):
     """One table, two descriptions: every FMI 2.0 variable appears in FMI 3.0 with the same value
-    reference, causality, variability, start and unit, Real as Float64, Integer as Int32."""
+    reference, causality, variability, start and unit, Real as Float64, Integer as Int32, and
+    an enumerated Integer (FMI 2.0 writes those as Integers with their type's items in
+    TypeDefinitions) as an FMI 3.0 Enumeration of a type with the same items."""
     md2 = read_model_description(str(fmu_dir / f"{name}.fmu"))
     md3 = read_model_description(str(fmi3_dir / f"{name}.fmu"))
     assert md3.fmiVersion == "3.0"
     v3 = {v.name: v for v in md3.modelVariables}
     assert v3["time"].causality == "independent"
     types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    items = lambda md: {t.name: [(i.name, int(i.value)) for i in t.items] for t in md.typeDefinitions
+                        if getattr(t, "type", None) == "Enumeration" or t.items}
+    assert items(md3) == items(md2)
     for v in md2.modelVariables:
         w = v3[v.name]
-        assert (w.valueReference, w.causality, w.variability, w.start, w.unit, w.type) == \
-            (v.valueReference, v.causality, v.variability, v.start, v.unit, types[v.type]), v.name
+        want = "Enumeration" if w.declaredType is not None and w.declaredType.name in items(md3) \
+            else types[v.type]
+        assert (w.valueReference, w.causality, w.variability, str(w.start), w.unit, w.type) == \
+            (v.valueReference, v.causality, v.variability, str(v.start), v.unit, want), v.name
     assert len(md3.modelVariables) == len(md2.modelVariables) + 1  # + time
     assert md3.instantiationToken != md2.guid  # a state of one cannot be restored in the other
     assert {o.variable.name for o in md3.outputs} == {o.variable.name for o in md2.outputs}
@@ -190,6 +197,26 @@ def test_types_int32_boolean_and_fixed_parameters(fmi3_dir):
     with pytest.raises(FMICallException):
         f.getFloat64([vr["encoder_ppr"]])
     f.freeInstance()
+
+
+def test_enumerations_are_int64(fmi3_dir):
+    """FMI 3.0 reads and writes an Enumeration with fmi3Get/SetInt64 only; a value that is not
+    an item of its type is refused by name, Int32 on it is refused."""
+    f, vr, _ = _slave(fmi3_dir, "vsphs_controller")
+    f.instantiate()
+    f.enterInitializationMode(startTime=0.0)
+    assert f.getInt64([vr["mode"]]) == [1]
+    f.setInt64([vr["mode"]], [3])
+    assert f.getInt64([vr["mode"]]) == [3]
+    f.exitInitializationMode()
+    f.freeInstance()
+    for call in (lambda f: f.setInt64([vr["mode"]], [4]), lambda f: f.getInt32([vr["mode"]])):
+        f, vr, _ = _slave(fmi3_dir, "vsphs_controller")
+        f.instantiate()
+        f.enterInitializationMode(startTime=0.0)
+        with pytest.raises(FMICallException):
+            call(f)
+        f.freeInstance()
 
 
 def test_fmu_state_round_trip_and_integrity(fmi3_dir):

@@ -1,8 +1,8 @@
 /* The Model Exchange structure of a model, from its me.def:
  *
- *   STATE(state, derivative, nominal)   a continuous state: variable `state` (a Real of
- *                                       variables.def), its derivative variable (a Real local)
- *                                       and its nominal magnitude (in the state's unit)
+ *   STATE(state, derivative)            a continuous state: variable `state` (a Real of
+ *                                       variables.def, whose nominal is the state's nominal)
+ *                                       and its derivative variable (a Real local)
  *   EVENT_INDICATOR(name)               a Real local whose sign change is a state event
  *
  * The FMI glue reads the states and writes the derivatives through the model's hooks (core.h);
@@ -13,7 +13,7 @@
 #include "vartable.h"
 
 enum {
-#define STATE(s, d, nominal) MS_##s,
+#define STATE(s, d) MS_##s,
 #define EVENT_INDICATOR(z)
 #include "me.def"
 #undef STATE
@@ -22,7 +22,7 @@ enum {
 };
 
 enum {
-#define STATE(s, d, nominal)
+#define STATE(s, d)
 #define EVENT_INDICATOR(z) EI_##z,
 #include "me.def"
 #undef STATE
@@ -32,7 +32,6 @@ enum {
 
 typedef struct MeState {
     int state, derivative; /* positions in VAR_TABLE */
-    double nominal;
 } MeState;
 
 /* N_STATES entries (and a sentinel, so that a model without states compiles) */

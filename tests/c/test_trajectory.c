@@ -6,8 +6,15 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "model_api.h"
 #include "trajectory.h"
 #include "vartable.h"
+
+/* The declared ranges (variables.def) and the model's rules between parameters: the
+ * model API's check, the one the FMU makes. */
+static int check_all(const Vars *v, char *msg, size_t len) {
+    return model_validate(v, msg, len);
+}
 
 static int failures = 0;
 
@@ -54,7 +61,7 @@ int main(void) {
     Vars d;
     vars_set_defaults(&d);
     char msg[256] = "";
-    expect(trajectory_check_params(&d, msg, sizeof msg) == 0, "defaults accepted");
+    expect(check_all(&d, msg, sizeof msg) == 0, "defaults accepted");
 
     double o[3];
     trajectory_eval(&d, 10.0, o); /* case 1: 5 + 30*(1 - cos(pi))*(1 - exp(-10)) deg */
@@ -100,13 +107,13 @@ int main(void) {
            "shape 5 phase and frequency continuous at the end of the sweep");
 
     v = d; v.shape = 6;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.shape = 2; v.duration = 0.0;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.t_rise = -1.0;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.omega = NAN;
-    expect(trajectory_check_params(&v, msg, sizeof msg) != 0, msg);
+    expect(check_all(&v, msg, sizeof msg) != 0, msg);
 
     printf("%s (%d failures)\n", failures ? "FAILED" : "PASSED", failures);
     return failures != 0;

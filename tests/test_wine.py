@@ -57,7 +57,11 @@ def drivers(tmp_path_factory) -> dict[str, list[str]]:
     mingw = _need("x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64")
     out = tmp_path_factory.mktemp("driver")
     flags = ["-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-isystem", str(C_CODE)]
-    subprocess.run(["gcc", *flags, str(DRIVER), "-o", str(out / "drv"), "-ldl", "-lm"], check=True)
+    # `make test-sanitize`: the linux64 FMUs are sanitized, so the native driver carries the
+    # sanitizer runtime itself (the tests' subprocesses get no LD_PRELOAD, tests/conftest.py)
+    sanitize = [f"-fsanitize={os.environ['VSPHS_SANITIZE']}"] if os.environ.get("VSPHS_SANITIZE") else []
+    subprocess.run(["gcc", *flags, *sanitize, str(DRIVER), "-o", str(out / "drv"), "-ldl", "-lm"],
+                   check=True)
     subprocess.run([mingw, *flags, "-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc", str(DRIVER),
                     "-o", str(out / "drv.exe")], check=True)
     return {"linux": [str(out / "drv")], "wine": [wine, str(out / "drv.exe")]}

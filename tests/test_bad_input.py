@@ -334,11 +334,13 @@ def test_wrong_guid_is_refused_with_both_guids_logged(name, guid):
 
 def test_null_guid_and_instance_name_and_model_exchange_are_refused():
     lib = Raw("vsphs_plant").lib
-    for kwargs, fragment in (({"instance_name": None}, "instanceName is missing"),
-                             ({"instance_name": b""}, "instanceName is missing"),
-                             ({"fmu_type": MODEL_EXCHANGE}, "fmi2ModelExchange"),
-                             ({"fmu_type": 7}, "fmuType is unknown (7)")):
-        inst = Raw("vsphs_plant", **kwargs)
+    # the plant and the reference carry Model Exchange too; the controller only co-simulation
+    for name, kwargs, fragment in (
+            ("vsphs_plant", {"instance_name": None}, "instanceName is missing"),
+            ("vsphs_plant", {"instance_name": b""}, "instanceName is missing"),
+            ("vsphs_controller", {"fmu_type": MODEL_EXCHANGE}, "fmi2ModelExchange"),
+            ("vsphs_plant", {"fmu_type": 7}, "fmuType is unknown (7)")):
+        inst = Raw(name, **kwargs)
         assert not inst.c and fragment in inst.last_error(), inst.last_error()
     inst = Raw("vsphs_plant")
     assert lib.fmi2Instantiate(b"x", CO_SIMULATION, None, None,

@@ -30,6 +30,11 @@
 #define VSPHS_VERSION "0.1.0"
 #endif
 
+/* The FMI version of the glue and modelDescription being built (CMakeLists.txt sets it). */
+#ifndef VSPHS_FMI_VERSION
+#define VSPHS_FMI_VERSION 2
+#endif
+
 /* In the order and with the values of fmi2Status and fmi3Status. */
 typedef enum CoreStatus {
     CORE_OK = 0,

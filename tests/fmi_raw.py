@@ -82,6 +82,22 @@ def library(name: str) -> ctypes.CDLL:
     return _LIBS[name]
 
 
+def crc32c(data: bytes) -> int:
+    """CRC-32C (Castagnoli, reflected 0x82f63b78), written from its definition, for tests that
+    craft serialized FMU states (fmu/common/core.c appends it to each one)."""
+    crc = 0xFFFFFFFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ (0x82F63B78 if crc & 1 else 0)
+    return crc ^ 0xFFFFFFFF
+
+
+def resealed(blob: bytes) -> bytes:
+    """A serialized state with its trailing CRC-32C recomputed over the bytes before it."""
+    return blob[:-4] + crc32c(blob[:-4]).to_bytes(4, "little")
+
+
 def vr_array(*vrs: int):
     return (VR * max(len(vrs), 1))(*vrs)
 

@@ -219,8 +219,26 @@ def test_controller_refuses_a_step_of_more_than_1e7_samples():
     """A step that would take hours of samples is refused instead of holding the importer."""
     inst = Raw("vsphs_controller").initialize()
     assert inst.DoStep(0.0, 1e5, 1) == ERROR
-    assert "expected at most 1e7 samples per step" in inst.last_error()
+    assert "would need 100000000 samples of Ts = 0.001 x 1 observer sub-steps = 1e+08; " \
+           "expected at most 10000000 per call" in inst.last_error()
     inst.free()
+
+
+def test_controller_bounds_samples_times_observer_substeps():
+    """Issue 14: observer_substeps = 1000 and h = 1000 s ran 40 s inside one call. The work of
+    one call, samples x observer sub-steps, is bounded by 1e7 (fmu/controller/model.h):
+    10000 samples x 1000 sub-steps is refused, 10000 x 1000 at the bound (h = 10 s) runs."""
+    for h, ok in ((10.0, True), (10.001, False), (1000.0, False)):
+        inst = Raw("vsphs_controller")
+        assert inst.SetInteger(vr_array(inst.vr("observer_substeps")), 1, (c_int * 1)(1000)) == OK
+        inst.initialize()
+        st = inst.DoStep(0.0, h, 1)
+        if ok:
+            assert st == OK, inst.last_error()
+        else:
+            assert st == ERROR
+            assert "x 1000 observer sub-steps" in inst.last_error(), inst.last_error()
+        inst.free()
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)

@@ -723,7 +723,7 @@ def test_angle_outside_the_nominal_travel_is_an_error_at_do_step(mode, angle):
     assert m, msg
     assert float(m.group(1)) == pytest.approx(lo, rel=1e-15)
     assert float(m.group(2)) == pytest.approx(hi, rel=1e-15)
-    assert "Sample at t = 0.001" in msg
+    assert "sample 1 at t = 0.001" in msg
     recovers(inst)
 
 

@@ -27,7 +27,7 @@ from ctypes import byref, c_char, c_double, c_int, c_size_t, c_void_p
 import pytest
 
 from fmi_harness import FMU_NAMES
-from fmi_raw import (DISCARD, DO_STEP_STATUS, ERROR, LAST_SUCCESSFUL_TIME, OK, PENDING_STATUS,
+from fmi_raw import (resealed, DISCARD, DO_STEP_STATUS, ERROR, LAST_SUCCESSFUL_TIME, OK, PENDING_STATUS,
                      STATUS_NAMES, TERMINATED, WARNING, Raw, vr_array)
 
 I, INIT, DONE, FAILED, TERM, ERR = ("Instantiated", "InitializationMode", "StepComplete",
@@ -112,12 +112,13 @@ def patched_blob(inst: Raw) -> bytes:
         assert inst.SerializeFMUstate(state, buf, size) == OK
         assert inst.FreeFMUstate(byref(state)) == OK
         blobs.append(bytes(buf))
-    words = [i for i in range(0, len(blobs[0]) - 3, 4) if blobs[0][i:i + 4] != blobs[1][i:i + 4]]
+    # the last 4 bytes are the CRC-32C of the rest (fmu/common/core.c), recomputed after the patch
+    words = [i for i in range(0, len(blobs[0]) - 7, 4) if blobs[0][i:i + 4] != blobs[1][i:i + 4]]
     assert len(words) == 1, words
     i = words[0]
     assert int.from_bytes(blobs[0][i:i + 4], "little") == 8
     assert int.from_bytes(blobs[1][i:i + 4], "little") == 32
-    return blobs[0][:i] + (16).to_bytes(4, "little") + blobs[0][i + 4:]
+    return resealed(blobs[0][:i] + (16).to_bytes(4, "little") + blobs[0][i + 4:])
 
 
 def enter(name: str, state: str) -> Raw:

@@ -213,16 +213,6 @@ static int outputs_finite(Instance *inst, const char *fn) {
     return 0;
 }
 
-/* Every output back to its value in `before`. */
-static void restore_outputs(Instance *inst, const Vars *before) {
-    for (int i = 0; i < N_VARS; i++) {
-        const VarInfo *x = &VAR_TABLE[i];
-        if (x->causality == CA_output)
-            memcpy((char *)&inst->v + x->offset, (const char *)before + x->offset,
-                   x->type == VT_Real ? sizeof(double) : sizeof(int));
-    }
-}
-
 /* Parameters checked, then the model initialized (outputs up to date). */
 static CoreStatus initialize_now(Instance *inst) {
     Vars before = inst->v;
@@ -230,7 +220,7 @@ static CoreStatus initialize_now(Instance *inst) {
     CoreStatus st = model_status(inst, model_start(&inst->s, &inst->v, inst->time, msg, sizeof msg),
                                  NULL, msg);
     if (st <= CORE_WARNING && !outputs_finite(inst, "Initialization")) {
-        restore_outputs(inst, &before);
+        inst->v = before;
         st = CORE_ERROR;
     }
     if (st <= CORE_WARNING) inst->outputs_stale = 0;
@@ -373,28 +363,43 @@ CoreStatus core_set(Instance *inst, const char *fn, const unsigned int vr[], siz
 
 /* ------------------------------------------------------------------------------ stepping */
 
+/* The tolerance on currentCommunicationPoint: a few ulps of the time (a master's t0 + k*h and
+ * the FMU's t + h round differently) or a millionth of the step, whichever is larger. */
+static double time_tolerance(double t, double time, double h) {
+    const double big = fmax(fabs(t), fabs(time));
+    const double ulp = nextafter(big, INFINITY) - big;
+    return fmax(4.0 * ulp, 1e-6 * h);
+}
+
 CoreStatus core_do_step(Instance *inst, const char *fn, double t, double h) {
     if (!(h > 0.0) || !isfinite(h))
         return core_refuse(inst, "%s: expected communicationStepSize > 0 but was %.16g.", fn, h);
-    /* rounding of a master's accumulated time is accepted, a real mismatch is not */
-    if (!(fabs(t - inst->time) <= 1e-9 * fmax(1.0, fabs(inst->time))))
-        return core_refuse(inst, "%s: expected currentCommunicationPoint = %.16g but was "
-                           "%.16g.", fn, inst->time, t);
+    if (!isfinite(t) || !(fabs(t - inst->time) <= time_tolerance(t, inst->time, h)))
+        return core_refuse(inst, "%s: expected currentCommunicationPoint = %.16g but was %.16g "
+                           "(accepted: within %.3g s, 4 ulps of the time or 1e-6 of the step).",
+                           fn, inst->time, t, time_tolerance(t, inst->time, h));
     if (!(t + h > t))
         return core_refuse(inst, "%s: communicationStepSize = %.16g is below the resolution "
                            "of the time %.16g; expected a step that advances the time.", fn, h, t);
+    /* what the importer reads after a failed step: the last successful communication point */
+    const Vars before = inst->v;
+    const ModelState model_before = inst->s;
+    const double time_before = inst->time;
     inst->time = t;
-    Vars before = inst->v;
     char msg[1024];
     char where[64];
     snprintf(where, sizeof where, "%s at t = %.16g", fn, t);
     CoreStatus st = model_status(inst, model_advance(&inst->s, &inst->v, t, h, msg, sizeof msg),
                                  where, msg);
-    if (st <= CORE_WARNING && !outputs_finite(inst, fn)) {
-        restore_outputs(inst, &before);
-        st = CORE_ERROR;
+    if (st <= CORE_WARNING && !outputs_finite(inst, fn)) st = CORE_ERROR;
+    if (st > CORE_WARNING) {
+        inst->v = before;
+        inst->s = model_before;
+        inst->time = time_before;
+        core_log(inst, LOG_EVENTS, "%s failed: every output keeps its value of t = %.16g.", fn,
+                 time_before);
+        return core_to_error(inst);
     }
-    if (st > CORE_WARNING) return core_to_error(inst);
     inst->time = t + h;
     return st;
 }
@@ -402,7 +407,8 @@ CoreStatus core_do_step(Instance *inst, const char *fn, double t, double h) {
 /* ------------------------------------------------------------------------- FMU states */
 
 /* A snapshot is plain numbers: the variable values, the model's state, the time and the
- * phase.  Serialized, it is preceded by a header that identifies it. */
+ * phase.  Serialized it is [SerialHeader][Snapshot][CRC-32C of everything before], the
+ * header identifying it and the CRC guarding every byte (docs/fmi-interface-rules.md). */
 typedef struct Snapshot {
     uint64_t tag;  /* the instance's snapshot_tag: refuses pointers that are not this FMU's */
     double time, start_time, stop_time;
@@ -415,11 +421,13 @@ typedef struct SerialHeader {
     char magic[8];        /* "VSPHSFMU" */
     uint32_t version;     /* SERIAL_VERSION */
     uint32_t model_state_version;
-    uint64_t size;        /* of header and snapshot */
+    uint64_t size;        /* of the whole serialized state, CRC included */
     char guid[40];
 } SerialHeader;
 
-#define SERIAL_VERSION 2u
+/* 3: CRC-32C trailer */
+#define SERIAL_VERSION 3u
+#define CRC_SIZE 4u
 
 static void take_snapshot(const Instance *inst, Snapshot *p) {
     memset(p, 0, sizeof *p);
@@ -451,6 +459,34 @@ static int phase_ok(int32_t phase) {
            phase == PH_Error;
 }
 
+/* The values of a snapshot pass what fmi2Set* and initialization would ask of them: every
+ * Integer, Enumeration and Boolean is one the setters store, every Real finite, the times
+ * finite; in a phase after initialization the parameters pass model_validate (declared ranges
+ * and the model's rules).  0, or 1 with msg. */
+static int snapshot_values_ok(const Snapshot *p, char *msg, size_t len) {
+    if (!isfinite(p->time) || !isfinite(p->start_time) || !isfinite(p->stop_time)) {
+        snprintf(msg, len, "time = %.16g, start time = %.16g, stop time = %.16g: expected finite "
+                 "numbers", p->time, p->start_time, p->stop_time);
+        return 1;
+    }
+    for (int i = 0; i < N_VARS; i++) {
+        const VarInfo *x = &VAR_TABLE[i];
+        const double value = vars_value(&p->v, x);
+        if (x->type == VT_Boolean && value != 0.0 && value != 1.0) {
+            snprintf(msg, len, "%s = %.16g: expected a Boolean stored as 0 or 1", x->name, value);
+            return 1;
+        }
+        if (x->type == VT_Real ? var_check_finite(x, value, msg, len)
+                               : (x->causality != CA_output && var_check_value(x, value, msg, len)))
+            return 1;
+    }
+    /* a state that can step again (or could have): its parameters were accepted once; an
+     * Error state may hold the refused values that put it there, and never steps */
+    const int initialized = p->phase == PH_StepComplete || p->phase == PH_StepFailed ||
+                            p->phase == PH_Terminated;
+    return initialized && model_validate(&p->v, msg, len);
+}
+
 CoreStatus core_get_fmu_state(Instance *inst, const char *fn, void **state) {
     if (!state) return core_refuse(inst, "%s: FMUstate is NULL.", fn);
     if (*state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
@@ -467,6 +503,10 @@ CoreStatus core_set_fmu_state(Instance *inst, const char *fn, const void *state)
     const Snapshot *p = state;
     if (p->tag != inst->snapshot_tag || !phase_ok(p->phase))
         return core_refuse(inst, "%s: FMUstate is not a state of this FMU.", fn);
+    char why[768];
+    if (snapshot_values_ok(p, why, sizeof why))
+        return core_refuse(inst, "%s: the state holds a value its setters would refuse: %s.", fn,
+                           why);
     restore_snapshot(inst, p);
     return CORE_OK;
 }
@@ -482,7 +522,7 @@ CoreStatus core_free_fmu_state(Instance *inst, const char *fn, void **state) {
 }
 
 size_t core_serialized_size(void) {
-    return sizeof(SerialHeader) + sizeof(Snapshot);
+    return sizeof(SerialHeader) + sizeof(Snapshot) + CRC_SIZE;
 }
 
 static void make_header(const Instance *inst, SerialHeader *h) {
@@ -492,6 +532,16 @@ static void make_header(const Instance *inst, SerialHeader *h) {
     h->model_state_version = MODEL_STATE_VERSION;
     h->size = core_serialized_size();
     memcpy(h->guid, inst->guid, sizeof h->guid);
+}
+
+static void put_u32le(unsigned char *p, uint32_t x) {
+    for (int i = 0; i < 4; i++) p[i] = (unsigned char)(x >> (8 * i));
+}
+
+static uint32_t get_u32le(const unsigned char *p) {
+    uint32_t x = 0;
+    for (int i = 0; i < 4; i++) x |= (uint32_t)p[i] << (8 * i);
+    return x;
 }
 
 CoreStatus core_serialize(Instance *inst, const char *fn, const void *state, unsigned char *out,
@@ -506,6 +556,7 @@ CoreStatus core_serialize(Instance *inst, const char *fn, const void *state, uns
     make_header(inst, &h);
     memcpy(out, &h, sizeof h);
     memcpy(out + sizeof h, state, sizeof(Snapshot));
+    put_u32le(out + need - CRC_SIZE, core_crc32c(0, out, need - CRC_SIZE));
     return CORE_OK;
 }
 
@@ -520,11 +571,18 @@ CoreStatus core_deserialize(Instance *inst, const char *fn, const unsigned char 
     memcpy(&got, in, sizeof got);
     const char *what = memcmp(got.magic, want.magic, 8) ? "not a serialized state of this project"
                        : got.version != want.version ? "serialization version differs"
-                       : got.model_state_version != want.model_state_version
-                           ? "model state version differs"
-                       : memcmp(got.guid, want.guid, sizeof got.guid) ? "state of a different FMU (GUID differs)"
                        : got.size != need || size != need ? "size differs"
                        : NULL;
+    if (!what && get_u32le(in + need - CRC_SIZE) != core_crc32c(0, in, need - CRC_SIZE))
+        return core_refuse(inst, "%s: integrity check failed: the CRC-32C of the %zu bytes does "
+                           "not match the one stored with them (0x%08x, computed 0x%08x); the "
+                           "state was changed or damaged after fmi2SerializeFMUstate.", fn,
+                           need - CRC_SIZE, (unsigned)get_u32le(in + need - CRC_SIZE),
+                           (unsigned)core_crc32c(0, in, need - CRC_SIZE));
+    if (!what)
+        what = got.model_state_version != want.model_state_version ? "model state version differs"
+               : memcmp(got.guid, want.guid, sizeof got.guid) ? "state of a different FMU (GUID differs)"
+               : NULL;
     if (what)
         return core_refuse(inst, "%s: %s; expected %zu bytes of %s state version %u.%u, got %zu "
                            "bytes.", fn, what, need, MODEL_IDENTIFIER, SERIAL_VERSION,
@@ -533,6 +591,10 @@ CoreStatus core_deserialize(Instance *inst, const char *fn, const unsigned char 
     memcpy(&snap, in + sizeof got, sizeof snap);
     if (snap.tag != inst->snapshot_tag || !phase_ok(snap.phase))
         return core_refuse(inst, "%s: invalid FMI state %d in the buffer.", fn, (int)snap.phase);
+    char why[768];
+    if (snapshot_values_ok(&snap, why, sizeof why))
+        return core_refuse(inst, "%s: the state holds a value its setters would refuse: %s.", fn,
+                           why);
     if (*state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
         return core_refuse(inst, "%s: *FMUstate is neither NULL nor a state of this FMU.", fn);
     Snapshot *p = *state ? (Snapshot *)*state : inst->cb.alloc(inst, sizeof *p);
@@ -542,6 +604,8 @@ CoreStatus core_deserialize(Instance *inst, const char *fn, const unsigned char 
     return CORE_OK;
 }
 
+/* CRC-32C (Castagnoli, reflected polynomial 0x82f63b78), bit by bit: no table, so no static
+ * data; a serialized state of ~1 kB takes a few microseconds. */
 uint32_t core_crc32c(uint32_t crc, const unsigned char *p, size_t n) {
     crc = ~crc;
     for (size_t i = 0; i < n; i++) {

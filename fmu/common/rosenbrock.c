@@ -248,7 +248,9 @@ RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_n
     RosStatus st = eval_at(p, x, &w);
     if (st != ROS_OK) return st;
     double t = 0.0, h = *h_next, h_min = 10.0 * DBL_EPSILON * span;
-    if (!(h > 0.0) || !isfinite(h)) h = initial_step(p, x, &w, span);
+    /* a proposal below this span's floor comes from a much shorter earlier span (the step
+     * after fmi2DoStep(t, 1e-19)): it says nothing about this one, so estimate afresh */
+    if (!(h >= h_min) || !isfinite(h)) h = initial_step(p, x, &w, span);
     int after_reject = 0;
     for (long n_try = 0; n_try < p->max_steps && st == ROS_OK && t < span; n_try++) {
         if (h < h_min) { st = ROS_STEP_TOO_SMALL; break; }

@@ -38,7 +38,9 @@ typedef struct RosResult {
 } RosResult;
 
 /* Advances x from local time 0 to exactly span > 0.  *h_next is the proposed first step
- * (0 = choose one) and on return the proposal for the next call.  On failure x holds the
+ * (0 = choose one; a proposal below the floor 10*eps*span of this span is replaced by a fresh
+ * estimate, so a tiny earlier span cannot make this one fail) and on return the proposal for
+ * the next call.  On failure x holds the
  * last accepted state, at res->t_reached. */
 RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res);
 

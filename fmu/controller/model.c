@@ -39,34 +39,65 @@ ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len)
     ModelStatus st = warn_friction_stiffness(v, msg, len);
     controller_reset(&s->c);
     s->t0 = t0;
+    s->elapsed_hi = s->elapsed_lo = 0.0;
     set_outputs(s, v);
     return st;
 }
 
+/* hi + lo = a + b exactly (Knuth's two-sum). */
+static void two_sum(double a, double b, double *hi, double *lo) {
+    const double s = a + b, bb = s - a;
+    *hi = s;
+    *lo = (a - (s - bb)) + (b - bb);
+}
+
+/* (ehi + elo) - n*Ts, accurate to a few ulps of the difference: n*Ts is split exactly with fma. */
+static double elapsed_minus(double ehi, double elo, double n, double Ts) {
+    const double p = n * Ts, perr = fma(n, Ts, -p);
+    return ((ehi - p) + elo) - perr;
+}
+
+/* The samples due in a step ending at elapsed time (ehi + elo): those n >= n_samples with
+ * n*Ts < elapsed - tol.  tol absorbs how a master's step sizes round (h = t_{k+1} - t_k of
+ * times rounded to ulps of t): a millionth of Ts or a few ulps of the elapsed time. */
+static double samples_due(const ModelState *s, const Vars *v, double ehi, double elo) {
+    const double ulp = nextafter(fabs(ehi), INFINITY) - fabs(ehi);
+    const double tol = fmax(1e-6 * v->Ts, 8.0 * ulp);
+    double n = (double)s->c.n_samples;
+    double due = floor((ehi - tol) / v->Ts) + 1.0 - n; /* a guess, corrected exactly below */
+    if (!(due >= 0.0)) due = 0.0;
+    while (due > 0.0 && !(elapsed_minus(ehi, elo, n + due - 1.0, v->Ts) > tol)) due -= 1.0;
+    while (elapsed_minus(ehi, elo, n + due, v->Ts) > tol) due += 1.0;
+    return due;
+}
+
 ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len) {
-    /* every sample costs ~0.1 us: a step of more than 1e7 samples would hold the importer for
-     * seconds to days, so it is refused (a master wanting it can split the step) */
-    if (h > 1e7 * v->Ts) {
-        snprintf(msg, len, "communicationStepSize = %.16g would need %.3g samples of Ts = %.16g; "
-                 "expected at most 1e7 samples per step.", h, h / v->Ts, v->Ts);
+    double ehi, elo;
+    two_sum(s->elapsed_hi, h, &ehi, &elo);
+    elo += s->elapsed_lo;
+    two_sum(ehi, elo, &ehi, &elo);
+    const double due = samples_due(s, v, ehi, elo);
+    const double per_sample = v->mode == 3 ? 1.0 : (double)v->observer_substeps;
+    if (due * per_sample > CONTROLLER_MAX_WORK) {
+        snprintf(msg, len, "communicationStepSize = %.16g would need %.0f samples of Ts = %.16g "
+                 "x %.0f observer sub-steps = %.3g; expected at most %.0f per call (split the "
+                 "step).", h, due, v->Ts, per_sample, due * per_sample, CONTROLLER_MAX_WORK);
         return MODEL_ERROR;
     }
-    /* A sample within the core's tolerance for a master's rounded time (1e-9*max(1, |t|)) of
-     * t_end belongs to the next step; 1e-9*Ts alone is below the rounding of t = t0 + k*h
-     * beyond t ~ 1e4 s and of an accumulated t += h after a few seconds. */
-    const double t_end = t + h;
-    const double slack = fmin(1e-9 * fmax(1.0, fabs(t_end)), 1e-3 * v->Ts);
-    for (;;) {
-        double t_sample = s->t0 + (double)s->c.n_samples * v->Ts;
-        if (!(t_sample < t_end - slack)) break;
+    for (double k = 0.0; k < due; k += 1.0) {
         char why[512];
         ControllerStatus st = controller_sample(&s->c, v, v->angle_meas, v->angle_ref,
                                                 v->angle_ref_der, why, sizeof why);
         if (st != CONTROLLER_OK) {
-            snprintf(msg, len, "Sample at t = %.16g: %s", t_sample, why);
+            snprintf(msg, len, "sample %llu at t = %.16g: %s",
+                     (unsigned long long)s->c.n_samples,
+                     s->t0 + (double)s->c.n_samples * v->Ts, why);
             return MODEL_ERROR;
         }
     }
+    (void)t; /* the samples follow the elapsed time, see model.h */
+    s->elapsed_hi = ehi;
+    s->elapsed_lo = elo;
     set_outputs(s, v);
     return MODEL_OK;
 }

@@ -5,13 +5,23 @@
 
 #define MODEL_IDENTIFIER "vsphs_controller"
 #define MODEL_NAME_DESCRIPTION "DESO-OFRBC, SESO-OFRBC and VF-PID pump speed controllers of Nguyen & Ahn 2023, sampled with period Ts"
-#define MODEL_STATE_VERSION 1
+#define MODEL_STATE_VERSION 2
 #define MODEL_DEFAULT_STOP_TIME 40.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
 
+/* Samples are counted from the start time t0: sample n falls when the time elapsed since t0
+ * reaches n*Ts.  The elapsed time is the exact sum of the communication steps (a double-double
+ * elapsed_hi + elapsed_lo), not t - t0: a master's t (t += h accumulated, or t0 + k*h) carries
+ * its own rounding, which grows with |t| (18 ms after 1e9 steps t += 1e-3), while the sum of
+ * its steps is what it asked for. */
 typedef struct ModelState {
     ControllerState c;
-    double t0; /* time of the first sample; sample n falls at t0 + n*Ts */
+    double t0;                     /* start time [s] */
+    double elapsed_hi, elapsed_lo; /* time elapsed since t0 [s], hi + lo exactly */
 } ModelState;
+
+/* One controller call (fmi2DoStep) may run at most this many observer sub-steps (samples
+ * times observer_substeps; a VF-PID sample counts as one): about 0.5 s of CPU time. */
+#define CONTROLLER_MAX_WORK 1e7
 
 #endif

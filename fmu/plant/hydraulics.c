@@ -268,16 +268,33 @@ void plant_initial_state(const Vars *v, double x[PLANT_NX]) {
     x[X_E] = 0.0;
 }
 
+/* What most likely made the integrator fail, for the message ("" if nothing stands out): a
+ * load torque beyond what the actuator's pressures can hold, or the vane through its stop. */
+static void likely_cause(const Vars *v, const double *x, char *out, size_t len) {
+    const double tau_l = load_torque(v);
+    const double tau_hold = v->D_A * (fmax(v->p_relief, v->p_base) - v->p_cav);
+    const double V1 = v->V01 + v->D_A * x[X_PHI], V2 = v->V02 - v->D_A * x[X_PHI];
+    out[0] = '\0';
+    if (fabs(tau_l) > 10.0 * tau_hold)
+        snprintf(out, len, "; likely cause: the load torque m*g*r_d + tau_ext = %.6g N*m (tau_ext "
+                 "= %.6g N*m, load_mass = %.6g kg) is %.3g times what the actuator holds at the "
+                 "relief pressure, D_A*(p_relief - p_cav) = %.6g N*m: check tau_ext and the load",
+                 tau_l, v->tau_ext, v->load_mass, fabs(tau_l) / tau_hold, tau_hold);
+    else if (V1 < 1e-6 * v->V01 || V2 < 1e-6 * v->V02)
+        snprintf(out, len, "; likely cause: a chamber is empty, the vane went through its end stop "
+                 "(load or pressure beyond what K_stop = %.6g N*m/rad holds)", v->K_stop);
+}
+
 static int advance_failed(const Vars *v, const double *x, RosStatus st, double h,
                           const RosResult *r, char *msg, size_t len) {
     double V1 = v->V01 + v->D_A * x[X_PHI], V2 = v->V02 - v->D_A * x[X_PHI];
-    int end_stop = V1 < 1e-6 * v->V01 || V2 < 1e-6 * v->V02;
+    char cause[400];
+    likely_cause(v, x, cause, sizeof cause);
     snprintf(msg, len,
              "plant integrator: %s after %.17g s of a %.17g s step (%ld steps, %ld rejected; "
              "phi = %.9g rad, w = %.9g rad/s, p1 = %.9g Pa, p2 = %.9g Pa, V1 = %.6g m3, V2 = %.6g m3)%s",
              ros_status_string(st), r->t_reached, h, r->steps, r->rejected, x[X_PHI], x[X_W],
-             x[X_P1], x[X_P2], V1, V2,
-             end_stop ? ": a chamber is empty, the vane went through its end stop (load or pressure beyond what K_stop holds)" : "");
+             x[X_P1], x[X_P2], V1, V2, cause);
     return (int)st;
 }
 

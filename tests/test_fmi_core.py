@@ -10,9 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from fmi_harness import FMU_NAMES, FMICallException, Instance, fmu_path, unzipped
+from vsphs.master import LogBook, log_callbacks
 
 FMI2_FUNCTIONS = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
@@ -94,8 +96,19 @@ def test_source_fmu_lists_every_c_file_it_ships(name):
 
 
 def test_wrong_guid_is_refused_with_both_guids_in_the_log():
+    """Through fmpy, as a user's master: fmi2Instantiate with a wrong GUID fails, and the
+    logger received one message naming the GUID expected and the GUID given."""
+    directory, md = unzipped("vsphs_reference")
+    wrong = "{00000000-0000-0000-0000-000000000000}"
+    slave = FMU2Slave(guid=wrong, unzipDirectory=directory,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="wrong_guid")
+    log = LogBook("wrong_guid", maxlen=100)
+    callbacks = log_callbacks(log)
     with pytest.raises(Exception, match="Failed to instantiate"):
-        Instance("vsphs_reference", guid="{00000000-0000-0000-0000-000000000000}")
+        slave.instantiate(callbacks=callbacks)
+    errors = [m for status, _c, m in log.messages if status >= 3]  # fmi2Error
+    assert errors == [f"fmi2Instantiate: expected GUID {md.guid} but was {wrong}."], \
+        list(log.messages)
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -273,17 +286,31 @@ def test_instances_in_one_process_are_independent():
 
 
 def test_instances_in_threads_match_sequential_runs():
-    def job(inst, out):
-        out.extend(run(inst, 0.0, 300))
+    """Four plant instances stepped concurrently, each on its own pump profile (amplitudes
+    1000 to 4000 rad/s, phases apart), equal their sequential runs bit for bit; the profiles
+    give four different trajectories, so an instance reading another's values would show."""
+    def profile(i: int, t: float) -> float:
+        return 1000.0 * (i + 1) * math.sin(2 * math.pi * 0.5 * t + i) + 300.0 * i
+
+    def job(inst, i, out):
+        for k in range(300):
+            t = k * 1e-3
+            inst.set(pump_speed_cmd=profile(i, t))
+            inst.slave.doStep(t, 1e-3)
+            out.append(outputs(inst))
 
     sequential = []
-    for _ in range(4):
+    for i in range(4):
         inst = Instance("vsphs_plant").init()
-        sequential.append(run(inst, 0.0, 300))
+        rows: list[list[float]] = []
+        job(inst, i, rows)
+        sequential.append(rows)
         inst.free()
+    assert all(sequential[i][-1] != sequential[j][-1] for i in range(4) for j in range(i))
     instances = [Instance("vsphs_plant", instance_name=f"t{i}").init() for i in range(4)]
-    results = [[] for _ in instances]
-    threads = [threading.Thread(target=job, args=(i, r)) for i, r in zip(instances, results)]
+    results: list[list[list[float]]] = [[] for _ in instances]
+    threads = [threading.Thread(target=job, args=(inst, i, r))
+               for i, (inst, r) in enumerate(zip(instances, results))]
     for th in threads:
         th.start()
     for th in threads:

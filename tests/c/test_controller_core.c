@@ -1,6 +1,6 @@
 /* Standalone check of the controller core (no FMI):
  *   1. parameter checks and the chamber-volume guard;
- *   2. forward-Euler stability of the observers' linear error dynamics at w*Ts = 1.99 and 2.01;
+ *   2. forward-Euler stability of eso.c's and dob.c's error dynamics at w*Ts = 1.99 and 2.01;
  *   3. closed loop with an independent simulation of SPEC 2's nominal x1, x2, x3 model (RK4,
  *      100 sub-steps per sample, u held) under constant d1, d2: observer errors and tracking;
  *   4. wall time per controller_sample in each mode.
@@ -68,36 +68,52 @@ static void test_params(void) {
            "y = NaN flagged");
 }
 
-/* ---- 2. Euler stability of (s + w)^4 and (s + w)^2 error dynamics ---- */
+/* ---- 2. Euler stability of the observers' error dynamics, on the real eso.c and dob.c ---- */
 
-/* |error| after n forward-Euler steps of de = A e, A the observer form of (s + w)^dim. */
-static double euler_error_growth(int dim, double w_Ts, int n) {
-    const double c4[4] = {4, 6, 4, 1}, c2[2] = {2, 1};
-    const double *c = dim == 4 ? c4 : c2;
-    double e[4] = {1, 0, 0, 0}, wk[4];
-    for (int i = 0; i < dim; i++) wk[i] = c[i] * pow(w_Ts, i + 1); /* Ts*l_i*w^i scaled */
-    for (int k = 0; k < n; k++) {
-        /* scaled states e_i*Ts^i: de_i = -l_i*e_0 + e_{i+1} */
-        double next[4];
-        for (int i = 0; i < dim; i++)
-            next[i] = e[i] - wk[i] * e[0] + (i + 1 < dim ? e[i + 1] : 0.0);
-        memcpy(e, next, sizeof next);
-    }
-    double norm = 0.0;
-    for (int i = 0; i < dim; i++) norm = fmax(norm, fabs(e[i]));
-    return norm;
+/* A nominal model whose f2, f3 and (with u = 0) g3*u vanish: the observers' estimation errors
+ * then follow exactly their error polynomials (s + w1)^4 and (s + w2)^2, stepped by forward
+ * Euler, so these checks see the gains written in eso.c and dob.c. */
+static NominalModel linear_nominal(void) {
+    NominalModel nom = {0};
+    nom.v_s = 1.0;
+    nom.beta_e = 1.0;
+    nom.V01 = nom.V02 = 1.0;
+    nom.D_A = 1e-6;
+    return nom;
+}
+
+/* max of the scaled estimation errors after n steps of eso_advance at w1*Ts = w_Ts, for a
+ * measured angle that sits at y = 1 (x2 = x3 = xe1 = 0) and an observer started at 0. */
+static double eso_error_after(double w_Ts, int n) {
+    const NominalModel nom = linear_nominal();
+    const double Ts = 1e-3, w1 = w_Ts / Ts;
+    Eso o = {0};
+    for (int k = 0; k < n; k++) eso_advance(&o, &nom, w1, Ts, 1.0, 0.0);
+    return fmax(fmax(fabs(1.0 - o.x1h), fabs(o.x2h) * Ts),
+                fmax(fabs(o.x3h) * Ts * Ts, fabs(o.xe1h) * Ts * Ts * Ts));
+}
+
+/* the same for dob_advance at w2*Ts = w_Ts with x2h = 1, x3h = 0 held (z2 -> 1, xe2h -> 0) */
+static double dob_error_after(double w_Ts, int n) {
+    const NominalModel nom = linear_nominal();
+    const double Ts = 1e-3, w2 = w_Ts / Ts;
+    Dob d = {0};
+    for (int k = 0; k < n; k++) dob_advance(&d, &nom, w2, Ts, 1.0, 0.0);
+    return fmax(fabs(1.0 - d.z2), fabs(d.xe2h) * Ts);
 }
 
 static void test_euler_bounds(void) {
     const int n = 20000;
-    printf("      ESO |e| after %d steps: w1*Ts=1.99 -> %.3g, 2.01 -> %.3g\n", n,
-           euler_error_growth(4, 1.99, n), euler_error_growth(4, 2.01, n));
-    printf("      DOB |e| after %d steps: w2*Ts=1.99 -> %.3g, 2.01 -> %.3g\n", n,
-           euler_error_growth(2, 1.99, n), euler_error_growth(2, 2.01, n));
-    expect(euler_error_growth(4, 1.99, n) < 1e-6 && euler_error_growth(4, 2.01, n) > 1e6,
-           "ESO Euler stable below w1*Ts = 2, unstable above");
-    expect(euler_error_growth(2, 1.99, n) < 1e-6 && euler_error_growth(2, 2.01, n) > 1e6,
-           "DOB Euler stable below w2*Ts = 2, unstable above");
+    const double e_lo = eso_error_after(1.99, n), e_hi = eso_error_after(2.01, n);
+    const double d_lo = dob_error_after(1.99, n), d_hi = dob_error_after(2.01, n);
+    const double d_mid = dob_error_after(1.0, 50);
+    printf("      eso.c |e| after %d steps: w1*Ts=1.99 -> %.3g, 2.01 -> %.3g\n", n, e_lo, e_hi);
+    printf("      dob.c |e| after %d steps: w2*Ts=1.99 -> %.3g, 2.01 -> %.3g; w2*Ts = 1: %.3g "
+           "after 50\n", n, d_lo, d_hi, d_mid);
+    expect(e_lo < 1e-6 && e_hi > 1e6, "ESO Euler stable below w1*Ts = 2, unstable above (eso.c)");
+    expect(d_lo < 1e-6 && d_hi > 1e6, "DOB Euler stable below w2*Ts = 2, unstable above (dob.c)");
+    /* at w2*Ts = 1 forward Euler of (s + w2)^2 is deadbeat: exact after 2 steps */
+    expect(d_mid < 1e-12, "DOB error polynomial is (s + w2)^2: deadbeat at w2*Ts = 1 (dob.c)");
 }
 
 /* ---- 3. closed loop on the nominal model ---- */

@@ -207,7 +207,9 @@ def test_a_refused_step_keeps_the_last_outputs():
 def accumulated_master(tmp_path_factory):
     import fmpy
     exe = tmp_path_factory.mktemp("accumulated") / "accumulated_master"
-    subprocess.run(["gcc", "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror",
+    # under `make test-sanitize` the FMU is sanitized: the driver carries the runtime itself
+    sanitize = [f"-fsanitize={os.environ['VSPHS_SANITIZE']}"] if os.environ.get("VSPHS_SANITIZE") else []
+    subprocess.run(["gcc", "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", *sanitize,
                     f"-I{os.path.join(os.path.dirname(fmpy.__file__), 'c-code')}",
                     str(REPO / "tests" / "c" / "accumulated_master.c"), "-ldl", "-lm", "-o",
                     str(exe)], check=True)

@@ -207,14 +207,21 @@ def test_a_refused_step_keeps_the_last_outputs():
 def accumulated_master(tmp_path_factory):
     import fmpy
     exe = tmp_path_factory.mktemp("accumulated") / "accumulated_master"
-    subprocess.run(["gcc", "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror",
+    # in the sanitizer run (make test-sanitize) the FMU binary needs the driver linked with
+    # the same runtime, as tests/test_c_cores.py does
+    sanitize = os.environ.get("VSPHS_SANITIZE")
+    flags = [f"-fsanitize={sanitize}", "-fno-omit-frame-pointer"] if sanitize else []
+    subprocess.run(["gcc", "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", *flags,
                     f"-I{os.path.join(os.path.dirname(fmpy.__file__), 'c-code')}",
                     str(REPO / "tests" / "c" / "accumulated_master.c"), "-ldl", "-lm", "-o",
                     str(exe)], check=True)
     directory, md = unzipped("vsphs_controller")
     lib = os.path.join(directory, "binaries", "linux64", "vsphs_controller.so")
+    env = {**os.environ, "ASAN_OPTIONS": "abort_on_error=1:halt_on_error=1",
+           "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     return lambda t0, steps: subprocess.run([str(exe), lib, md.guid, repr(t0), str(steps)],
-                                            capture_output=True, text=True, timeout=1200)
+                                            capture_output=True, text=True, timeout=1200,
+                                            env=env)
 
 
 @pytest.mark.parametrize("t0, steps", [

@@ -7,7 +7,7 @@ fmi2Pending (no asynchronous steps), so StepInProgress and StepCanceled never oc
 fmi2Fatal. StepFailed is entered only when fmi2DoStep returns fmi2Discard, which none of the
 models does; the test reaches it by deserializing a state whose FMI-state field is patched.
 
-What the standard leaves to the FMU, decided here (fmu/common/fmi2_core.c):
+What the standard leaves to the FMU, decided here (fmu/common/core.c, fmi2_functions.c):
 - an illegal call sequence returns fmi2Error with "Illegal call sequence" logged and leaves the
   instance in its state (section 4.2.4 forbids the call; there is nothing to compute);
 - any other fmi2Error (refused argument, failed computation) moves the instance to Error

@@ -1,4 +1,4 @@
-/* Plant model: SPEC section 1, integrated over each communication step by hydraulics.c.  The
+/* Plant model: docs/model.md, integrated over each communication step by hydraulics.c.  The
  * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
 #include <stdio.h>
@@ -25,7 +25,7 @@ ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len)
     return MODEL_OK;
 }
 
-/* SPEC section 1 clips the command to [-w_max, w_max]; the first step of each stretch of
+/* docs/model.md clips the command to [-w_max, w_max]; the first step of each stretch of
  * clipping says so with a warning. */
 static ModelStatus check_clipping(ModelState *s, const Vars *v, double t, char *msg, size_t len) {
     const double u = v->pump_speed_cmd;
@@ -34,7 +34,7 @@ static ModelStatus check_clipping(ModelState *s, const Vars *v, double t, char *
     s->clipping = clipping;
     if (!starts) return MODEL_OK;
     snprintf(msg, len, "t = %.16g: pump_speed_cmd = %.16g exceeds w_max = %.16g; the pump runs at "
-             "%.16g rad/s while it does (sat(u, w_max), SPEC section 1).", t, u, v->w_max,
+             "%.16g rad/s while it does (sat(u, w_max), docs/model.md).", t, u, v->w_max,
              copysign(v->w_max, u));
     return MODEL_WARNING;
 }

@@ -10,7 +10,7 @@ from fmpy import read_model_description
 
 from fmi_harness import FMU_NAMES, fmu_path
 from fmi_raw import ERROR, OK, WARNING, Raw, vr_array
-from vsphs.scenario import CONTROLLERS, controller_mode, controller_name
+from vsphs.study import CONTROLLERS, controller_mode, controller_name
 
 ENUMERATIONS = {
     ("vsphs_controller", "mode"): ("ControllerMode", {"DESO-OFRBC": 1, "SESO-OFRBC": 2, "VF-PID": 3}),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ from fmpy.util import read_csv
 
 from conftest import SCENARIOS, shortened
 from vsphs import SimulationError, System, load_scenario, metrics_of
+from vsphs.engine import Event
 
 CONTROLLERS = ("deso", "seso", "pid")
 CASES = ("case1_slow", "case2_fast")
@@ -221,17 +223,17 @@ def test_event_changes_input_at_its_time(tmp_path, fmu_dir):
     assert with_event["plant.p1"][k + 1] != without["plant.p1"][k + 1]
 
 
-@pytest.mark.parametrize("setting, fragment", [
-    ('"plant.load_mass" = -1.0', "load_mass"),
-    ('"plant.tau_ext" = nan', "tau_ext"),
+@pytest.mark.parametrize("variable, value, fragment", [
+    ("plant.load_mass", -1.0, "load_mass"),
+    ("plant.tau_ext", math.nan, "tau_ext"),
 ])
-def test_fmu_error_mid_run(tmp_path, fmu_dir, setting, fragment):
+def test_fmu_error_mid_run(tmp_path, fmu_dir, variable, value, fragment):
     """An FMU that rejects a value mid-run stops the run with SimulationError naming the FMU,
-    the time and its log message; the rows up to that time are kept and written."""
+    the time and its log message; the rows up to that time are kept and written. (The
+    scenario loader refuses such values already; the event is built in code to reach the FMU.)"""
     path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 2.0, (1.0, 2.0))
-    path.write_text(path.read_text().replace(
-        "[metrics]", f"[[events]]\ntime = 0.5\nset = {{ {setting} }}\n\n[metrics]"))
     sc = load_scenario(path, controller="deso", fmu_dir=fmu_dir)
+    sc = dataclasses.replace(sc, events=[Event(0.5, variable, value)])
     csv = tmp_path / "partial.csv"
     with System(sc) as system:
         for _ in range(2):                       # the system can be reset after an error
@@ -247,3 +249,21 @@ def test_fmu_error_mid_run(tmp_path, fmu_dir, setting, fragment):
             assert not any(fragment in m for _, _, m in system.units["controller"].log.messages)
     back = read_csv(csv)
     assert len(back) == 501
+
+
+def test_a_unit_instantiated_anew_after_a_fatal_error_is_stepped(tmp_path, fmu_dir):
+    """After a fatal error the unit is freed and instantiated anew at the next run: the
+    algorithm and the timed events must call the new instance, giving the same bits as a
+    fresh System (the load step scenario: an event on plant.tau_ext at 15 s, cut to 16 s)."""
+    path = shortened(SCENARIOS / "case1_load_step.toml", tmp_path, 16.0, (10.0, 16.0))
+    sc = load_scenario(path, controller="deso", fmu_dir=fmu_dir)
+    assert sc.events
+    with System(sc) as fresh:
+        want = fresh.run(progress=False)
+    with System(sc) as system:
+        system.run(progress=False)
+        for unit in system.units.values():
+            unit.state = "fatal"          # as after fmi2Fatal: must not be reset, but remade
+        got = system.run(progress=False)
+    for col in want.columns:
+        assert np.array_equal(want[col], got[col]), col

@@ -364,7 +364,12 @@ static void write_units(FILE *f) {
         fputs("\"><BaseUnit", f);
         for (int k = 0; k < 8; k++)
             if (UNITS[u].exp[k]) fprintf(f, " %s=\"%d\"", BASE_UNITS[k], UNITS[u].exp[k]);
-        fputs("/></Unit>\n", f);
+        fputs("/>", f);
+        for (size_t d = 0; d < N_DISPLAY_UNITS; d++)
+            if (!strcmp(DISPLAY_UNITS[d].unit, UNITS[u].name))
+                fprintf(f, "<DisplayUnit name=\"%s\" factor=\"%.17g\"/>", DISPLAY_UNITS[d].name,
+                        DISPLAY_UNITS[d].factor);
+        fputs("</Unit>\n", f);
     }
     fputs("  </UnitDefinitions>\n", f);
 }
@@ -417,6 +422,9 @@ static void write_variable(FILE *f, int i) {
         fputs(" unit=\"", f);
         xml_text(f, x->unit);
         fputs("\"", f);
+        for (size_t k = 0; k < N_DISPLAY_UNITS; k++)
+            if (DISPLAY_UNITS[k].is_default && !strcmp(DISPLAY_UNITS[k].unit, x->unit))
+                fprintf(f, " displayUnit=\"%s\"", DISPLAY_UNITS[k].name);
     }
     int d = derivative_of(i);
     if (d >= 0) fprintf(f, " derivative=\"%u\"", VAR_TABLE[d].vr);

@@ -71,7 +71,7 @@ def test_carries_both_platform_tuples(fmi3_dir, name):
 
 
 class Loop:
-    """Gauss-Seidel closed loop of SPEC section 4 over the three FMUs of one FMI version."""
+    """Gauss-Seidel closed loop (docs/engine.md) over the three FMUs of one FMI version."""
 
     def __init__(self, folder: Path, fmi3: bool, plant_params: dict[str, float] | None = None):
         self.fmi3 = fmi3

@@ -88,7 +88,7 @@ def test_cvode_agrees_with_independent_solution(reference, plant):
 def test_error_follows_the_host_solver_tolerance(reference, plant):
     """A hundredfold tighter CVode tolerance gives at least a tenfold smaller error: the
     agreement is limited by the host's solver, not by a difference between the FMU's
-    derivatives and the equations of SPEC section 1."""
+    derivatives and the equations of docs/model.md."""
     loose, tight = (errors(simulate_me(plant, rtol), reference) for rtol in (1e-8, 1e-10))
     for s in SIGNALS:
         assert tight[s] <= 0.1 * loose[s], (s, loose[s], tight[s])
@@ -154,7 +154,7 @@ def test_mixed_loop_example_matches_the_co_simulation_loop(fmu_dir):
     """docs/examples/mixed_loop.py (ME plant integrated by scipy against the CS controller and
     reference) over case 1's first 0.5 s equals the all-co-simulation loop within the plant's
     accuracy: the plant's own integrator keeps the angle within 1e-7 rad of the exact solution
-    (SPEC section 1, tests/test_plant.py) and the host's LSODA at rtol 1e-8 does better, so two
+    (docs/model.md, tests/test_plant.py) and the host's LSODA at rtol 1e-8 does better, so two
     loops fed the same commands differ by at most 2e-7 rad; the commands themselves agree to
     a part in 1e9 (the encoder quantizes the angle to 3e-4 rad, far above these differences)."""
     import sys

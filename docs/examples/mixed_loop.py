@@ -1,6 +1,6 @@
 """Mixed closed loop: the plant as a Model Exchange FMU whose states are integrated here (scipy's
 LSODA), against the controller and the reference as co-simulation FMUs, all FMI 2.0 through
-fmpy.  Gauss-Seidel as in SPEC section 4: at t_k read the measured angle, step the controller,
+fmpy.  Gauss-Seidel (docs/engine.md): at t_k read the measured angle, step the controller,
 hold its command over [t_k, t_k + h] while the host integrates the plant's derivatives.
 
     python docs/examples/mixed_loop.py [build-folder] [stop-time]

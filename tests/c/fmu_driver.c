@@ -3,7 +3,7 @@
  * are driven by the same code and their results can be compared (tests/test_wine.py).
  *
  *   fmu_driver loop  FMI T H REF.lib REF_GUID CTRL.lib CTRL_GUID PLANT.lib PLANT_GUID VR*12
- *       The Gauss-Seidel closed loop of SPEC section 4 with every FMU at its defaults, steps of H
+ *       The Gauss-Seidel closed loop (docs/engine.md) with every FMU at its defaults, steps of H
  *       up to T; prints every 100th step.  VR: the 12 value references, in this order:
  *       reference angle_ref angle_ref_der, controller angle_meas angle_ref angle_ref_der
  *       pump_speed_cmd, plant pump_speed_cmd angle_meas angle velocity p1 p2.

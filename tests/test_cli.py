@@ -68,7 +68,10 @@ def test_run_json(tmp_path, fmu_dir):
 def test_simulation_error_exits_1(tmp_path, fmu_dir):
     path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 1.0, (0.5, 1.0))
     path.write_text(path.read_text().replace(
-        "[metrics]", '[[events]]\ntime = 0.25\nset = { "plant.load_mass" = -1.0 }\n\n[metrics]'))
+        "[metrics]", '[[events]]\ntime = 0.25\nset = { "plant.tau_ext" = 1e6 }\n\n[metrics]'))
+    # a load torque inside tau_ext's range but 1e4 times what the actuator holds: the vane goes
+    # through its stop and the plant's step fails (a value outside a declared range would be
+    # refused at load, exit 2)
     p = cli("run", str(path))
     assert p.returncode == 1 and "Traceback" not in p.stderr
     assert "plant" in p.stderr and "0.25" in p.stderr

@@ -382,7 +382,7 @@ def test_dask_sweep_with_scheduler_and_workers_as_separate_processes(tmp_path, s
 
 
 @pytest.mark.parametrize("setting, fragment", [
-    ("controller.mode=4294967297", "outside the declared range [-2147483648, 2147483647]"),
+    ("controller.mode=4294967297", "outside the declared range [1, 3]"),
     ("plant.encoder_ppr=4294967296", "outside the declared range"),
     ("plant.load_mass=nan", "finite"),
     ("plant.tau_ext=-inf", "finite"),

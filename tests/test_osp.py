@@ -108,6 +108,6 @@ def test_an_fmu_refusing_a_parameter_is_an_error_not_a_crash(tmp_path, fmu_dir):
     from vsphs.cosim_osp import LibcosimError
     path = shortened(SCENARIOS / "case2_fast.toml", tmp_path, 0.1, (0.0, 0.1))
     sc = load_scenario(path, controller="deso", fmu_dir=fmu_dir,
-                       parameters={"plant.rtol": -1.0})
-    with pytest.raises(LibcosimError, match="rtol"):
+                       parameters={"plant.phi_max": -1.7})  # in range, below phi_min
+    with pytest.raises(LibcosimError, match="phi_max"):
         run_libcosim(sc)

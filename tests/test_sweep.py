@@ -169,13 +169,16 @@ def test_dask_cluster_equals_local_run(in_process, short_sweep):
 
 
 def test_failed_runs_are_rows_not_aborts(tmp_path, fmu_dir):
-    """A sample the plant refuses (J_A < 0) becomes a failed row with the FMU's message; the
-    sweep goes on."""
-    text = SWEEP.replace("uniform = [0.12, 0.18]", "uniform = [-0.2, -0.1]")
+    """A sample the plant refuses becomes a failed row with the FMU's message; the sweep goes
+    on. (The loader refuses values outside a parameter's declared range, so the failure is a
+    rule between parameters: J_A + load_mass*drum_radius^2 > 0 holds for any J_A >= 0, but the
+    end stop phi_max must lie above phi_min = -1.6 rad.)"""
+    text = SWEEP.replace('"plant.J_A" = { uniform = [0.12, 0.18] }',
+                         '"plant.phi_max" = { uniform = [-1.8, -1.7] }')
     sc = load_scenario(write(tmp_path, text), fmu_dir=fmu_dir)
     res = run_sweep(sc, samples=2, workers=0, progress=False)
     assert len(res.rows) == 4 and len(res.failures) == 4
-    assert all("J_A" in r["error"] and math.isnan(r["M_e"]) for r in res.rows)
+    assert all("phi_max" in r["error"] and math.isnan(r["M_e"]) for r in res.rows)
 
 
 def test_cli_sweep_writes_csv_plot_and_json(tmp_path, fmu_dir):

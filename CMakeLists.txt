@@ -48,11 +48,20 @@ if(NOT EXISTS "${FMI2_INCLUDE_DIR}/fmi2Functions.h")
   message(FATAL_ERROR "fmi2Functions.h not found in FMI2_INCLUDE_DIR = ${FMI2_INCLUDE_DIR}")
 endif()
 message(STATUS "FMI 2.0 headers: ${FMI2_INCLUDE_DIR}")
+# Each FMU is built twice from the same sources and tables: FMI 2.0 into build/, FMI 3.0 into
+# build/fmi3/ (platform tuples x86_64-linux and x86_64-windows), with the FMI 3.0 headers of the
+# same folder (fmpy's c-code has both).
+set(FMI3_INCLUDE_DIR "${FMI2_INCLUDE_DIR}" CACHE PATH "Folder with fmi3Functions.h (default: that of the FMI 2.0 headers)")
+if(NOT EXISTS "${FMI3_INCLUDE_DIR}/fmi3Functions.h")
+  message(FATAL_ERROR "fmi3Functions.h not found in FMI3_INCLUDE_DIR = ${FMI3_INCLUDE_DIR}")
+endif()
 
 if(CMAKE_SYSTEM_NAME STREQUAL "Windows")
   set(FMU_PLATFORM win64)
+  set(FMU3_PLATFORM x86_64-windows)
 else()
   set(FMU_PLATFORM linux64)
+  set(FMU3_PLATFORM x86_64-linux)
 endif()
 
 # A cross build makes the FMU libraries only: modelDescription.xml comes from the host build's
@@ -65,61 +74,90 @@ if(VSPHS_WIN64_DIR)
 endif()
 
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
-set(COMMON_SOURCES ${COMMON_DIR}/fmi2_core.c ${COMMON_DIR}/vartable.c ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c)
-set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/checks.h)
+# the FMI glue (fmi2_functions.c or fmi3_functions.c) comes first, see add_fmu_version
+set(COMMON_SOURCES ${COMMON_DIR}/core.c ${COMMON_DIR}/vartable.c
+    ${COMMON_DIR}/guid.c ${COMMON_DIR}/checks.c ${COMMON_DIR}/model_api.c)
+set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/vardef.h ${COMMON_DIR}/checks.h
+    ${COMMON_DIR}/model_api.h ${COMMON_DIR}/rosenbrock.h ${COMMON_DIR}/me_table.h)
 set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 
-# add_fmu(<modelIdentifier> <model folder> <model sources...>)
-function(add_fmu name dir)
+# add_fmu(<modelIdentifier> <model folder> <sources...>), the sources relative to fmu/
+# (the model's own, and generic numerics of common/ it needs)
+# add_fmu_version(<2|3> <modelIdentifier> <model folder> <sources relative to fmu/...>): the
+# FMI 2.0 FMU (target <id>, build/<id>.fmu) or the FMI 3.0 one (target <id>_fmi3, library in
+# <binary dir>/fmi3/, build/fmi3/<id>.fmu), from the same sources and variable table.
+function(add_fmu_version fmi name dir)
   set(model_dir "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${dir}")
-  set(sources ${COMMON_SOURCES})
+  set(sources ${COMMON_DIR}/fmi${fmi}_functions.c ${COMMON_SOURCES})
   foreach(s ${ARGN})
-    list(APPEND sources "${model_dir}/${s}")
+    list(APPEND sources "${CMAKE_CURRENT_SOURCE_DIR}/fmu/${s}")
   endforeach()
   file(GLOB model_headers "${model_dir}/*.h")
-  set(files_for_sources ${sources} ${COMMON_HEADERS} ${model_headers} "${model_dir}/variables.def")
+  file(GLOB model_defs "${model_dir}/*.def")
+  set(files_for_sources ${sources} ${COMMON_HEADERS} ${model_headers} ${model_defs})
+  if(fmi EQUAL 3)
+    set(target ${name}_fmi3)
+    set(platform ${FMU3_PLATFORM})
+    set(out_dir "${FMU_OUTPUT_DIR}/fmi3")
+    set(lib_dir "${CMAKE_CURRENT_BINARY_DIR}/fmi3")
+    set(win_dir "${VSPHS_WIN64_DIR}/fmi3")
+    set(win_platform x86_64-windows)
+  else()
+    set(target ${name})
+    set(platform ${FMU_PLATFORM})
+    set(out_dir "${FMU_OUTPUT_DIR}")
+    set(lib_dir "${CMAKE_CURRENT_BINARY_DIR}")
+    set(win_dir "${VSPHS_WIN64_DIR}")
+    set(win_platform win64)
+  endif()
+  set(defs VSPHS_VERSION="${PROJECT_VERSION}" VSPHS_FMI_VERSION=${fmi})
 
-  add_library(${name} SHARED ${sources})
-  set_target_properties(${name} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
-  target_include_directories(${name} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
-  target_compile_definitions(${name} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  add_library(${target} SHARED ${sources})
+  set_target_properties(${target} PROPERTIES PREFIX "" OUTPUT_NAME ${name} C_VISIBILITY_PRESET hidden
+                        LIBRARY_OUTPUT_DIRECTORY "${lib_dir}" RUNTIME_OUTPUT_DIRECTORY "${lib_dir}")
+  target_include_directories(${target} PRIVATE ${COMMON_DIR} ${model_dir})
+  # the standard's headers as system headers: fmi3FunctionTypes.h declares `()` callbacks,
+  # which -Wstrict-prototypes would refuse
+  target_include_directories(${target} SYSTEM PRIVATE ${FMI2_INCLUDE_DIR} ${FMI3_INCLUDE_DIR})
+  target_compile_definitions(${target} PRIVATE ${defs})
   if(MINGW)
     # C99 printf family (%zu) instead of msvcrt's, linked into the DLL
-    target_compile_definitions(${name} PRIVATE __USE_MINGW_ANSI_STDIO=1)
+    target_compile_definitions(${target} PRIVATE __USE_MINGW_ANSI_STDIO=1)
   endif()
-  target_compile_options(${name} PRIVATE ${STRICT_FLAGS})
+  target_compile_options(${target} PRIVATE ${STRICT_FLAGS})
   if(VSPHS_SANITIZE)
-    target_compile_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
-    target_link_options(${name} PRIVATE -fsanitize=${VSPHS_SANITIZE})
+    target_compile_options(${target} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=${VSPHS_SANITIZE})
   endif()
   if(NOT WIN32)
-    target_link_libraries(${name} PRIVATE m)
+    target_link_libraries(${target} PRIVATE m)
   else()
     # no libgcc DLL beside the FMU's DLL: it imports only from Windows' own DLLs
-    target_link_options(${name} PRIVATE -static-libgcc)
+    target_link_options(${target} PRIVATE -static-libgcc)
   endif()
   if(VSPHS_BINARIES_ONLY)
     return()
   endif()
 
   # the modelDescription generator: the same variable table, compiled for the build machine
-  set(md_gen md_gen_${name})
+  set(md_gen md_gen_${target})
   add_executable(${md_gen} ${COMMON_DIR}/md_gen.c ${sources})
-  target_include_directories(${md_gen} PRIVATE ${COMMON_DIR} ${model_dir} ${FMI2_INCLUDE_DIR})
-  target_compile_definitions(${md_gen} PRIVATE VSPHS_VERSION="${PROJECT_VERSION}")
+  target_include_directories(${md_gen} PRIVATE ${COMMON_DIR} ${model_dir})
+  target_include_directories(${md_gen} SYSTEM PRIVATE ${FMI2_INCLUDE_DIR} ${FMI3_INCLUDE_DIR})
+  target_compile_definitions(${md_gen} PRIVATE ${defs})
   target_compile_options(${md_gen} PRIVATE ${STRICT_FLAGS})
   if(NOT WIN32)
     target_link_libraries(${md_gen} PRIVATE m)
   endif()
 
-  set(stage "${CMAKE_CURRENT_BINARY_DIR}/stage/${name}")
-  set(fmu "${FMU_OUTPUT_DIR}/${name}.fmu")
+  set(stage "${CMAKE_CURRENT_BINARY_DIR}/stage/${target}")
+  set(fmu "${out_dir}/${name}.fmu")
   set(extra_binaries "")
   set(extra_depends "")
   if(VSPHS_WIN64_DIR AND NOT FMU_PLATFORM STREQUAL "win64")
-    set(dll "${VSPHS_WIN64_DIR}/${name}.dll")
-    set(extra_binaries COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/win64"
-                       COMMAND ${CMAKE_COMMAND} -E copy "${dll}" "${stage}/binaries/win64/")
+    set(dll "${win_dir}/${name}.dll")
+    set(extra_binaries COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${win_platform}"
+                       COMMAND ${CMAKE_COMMAND} -E copy "${dll}" "${stage}/binaries/${win_platform}/")
     set(extra_depends "${dll}")
   endif()
   set(source_names "")
@@ -130,24 +168,34 @@ function(add_fmu name dir)
   add_custom_command(
     OUTPUT "${fmu}"
     COMMAND ${CMAKE_COMMAND} -E rm -rf "${stage}"
-    COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${FMU_PLATFORM}" "${stage}/sources" "${FMU_OUTPUT_DIR}"
+    COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${platform}" "${stage}/sources" "${out_dir}"
     COMMAND $<TARGET_FILE:${md_gen}> "${stage}/modelDescription.xml" ${source_names}
-    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${name}> "${stage}/binaries/${FMU_PLATFORM}/"
+    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${target}> "${stage}/binaries/${platform}/"
     ${extra_binaries}
     COMMAND ${CMAKE_COMMAND} -E copy ${files_for_sources} "${stage}/sources/"
     COMMAND ${CMAKE_COMMAND} -E chdir "${stage}" ${CMAKE_COMMAND} -E tar cf "${fmu}" --format=zip modelDescription.xml binaries sources
-    DEPENDS ${name} ${md_gen} ${files_for_sources} ${extra_depends}
+    DEPENDS ${target} ${md_gen} ${files_for_sources} ${extra_depends}
     COMMENT "Packaging ${fmu}"
     VERBATIM)
-  add_custom_target(${name}_fmu ALL DEPENDS "${fmu}")
+  add_custom_target(${target}_fmu ALL DEPENDS "${fmu}")
   if(VSPHS_WHEEL)
-    install(FILES "${fmu}" DESTINATION vsphs/fmus)
+    if(fmi EQUAL 3)
+      install(FILES "${fmu}" DESTINATION vsphs/fmus/fmi3)
+    else()
+      install(FILES "${fmu}" DESTINATION vsphs/fmus)
+    endif()
   endif()
 endfunction()
 
-add_fmu(vsphs_reference reference model.c trajectory.c)
-add_fmu(vsphs_controller controller model.c controller.c nominal.c eso.c dob.c dsc.c pid.c)
-add_fmu(vsphs_plant plant model.c hydraulics.c rosenbrock.c)
+function(add_fmu name dir)
+  add_fmu_version(2 ${name} ${dir} ${ARGN})
+  add_fmu_version(3 ${name} ${dir} ${ARGN})
+endfunction()
+
+add_fmu(vsphs_reference reference reference/model.c reference/trajectory.c)
+add_fmu(vsphs_controller controller controller/model.c controller/controller.c controller/nominal.c
+        controller/eso.c controller/dob.c controller/dsc.c controller/pid.c)
+add_fmu(vsphs_plant plant plant/model.c plant/hydraulics.c common/rosenbrock.c)
 
 if(VSPHS_WHEEL)
   install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/" DESTINATION vsphs/scenarios

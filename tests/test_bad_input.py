@@ -68,8 +68,10 @@ def initialize_with(name: str, var: str, value, type_: str = "Real") -> tuple[Ra
     inst = Raw(name)
     if type_ == "Real":
         assert inst.set_real(var, value) == OK, inst.last_error()
-    else:
-        assert inst.SetInteger(vr_array(inst.vr(var)), 1, (c_int * 1)(value)) == OK
+    else:  # an Integer outside its declared range is refused at once (fmi2SetInteger)
+        st = inst.SetInteger(vr_array(inst.vr(var)), 1, (c_int * 1)(value))
+        if st != OK:
+            return inst, st
     assert inst.SetupExperiment(0, 0.0, 0.0, 0, 0.0) == OK
     assert inst.EnterInitializationMode() == OK
     return inst, inst.ExitInitializationMode()
@@ -137,10 +139,11 @@ def test_absurd_parameters_are_refused_or_harmless(name):
     assert accepted  # the physical ones (zero friction, tiny leakage, ...) run
 
 
-@pytest.mark.parametrize("value", (1e300, -1e300, 1e30, 2e4))
+@pytest.mark.parametrize("value", (1e9, -1e9, 1e6, 2e4))
 def test_pump_command_beyond_w_max_is_clipped_with_a_warning(value):
     """docs/model.md: w_p = sat(u, w_max). The first step of each stretch of clipping returns
-    fmi2Warning with a logged reason; the pump then runs at +-w_max."""
+    fmi2Warning with a logged reason; the pump then runs at +-w_max. (Beyond the input's
+    declared range, +-1e9 rad/s, the step is refused: test_input_beyond_its_declared_range.)"""
     inst = Raw("vsphs_plant").initialize()
     statuses = []
     for k in range(4):
@@ -181,20 +184,20 @@ def test_controller_refuses_inputs_beyond_its_bounds():
     drive(inst, 2)
     inst.set_real("angle_ref", 1e300)
     assert inst.DoStep(2e-3, 1e-3, 1) == ERROR
-    assert "|angles| <= 10000 rad" in inst.last_error()
+    assert "angle_ref = 1e+300: expected a value in [-10000, 10000]" in inst.last_error()
     assert_outputs_finite(inst)
     inst.free()
 
 
 @pytest.mark.parametrize("name, var, value, fragment", [
-    ("vsphs_plant", "load_mass", 1e30, "load_mass = 1e+30: expected >= 0 and <= 1e+06"),
+    ("vsphs_plant", "load_mass", 1e30, "load_mass = 1e+30: expected a value in [0, 1000000] (its declared min and max)"),
     ("vsphs_plant", "phi_min", -3.0, "chamber 1 volume at the lower end stop"),
     ("vsphs_plant", "phi_max", -2.0, "phi_max"),
-    ("vsphs_plant", "atol", 1e-300, "atol = 1e-300: expected >= 1e-14 and <= 1"),
-    ("vsphs_controller", "Ts", 1e-300, "Ts = 1e-300: expected a number in [1e-06, 1]"),
+    ("vsphs_plant", "atol", 1e-300, "atol = 1e-300: expected a value in [1e-14, 1]"),
+    ("vsphs_controller", "Ts", 1e-300, "Ts = 1e-300: expected a value in [1e-06, 1]"),
     ("vsphs_controller", "KP", 1e300, "KP = 1e+300"),
     ("vsphs_reference", "t_rise", 1e-300, "t_rise = 1e-300"),
-    ("vsphs_reference", "omega", 1e30, "omega = 1e+30: expected a number in [0, 1e+06]"),
+    ("vsphs_reference", "omega", 1e30, "omega = 1e+30: expected a value in [0, 1000000]"),
 ])
 def test_range_checks_name_the_parameter_and_its_range(name, var, value, fragment):
     inst, st = initialize_with(name, var, value)
@@ -216,8 +219,26 @@ def test_controller_refuses_a_step_of_more_than_1e7_samples():
     """A step that would take hours of samples is refused instead of holding the importer."""
     inst = Raw("vsphs_controller").initialize()
     assert inst.DoStep(0.0, 1e5, 1) == ERROR
-    assert "expected at most 1e7 samples per step" in inst.last_error()
+    assert "would need 100000000 samples of Ts = 0.001 x 1 observer sub-steps = 1e+08; " \
+           "expected at most 10000000 per call" in inst.last_error()
     inst.free()
+
+
+def test_controller_bounds_samples_times_observer_substeps():
+    """Issue 14: observer_substeps = 1000 and h = 1000 s ran 40 s inside one call. The work of
+    one call, samples x observer sub-steps, is bounded by 1e7 (fmu/controller/model.h):
+    10000 samples x 1000 sub-steps is refused, 10000 x 1000 at the bound (h = 10 s) runs."""
+    for h, ok in ((10.0, True), (10.001, False), (1000.0, False)):
+        inst = Raw("vsphs_controller")
+        assert inst.SetInteger(vr_array(inst.vr("observer_substeps")), 1, (c_int * 1)(1000)) == OK
+        inst.initialize()
+        st = inst.DoStep(0.0, h, 1)
+        if ok:
+            assert st == OK, inst.last_error()
+        else:
+            assert st == ERROR
+            assert "x 1000 observer sub-steps" in inst.last_error(), inst.last_error()
+        inst.free()
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -331,11 +352,13 @@ def test_wrong_guid_is_refused_with_both_guids_logged(name, guid):
 
 def test_null_guid_and_instance_name_and_model_exchange_are_refused():
     lib = Raw("vsphs_plant").lib
-    for kwargs, fragment in (({"instance_name": None}, "instanceName is missing"),
-                             ({"instance_name": b""}, "instanceName is missing"),
-                             ({"fmu_type": MODEL_EXCHANGE}, "fmi2ModelExchange"),
-                             ({"fmu_type": 7}, "fmuType is unknown (7)")):
-        inst = Raw("vsphs_plant", **kwargs)
+    # the plant and the reference carry Model Exchange too; the controller only co-simulation
+    for name, kwargs, fragment in (
+            ("vsphs_plant", {"instance_name": None}, "instanceName is missing"),
+            ("vsphs_plant", {"instance_name": b""}, "instanceName is missing"),
+            ("vsphs_controller", {"fmu_type": MODEL_EXCHANGE}, "fmi2ModelExchange"),
+            ("vsphs_plant", {"fmu_type": 7}, "fmuType is unknown (7)")):
+        inst = Raw(name, **kwargs)
         assert not inst.c and fragment in inst.last_error(), inst.last_error()
     inst = Raw("vsphs_plant")
     assert lib.fmi2Instantiate(b"x", CO_SIMULATION, None, None,

@@ -636,25 +636,25 @@ def fmt(x: float) -> str:
 BAD_PARAMETERS = [
     # (parameters, fragments of the error message giving the valid range); the message must
     # also start with "<first parameter> = <its value, %.16g>:"
-    ({"Ts": 0.0}, ["expected a finite number > 0"]),
-    ({"Ts": -1e-3}, ["expected a finite number > 0"]),
-    ({"tau1": 5e-4, "discretization": 1}, ["expected a finite number >= Ts = 0.001"]),
-    ({"tau2": 9.99e-4, "discretization": 2}, ["expected a finite number >= Ts = 0.001"]),
-    ({"tau1": 0.0}, ["expected a finite number > 0"]),  # the ZOH filter (default): any tau > 0
-    ({"discretization": 4}, ["expected 1 (reference forward Euler), 2"]),
+    ({"Ts": 0.0}, ["expected a value in [1e-06, 1] (its declared min and max)"]),
+    ({"Ts": -1e-3}, ["expected a value in [1e-06, 1]"]),
+    ({"tau1": 5e-4, "discretization": 1}, ["expected a number >= Ts = 0.001"]),
+    ({"tau2": 9.99e-4, "discretization": 2}, ["expected a number >= Ts = 0.001"]),
+    ({"tau1": 0.0}, ["expected a number > 0"]),  # the ZOH filter (default): any tau > 0
     ({"observer_substeps": 2, "discretization": 1}, ["expected 1 with discretization = 1"]),
-    ({"mode": 0}, ["expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"]),
-    ({"mode": 4}, ["expected 1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"]),
+    # mode, discretization and observer_substeps outside their items or range are refused by
+    # fmi2SetInteger already (tests/test_interface_table.py)
     ({"omega1": 2000.0, "discretization": 1}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",
-                          "forward-Euler ESO stability at Ts = 0.001"]),
-    ({"omega2": 2500.0, "discretization": 1}, ["expected omega2*Ts < 2, i.e. omega2 < 2000", "disturbance observer"]),
-    ({"omega1": 4000.0, "observer_substeps": 2, "discretization": 2}, ["i.e. omega1 < 4000", "at Ts = 0.0005"]),
-    ({"observer_substeps": 0}, ["expected 1 to 1000"]),
-    ({"nom_J_A": 0.0}, ["expected a finite number > 0"]),
-    ({"nom_D_P": 0.0}, ["expected a finite number > 0"]),
-    ({"nom_V01": 0.0}, ["expected a finite number > 0"]),
-    ({"nom_V01": -1e-5}, ["expected a finite number > 0"]),
-    ({"u_max": 0.0}, ["expected a finite number > 0"]),
+                                              "forward-Euler ESO stability at Ts = 0.001"]),
+    ({"omega2": 2500.0, "discretization": 1}, ["expected omega2*Ts < 2, i.e. omega2 < 2000",
+                                              "disturbance observer"]),
+    ({"omega1": 4000.0, "observer_substeps": 2, "discretization": 2},
+     ["i.e. omega1 < 4000", "at Ts = 0.0005"]),
+    ({"nom_J_A": 0.0}, ["expected a value in [1e-09, 1000000]"]),
+    ({"nom_D_P": 0.0}, ["expected a value in [1e-15, 0.01]"]),
+    ({"nom_V01": 0.0}, ["expected a value in [1e-12, 1]"]),
+    ({"nom_V01": -1e-5}, ["expected a value in [1e-12, 1]"]),
+    ({"u_max": 0.0}, ["expected a value in [1e-06, 1000000000]"]),
 ]
 
 
@@ -711,7 +711,7 @@ def test_nan_parameter_is_refused_at_set(name):
     inst = Instance("vsphs_controller")
     with pytest.raises(FMICallException):
         inst.set(**{name: math.nan})
-    assert f"{name} = nan is not a valid value; expected a finite number" in inst.last_error()
+    assert f"fmi2SetReal: {name} = nan: expected a finite number" in inst.last_error()
     recovers(inst)
 
 
@@ -737,7 +737,7 @@ def test_angle_outside_the_nominal_travel_is_an_error_at_do_step(mode, angle):
     assert m, msg
     assert float(m.group(1)) == pytest.approx(lo, rel=1e-15)
     assert float(m.group(2)) == pytest.approx(hi, rel=1e-15)
-    assert "Sample at t = 0.001" in msg
+    assert "sample 1 at t = 0.001" in msg
     recovers(inst)
 
 

@@ -15,20 +15,59 @@ apply only where the signals they name exist.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
 
 __all__ = ["CONTROLLERS", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERGY",
            "MetricsSpec", "PAPER_CASES", "StudyError", "SweepParameter", "SweepSpec",
            "controller_mode", "controller_name", "default_step", "needs_controller"]
 
+# The command line's short names for the items of the controller FMU's enumeration type
+# ControllerMode (fmu/controller/variables.def); their values (the modes) and long names are
+# read from the FMU's modelDescription.xml (TypeDefinitions), so they cannot drift from it.
+_CONTROLLER_SHORT_NAMES: dict[str, str] = {"deso": "DESO-OFRBC", "seso": "SESO-OFRBC",
+                                           "pid": "VF-PID"}
+_CONTROLLER_ENUMERATION = "ControllerMode"
+
+
+@functools.lru_cache(maxsize=8)
+def _controller_items(fmu: Path) -> dict[str, int]:
+    from fmpy import read_model_description
+    if not fmu.is_file():
+        raise FileNotFoundError(f"{fmu} not found: the controller names come from its"
+                                f" {_CONTROLLER_ENUMERATION} enumeration; build it with `make fmus`")
+    for t in read_model_description(str(fmu)).typeDefinitions:
+        if t.name == _CONTROLLER_ENUMERATION and t.type == "Enumeration":
+            return {item.name: int(item.value) for item in t.items}
+    raise ValueError(f"{fmu}: no enumeration type {_CONTROLLER_ENUMERATION} in its"
+                     " modelDescription.xml")
+
+
+class _ControllerTable(Mapping[str, tuple[int, str]]):
+    """short name -> (mode, long name); the paper's three controllers, the mode and long name
+    from the controller FMU's ControllerMode enumeration (read on first use)."""
+
+    def __getitem__(self, short: str) -> tuple[int, str]:
+        from .scenario import default_fmu_dir  # scenario imports this module
+        long_name = _CONTROLLER_SHORT_NAMES[short]
+        items = _controller_items(default_fmu_dir() / "vsphs_controller.fmu")
+        if long_name not in items:
+            raise KeyError(f"controller {short!r}: no item {long_name!r} in the controller FMU's"
+                           f" {_CONTROLLER_ENUMERATION} (items: {', '.join(items)})")
+        return items[long_name], long_name
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_CONTROLLER_SHORT_NAMES)
+
+    def __len__(self) -> int:
+        return len(_CONTROLLER_SHORT_NAMES)
+
+
 #: short name -> (mode, long name); the paper's three controllers
-CONTROLLERS: dict[str, tuple[int, str]] = {
-    "deso": (1, "DESO-OFRBC"),
-    "seso": (2, "SESO-OFRBC"),
-    "pid": (3, "VF-PID"),
-}
+CONTROLLERS: Mapping[str, tuple[int, str]] = _ControllerTable()
 #: the FMU instance whose parameter ``mode`` chooses the controller
 CONTROLLER_INSTANCE = "controller"
 CONTROLLER_PARAMETER = "mode"
@@ -51,7 +90,7 @@ def controller_mode(choice: str | int) -> int:
     if isinstance(choice, bool):
         raise ValueError(f"{expected}, not {choice!r}")
     if isinstance(choice, int):
-        if choice in (1, 2, 3):
+        if choice in (mode for mode, _ in CONTROLLERS.values()):
             return choice
     else:
         key = str(choice).strip().lower()

@@ -13,10 +13,6 @@
 #include "pid.h"
 #include "vartable.h"
 
-/* Bounds on the inputs: beyond them a sample is refused (CONTROLLER_BAD_INPUT). */
-#define CONTROLLER_MAX_ANGLE 1e4 /* rad */
-#define CONTROLLER_MAX_SPEED 1e6 /* rad/s */
-
 /* The values of the parameter discretization (variables.def). */
 enum {
     DISC_EULER = 1,          /* docs/controller.md: one forward-Euler step of Ts, the reference algorithm */
@@ -26,7 +22,7 @@ enum {
 
 typedef enum ControllerStatus {
     CONTROLLER_OK = 0,
-    CONTROLLER_BAD_INPUT,       /* an input non-finite or out of bounds, or mode not in {1, 2, 3} */
+    CONTROLLER_BAD_INPUT,       /* an input outside its declared range, or mode not an item */
     CONTROLLER_OUTSIDE_TRAVEL,  /* a nominal chamber volume <= 0 at y: g3(y) undefined */
     CONTROLLER_DIVERGED         /* the command or an estimate came out non-finite */
 } ControllerStatus;
@@ -56,7 +52,9 @@ typedef struct ControllerState {
 /* Every state 0 (docs/controller.md: "Initial controller state"); the next sample is the first. */
 void controller_reset(ControllerState *s);
 
-/* 0 if the parameters of v are usable, else 1 with msg = "<name> = <value>: expected <range>". */
+/* The rules between parameters (each one's range: variables.def, vars_check_range): tau1,
+ * tau2 >= Ts and forward-Euler stability of the observers at Ts/observer_substeps.  0 if they
+ * hold, else 1 with msg = "<name> = <value>: expected <what>". */
 int controller_check_params(const Vars *v, char *msg, size_t len);
 
 /* One sample at measured angle y [rad], reference x1d [rad] and dx1d [rad/s].  On CONTROLLER_OK

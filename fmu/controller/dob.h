@@ -20,11 +20,11 @@ typedef struct Dob {
  * polynomial (s + w2)^2), so it is stable only for w2*Ts < 2. */
 #define DOB_EULER_W_TS_MAX 2.0
 
-void dob_advance(Dob *d, const NominalModel *m, double w2, double Ts, double x2h, double x3h);
+void dob_advance(Dob *d, const NominalModel *nom, double w2, double Ts, double x2h, double x3h);
 
 /* The DOB's part of the linearly implicit step of ESO + DOB over h: x2h, x3h the ESO estimates
  * before the step, dx2h, dx3h their increments from eso_advance_implicit. */
-void dob_advance_implicit(Dob *d, const NominalModel *m, double w2, double h, double x2h,
+void dob_advance_implicit(Dob *d, const NominalModel *nom, double w2, double h, double x2h,
                           double x3h, double dx2h, double dx3h);
 
 #endif

@@ -2,12 +2,12 @@
 
 #include <math.h>
 
-void eso_advance(Eso *o, const NominalModel *m, double w1, double Ts, double y, double u) {
+void eso_advance(Eso *o, const NominalModel *nom, double w1, double Ts, double y, double u) {
     const double e_o = y - o->x1h;
     const double w1_2 = w1 * w1;
     const double dx1h = o->x2h + 4.0 * w1 * e_o;
-    const double dx2h = o->x3h + nominal_f2(m, o->x2h) + 6.0 * w1_2 * e_o;
-    const double dx3h = nominal_g3(m, y) * u + nominal_f3(m, y, o->x2h, o->x3h) + o->xe1h
+    const double dx2h = o->x3h + nominal_f2(nom, o->x2h) + 6.0 * w1_2 * e_o;
+    const double dx3h = nominal_g3(nom, y) * u + nominal_f3(nom, y, o->x2h, o->x3h) + o->xe1h
                         + 4.0 * w1_2 * w1 * e_o;
     const double dxe1h = w1_2 * w1_2 * e_o;
     o->x1h += Ts * dx1h;
@@ -16,19 +16,19 @@ void eso_advance(Eso *o, const NominalModel *m, double w1, double Ts, double y, 
     o->xe1h += Ts * dxe1h;
 }
 
-void eso_jacobian(const Eso *o, const NominalModel *m, double w1, double y, double jac[4][4]) {
+void eso_jacobian(const Eso *o, const NominalModel *nom, double w1, double y, double jac[4][4]) {
     const double w1_2 = w1 * w1;
-    const double G = nominal_G(m, y);
+    const double G = nominal_G(nom, y);
     for (int i = 0; i < 4; i++)
         for (int j = 0; j < 4; j++) jac[i][j] = 0.0;
     jac[0][0] = -4.0 * w1;
     jac[0][1] = 1.0;
     jac[1][0] = -6.0 * w1_2;
-    jac[1][1] = nominal_df2(m, o->x2h);
+    jac[1][1] = nominal_df2(nom, o->x2h);
     jac[1][2] = 1.0;
     jac[2][0] = -4.0 * w1_2 * w1;
-    jac[2][1] = -G * m->D_A2_J;
-    jac[2][2] = -G * m->C_t;
+    jac[2][1] = -G * nom->D_A2_J;
+    jac[2][2] = -G * nom->C_t;
     jac[2][3] = 1.0;
     jac[3][0] = -w1_2 * w1_2;
 }
@@ -65,17 +65,17 @@ static int solve4(double a[4][4], double b[4]) {
     return 0;
 }
 
-int eso_advance_implicit(Eso *o, const NominalModel *m, double w1, double h, double y, double u,
+int eso_advance_implicit(Eso *o, const NominalModel *nom, double w1, double h, double y, double u,
                          double dx[4]) {
     const double e_o = y - o->x1h;
     const double w1_2 = w1 * w1;
     double jac[4][4], a[4][4];
     dx[0] = h * (o->x2h + 4.0 * w1 * e_o);
-    dx[1] = h * (o->x3h + nominal_f2(m, o->x2h) + 6.0 * w1_2 * e_o);
-    dx[2] = h * (nominal_g3(m, y) * u + nominal_f3(m, y, o->x2h, o->x3h) + o->xe1h
+    dx[1] = h * (o->x3h + nominal_f2(nom, o->x2h) + 6.0 * w1_2 * e_o);
+    dx[2] = h * (nominal_g3(nom, y) * u + nominal_f3(nom, y, o->x2h, o->x3h) + o->xe1h
                  + 4.0 * w1_2 * w1 * e_o);
     dx[3] = h * (w1_2 * w1_2 * e_o);
-    eso_jacobian(o, m, w1, y, jac);
+    eso_jacobian(o, nom, w1, y, jac);
     for (int i = 0; i < 4; i++)
         for (int j = 0; j < 4; j++) a[i][j] = (i == j ? 1.0 : 0.0) - h * jac[i][j];
     if (solve4(a, dx)) return 1;

@@ -54,10 +54,11 @@ typedef struct PlantIntegrator {
     double last_steps; /* accepted internal steps in the last plant_advance call */
 } PlantIntegrator;
 
-/* 0 if the parameters are physical; else nonzero, and msg = "<name> = <value>: expected <range>".
- * Every Real parameter has a generous range (hydraulics.c, check_ranges); the end stops lie
- * where both chamber volumes are positive, phi_min <= phi0 <= phi_max, p_cav <= p_base <=
- * p_relief and p_tank < p_relief. */
+/* The rules between parameters (each parameter's own range is declared in variables.def and
+ * checked by vars_check_range): J_A + m*r_d^2 > 0, the end stops lie where both chamber
+ * volumes are positive, phi_min < phi_max, phi_min <= phi0 <= phi_max, p_cav <= p_base <=
+ * p_relief and p_tank < p_relief.  0 if they hold; else nonzero, and msg = "<name> = <value>:
+ * expected <what>". */
 int plant_check_params(const Vars *v, char *msg, size_t len);
 
 /* Initial state: at rest at phi0; with init_equilibrium (tau_l = m*g*r_d + tau_ext)
@@ -81,6 +82,9 @@ void plant_outputs(Vars *v, const double x[PLANT_NX]);
 /* dx = f(x) with the inputs in v.  With tau_m = 0, dx[X_WP] = 0 (w_p is taken from x).
  * Outside the domain (a chamber volume <= 0) dx, and below jac, are NaN. */
 void plant_rhs(const Vars *v, const double x[PLANT_NX], double dx[PLANT_NX]);
+
+/* The pump speed the motor is driven to: sat(pump_speed_cmd, w_max) [rad/s]. */
+double plant_motor_input(const Vars *v);
 
 /* jac = df/dx, row-major PLANT_NX*PLANT_NX (jac[i*PLANT_NX + j] = df_i/dx_j), analytic. */
 void plant_jacobian(const Vars *v, const double x[PLANT_NX], double jac[PLANT_NX * PLANT_NX]);

@@ -1,53 +1,109 @@
-/* Plant FMU: docs/model.md, integrated over each communication step by hydraulics.c. */
+/* Plant model: docs/model.md, integrated over each communication step by hydraulics.c.  The
+ * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
-#include "core.h"
+#include "model_api.h"
 
-fmi2Status model_check(ModelInstance *m) {
-    char msg[512];
-    if (plant_check_params(&m->v, msg, sizeof msg)) {
-        core_log(m, LOG_ERROR, "%s", msg);
-        return fmi2Error;
-    }
-    return fmi2OK;
+int model_check(const Vars *v, char *msg, size_t len) {
+    return plant_check_params(v, msg, len);
 }
 
-static void set_outputs(ModelInstance *m) {
-    plant_outputs(&m->v, m->s.x);
-    m->v.integrator_steps = (int)fmin(m->s.integ.n_steps, 2147483647.0);
+/* The local variables of me.def (derivatives, event indicators) at state x, in which w_p is the
+ * pump speed acting (x[X_WP] = sat(u) for the ideal motor). */
+static void set_locals(Vars *v, const double x[PLANT_NX]) {
+    double dx[PLANT_NX];
+    plant_rhs(v, x, dx);
+    v->der_angle = dx[X_PHI];
+    v->der_velocity = dx[X_W];
+    v->der_p1 = dx[X_P1];
+    v->der_p2 = dx[X_P2];
+    v->der_motor_speed = dx[X_WP];
+    v->der_pump_energy = dx[X_E];
+    const double p_cv = v->p_tank - v->p_crack;
+    v->z_check_1 = x[X_P1] - p_cv;
+    v->z_check_2 = x[X_P2] - p_cv;
+    v->z_relief_1 = v->p_relief - x[X_P1];
+    v->z_relief_2 = v->p_relief - x[X_P2];
+    v->z_cav_1 = x[X_P1] - v->p_cav;
+    v->z_cav_2 = x[X_P2] - v->p_cav;
+    v->z_stop_low = x[X_PHI] - v->phi_min;
+    v->z_stop_high = v->phi_max - x[X_PHI];
 }
 
-fmi2Status model_initialize(ModelInstance *m) {
-    plant_initial_state(&m->v, m->s.x);
-    memset(&m->s.integ, 0, sizeof m->s.integ);
-    m->s.clipping = 0;
-    set_outputs(m);
-    return fmi2OK;
+static void set_outputs(const ModelState *s, Vars *v) {
+    plant_outputs(v, s->x);
+    v->integrator_steps = (int)fmin(s->integ.n_steps, 2147483647.0);
+    v->motor_speed = s->x[X_WP];
+    set_locals(v, s->x);
+}
+
+ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {
+    (void)t0; /* autonomous */
+    (void)msg, (void)len;
+    plant_initial_state(v, s->x);
+    memset(&s->integ, 0, sizeof s->integ);
+    s->clipping = 0;
+    set_outputs(s, v);
+    return MODEL_OK;
 }
 
 /* docs/model.md clips the command to [-w_max, w_max]; the first step of each stretch of
  * clipping says so with a warning. */
-static fmi2Status check_clipping(ModelInstance *m) {
-    const double u = m->v.pump_speed_cmd;
-    const int clipping = fabs(u) > m->v.w_max;
-    const int starts = clipping && !m->s.clipping;
-    m->s.clipping = clipping;
-    if (!starts) return fmi2OK;
-    core_log(m, LOG_WARNING, "t = %.16g: pump_speed_cmd = %.16g exceeds w_max = %.16g; the pump "
-             "runs at %.16g rad/s while it does (sat(u, w_max), docs/model.md).", m->time, u,
-             m->v.w_max, copysign(m->v.w_max, u));
-    return fmi2Warning;
+static ModelStatus check_clipping(ModelState *s, const Vars *v, double t, char *msg, size_t len) {
+    const double u = v->pump_speed_cmd;
+    const int clipping = fabs(u) > v->w_max;
+    const int starts = clipping && !s->clipping;
+    s->clipping = clipping;
+    if (!starts) return MODEL_OK;
+    snprintf(msg, len, "t = %.16g: pump_speed_cmd = %.16g exceeds w_max = %.16g; the pump runs at "
+             "%.16g rad/s while it does (sat(u, w_max), docs/model.md).", t, u, v->w_max,
+             copysign(v->w_max, u));
+    return MODEL_WARNING;
 }
 
-fmi2Status model_do_step(ModelInstance *m, double h) {
-    char msg[512];
-    fmi2Status st = check_clipping(m);
-    if (plant_advance(&m->v, m->s.x, h, &m->s.integ, msg, sizeof msg)) {
-        core_log(m, LOG_ERROR, "fmi2DoStep from t = %.16g over h = %.16g: %s", m->time, h, msg);
-        set_outputs(m);
-        return fmi2Error;
+ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len) {
+    char why[768];
+    ModelStatus st = check_clipping(s, v, t, msg, len);
+    if (plant_advance(v, s->x, h, &s->integ, why, sizeof why)) {
+        snprintf(msg, len, "step from t = %.16g over h = %.16g: %s", t, h, why);
+        set_outputs(s, v);
+        return MODEL_ERROR;
     }
-    set_outputs(m);
+    set_outputs(s, v);
     return st;
+}
+
+/* ---- Model Exchange: the states of me.def are x[X_PHI..X_E] in order.  With tau_m = 0 the
+ * motor state x[X_WP] keeps its value (derivative 0) and the pump runs at sat(u, w_max). */
+
+void model_me_get_states(const ModelState *s, double x[]) {
+    for (int i = 0; i < PLANT_NX; i++) x[i] = s->x[i];
+}
+
+void model_me_set_states(ModelState *s, const double x[]) {
+    for (int i = 0; i < PLANT_NX; i++) s->x[i] = x[i];
+}
+
+ModelStatus model_me_evaluate(const ModelState *s, Vars *v, double t, char *msg, size_t len) {
+    (void)t, (void)msg, (void)len; /* autonomous */
+    double x[PLANT_NX];
+    for (int i = 0; i < PLANT_NX; i++) x[i] = s->x[i];
+    if (!(v->tau_m > 0.0)) x[X_WP] = plant_motor_input(v);
+    plant_outputs(v, x);
+    v->integrator_steps = 0;
+    v->motor_speed = s->x[X_WP];
+    set_locals(v, x);
+    if (!(v->tau_m > 0.0)) v->der_motor_speed = 0.0;
+    return MODEL_OK;
+}
+
+/* No discrete states: an event (a valve opening, an end stop) only restarts the host's
+ * integrator; the plant has no time events. */
+ModelStatus model_me_event(ModelState *s, Vars *v, double t, double *next_event_time, char *msg,
+                           size_t len) {
+    (void)s, (void)v, (void)t, (void)msg, (void)len;
+    *next_event_time = INFINITY;
+    return MODEL_OK;
 }

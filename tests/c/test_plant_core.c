@@ -1,8 +1,8 @@
-/* Standalone checks of the plant core (fmu/plant/hydraulics.c, rosenbrock.c), no FMI:
+/* Standalone checks of the plant core (fmu/plant/hydraulics.c, fmu/common/rosenbrock.c), no FMI:
  *
  *   gcc -std=c11 -Wall -Wextra -Wpedantic -Werror -O2 -I fmu/common -I fmu/plant \
- *       tests/c/test_plant_core.c fmu/plant/hydraulics.c fmu/plant/rosenbrock.c \
- *       fmu/common/vartable.c -lm -o build/test_plant_core
+ *       tests/c/test_plant_core.c fmu/plant/model.c fmu/plant/hydraulics.c fmu/common/rosenbrock.c \
+ *       fmu/common/{vartable,checks,model_api}.c -lm -o build/test_plant_core
  *   build/test_plant_core                 run all checks, print figures; exit 0 if all pass
  *   build/test_plant_core csv TS H T FILE|- [RTOL ATOL]
  *       case-study-1 closed loop with VF-PID sampled every TS, plant stepped every H (TS a
@@ -18,8 +18,15 @@
 #include <string.h>
 #include <time.h>
 
+#include "model_api.h"
 #include "hydraulics.h"
 #include "rosenbrock.h"
+
+/* The declared ranges (variables.def) and the model's rules between parameters: the
+ * model API's check, the one the FMU makes. */
+static int check_all(const Vars *v, char *msg, size_t len) {
+    return model_validate(v, msg, len);
+}
 
 static const double PI = 3.14159265358979323846;
 
@@ -198,24 +205,24 @@ static void test_params(Tally *t) {
     Vars v;
     char msg[200];
     defaults(&v);
-    int ok = plant_check_params(&v, msg, sizeof msg) == 0;
+    int ok = check_all(&v, msg, sizeof msg) == 0;
     v.D_A = -1.0;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0 && strstr(msg, "D_A = -1") != NULL;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0 && strstr(msg, "D_A = -1") != NULL;
     printf("      message: %s\n", msg);
     defaults(&v);
     v.phi0 = 4.0;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     printf("      message: %s\n", msg);
     defaults(&v);
     v.beta_e = NAN;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     defaults(&v);
     v.p_relief = -1.0;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     printf("      message: %s\n", msg);
     defaults(&v);
     v.rtol = 1e-16;
-    ok = ok && plant_check_params(&v, msg, sizeof msg) != 0;
+    ok = ok && check_all(&v, msg, sizeof msg) != 0;
     check(t, ok, "plant_check_params accepts defaults, rejects bad values", 0.0);
 }
 

@@ -131,3 +131,24 @@ endfunction()
 add_fmu(vsphs_reference reference model.c trajectory.c)
 add_fmu(vsphs_controller controller model.c controller.c nominal.c eso.c dob.c dsc.c pid.c)
 add_fmu(vsphs_plant plant model.c hydraulics.c rosenbrock.c)
+
+# The stepping kernel of the master (kernel/stepper.c, loaded by vsphs/kernel.py through ctypes):
+# a host library only, next to the FMUs (vsphs looks for it in $VSPHS_FMU_DIR, then build/),
+# and installed into the package folder for a wheel.
+if(NOT VSPHS_BINARIES_ONLY)
+  set(KERNEL_DIR "${CMAKE_CURRENT_SOURCE_DIR}/kernel")
+  add_library(vsphs_stepper SHARED ${KERNEL_DIR}/stepper.c)
+  set_target_properties(vsphs_stepper PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden
+                        LIBRARY_OUTPUT_DIRECTORY "${FMU_OUTPUT_DIR}"
+                        RUNTIME_OUTPUT_DIRECTORY "${FMU_OUTPUT_DIR}")
+  target_include_directories(vsphs_stepper PRIVATE ${KERNEL_DIR} ${FMI2_INCLUDE_DIR})
+  target_compile_options(vsphs_stepper PRIVATE ${STRICT_FLAGS})
+  if(VSPHS_SANITIZE)
+    target_compile_options(vsphs_stepper PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
+    target_link_options(vsphs_stepper PRIVATE -fsanitize=${VSPHS_SANITIZE})
+  endif()
+  if(NOT WIN32)
+    target_link_libraries(vsphs_stepper PRIVATE m)
+  endif()
+  install(TARGETS vsphs_stepper LIBRARY DESTINATION vsphs RUNTIME DESTINATION vsphs)
+endif()

@@ -57,6 +57,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True,
                        fmi2ValueReference)
 
+from .kernel import KernelError, KernelFmu, KernelPort, Stepper, function_addresses, \
+    load_library
 from .results import Result
 from .scenario import COUPLINGS, FmuSpec, Scenario, ScenarioError, Value, controller_name, \
     parse_value_for
@@ -226,6 +228,7 @@ class _Unit:
         self.inputs: dict[str, _Buffer] = {}
         # per input type: inputs[...] = bus[positions of their sources]
         self.links: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.link_sources: dict[str, np.ndarray] = {}   # the same positions per input type
         # (raw fmi2 function, its name, vr array, nvr, values): status = fn(c, vr, nvr, values)
         self.get_calls: list[tuple[Callable, str, Any, Any, Any]] = []
         self.set_calls: list[tuple[Callable, str, Any, Any, Any]] = []
@@ -301,6 +304,15 @@ class _Unit:
         self.set_calls = [(raw[f"fmi2Set{t}"], f"fmi2Set{t}", b.vr, b.nvr, b.values)
                           for t, b in self.inputs.items()]
         self.setters = {t: raw[f"fmi2Set{t}"] for t in ("Real", "Integer", "Boolean")}
+        self.addresses = function_addresses(s.dll)
+
+    def kernel_fmu(self) -> KernelFmu:
+        """This instance as the compiled kernel sees it (its buffers, not copies)."""
+        return KernelFmu(
+            self.name, self.c.value, self.addresses,
+            inputs={t: KernelPort(b.vr, b.values, b.n, self.link_sources[t])
+                    for t, b in self.inputs.items()},
+            outputs={t: KernelPort(b.vr, b.values, b.n) for t, b in self.fetch.items()})
 
     # typed set by name (not in the step loop)
     def set_value(self, name: str, value: Value) -> None:
@@ -338,8 +350,22 @@ class System:
             other = system.run(parameters={"plant.load_mass": 15.0})
     """
 
-    def __init__(self, scenario: Scenario, *, logging_on: bool = False, echo_log: bool = False):
+    def __init__(self, scenario: Scenario, *, logging_on: bool = False, echo_log: bool = False,
+                 kernel: bool | None = None):
+        """``kernel``: step with the compiled kernel (vsphs/kernel.py); None = when it is
+        built (else the Python loop, with a warning), True = required (KernelError if it is
+        missing), False = never (the Python reference loop)."""
         self.scenario = scenario
+        self.kernel_library = None
+        if kernel or kernel is None:
+            try:
+                self.kernel_library = load_library()
+            except KernelError as exc:
+                if kernel:
+                    raise
+                import warnings
+                warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
+                              stacklevel=2)
         self._dirs: dict[Path, str] = {}
         self.units: dict[str, _Unit] = {}
         try:
@@ -415,15 +441,19 @@ class System:
         sources = {c.dst: c.src for c in sc.connections}
         for name, unit in self.units.items():
             unit.links = []
+            unit.link_sources = {}
             for type_, buf in unit.inputs.items():
                 pos = [bus_position(sources[f"{name}.{v}"])[1] for v in buf.names]
                 unit.links.append((buf.array, self.bus_arrays[type_], np.array(pos, np.intp)))
+                unit.link_sources[type_] = unit.links[-1][2]
         self.columns = ["time"] + list(sc.record)
         recorded: dict[str, tuple[list[int], list[int]]] = {}
         for col, q in enumerate(sc.record, start=1):
             type_, pos = bus_position(q)
             recorded.setdefault(type_, ([], []))[0].append(pos)
             recorded[type_][1].append(col)
+        self.recorded = recorded
+        self.bus_sizes = sizes
         self.record_map = [(self.bus_arrays[t], np.array(pos, np.intp), np.array(cols, np.intp))
                            for t, (pos, cols) in recorded.items()]
         self.real_bus = self.bus_arrays["Real"]
@@ -431,15 +461,20 @@ class System:
     # --- running
     def run(self, *, parameters: Mapping[str, Any] | None = None, coupling: str | None = None,
             progress: bool | None = None, csv: str | Path | None = None,
-            check_finite: bool = True) -> Result:
+            check_finite: bool = True, kernel: bool | None = None) -> Result:
         """One run from start_time to stop_time.
 
         ``parameters`` ({"plant.load_mass": 12.0}) override the scenario's for this run only;
         ``coupling`` overrides the scenario's; ``progress`` None = a bar on long runs in a
         terminal; ``csv`` writes the result (also a partial one on failure); ``check_finite``
-        stops the run when a Real variable read from an FMU is NaN or infinite.
+        stops the run when a Real variable read from an FMU is NaN or infinite; ``kernel``
+        None = the System's choice, False = the Python loop for this run, True = the compiled
+        kernel (KernelError when the System has none).
         Raises SimulationError, whose ``result`` holds the rows recorded before the failure."""
         sc = self.scenario
+        if kernel and self.kernel_library is None:
+            raise KernelError("this System steps in Python: the compiled kernel was not loaded")
+        use_kernel = self.kernel_library is not None and kernel is not False
         coupling = (coupling or sc.coupling).lower()
         if coupling not in COUPLINGS:
             raise ValueError(f"coupling must be one of {', '.join(COUPLINGS)}, not {coupling!r}")
@@ -462,7 +497,8 @@ class System:
             self._initialize(values)
             self._record(flat, 0, check_finite)
             self._rows = 1
-            self._loop(flat, coupling == "jacobi", self._events(), progress, check_finite)
+            self._loop(flat, coupling == "jacobi", self._events(), progress, check_finite,
+                       use_kernel)
             for unit in self.units.values():
                 self._call(unit, unit.slave.terminate)
                 unit.state = "terminated"
@@ -581,15 +617,20 @@ class System:
             row[cols] = src[si]
         # NaN and inf survive the sum of squares (a false alarm above 1e154 finds nothing)
         if check_finite and not math.isfinite(self.real_bus.dot(self.real_bus)):
-            self._rows = k + 1  # keep the offending row: it shows what went wrong
-            for name in self.scenario.order:
-                unit = self.units[name]
-                buf = unit.fetch.get("Real")
-                bad = [f"{nm} = {x!r}" for nm, x in zip(buf.names, buf.array.tolist())
-                       if not math.isfinite(x)] if buf is not None else []
-                if bad:
-                    raise _Failure(unit, "output check", "a non-finite value",
-                                   float(flat[k, 0]), ", ".join(bad))
+            self._non_finite(flat, k)
+
+    def _non_finite(self, flat: np.ndarray, k: int) -> None:
+        """Raise the failure of the first FMU (in stepping order) with a non-finite Real on
+        the bus after row k was recorded; return if there is none."""
+        self._rows = k + 1  # keep the offending row: it shows what went wrong
+        for name in self.scenario.order:
+            unit = self.units[name]
+            buf = unit.fetch.get("Real")
+            bad = [f"{nm} = {x!r}" for nm, x in zip(buf.names, buf.array.tolist())
+                   if not math.isfinite(x)] if buf is not None else []
+            if bad:
+                raise _Failure(unit, "output check", "a non-finite value",
+                               float(flat[k, 0]), ", ".join(bad))
 
     def _events(self) -> list[_EventAction]:
         sc = self.scenario
@@ -619,60 +660,96 @@ class System:
                     mininterval=0.25)
 
     def _loop(self, flat: np.ndarray, jacobi: bool, events: list[_EventAction],
-              progress: bool | None, check_finite: bool) -> None:
+              progress: bool | None, check_finite: bool, use_kernel: bool) -> None:
+        """Steps 0 .. n-1 in chunks that end at events, progress updates and the end; each
+        chunk runs in the compiled kernel or, without it, in :meth:`_python_steps`."""
         sc = self.scenario
-        n, h, t0 = sc.n_steps, sc.step, sc.start_time
+        n = sc.n_steps
         order = [self.units[name] for name in sc.order]
-        plan = [(u, u.c, u.do_step, u.links, u.set_calls, u.get_calls) for u in order]
         bar = self._progress(n, progress)
-        chunk = max(1, n // 200)
+        chunk = max(1, n // 200) if bar is not None else n
         ev_i, n_ev = 0, len(events)
-        times = flat[:, 0].tolist()  # communication_points(t0, h, n)
+        times_arr = np.ascontiguousarray(flat[:, 0])   # communication_points(t0, h, n)
+        times = times_arr.tolist()
+        stepper = self._stepper(order, jacobi, check_finite) if use_kernel else None
+        plan = [(u, u.c, u.do_step, u.links, u.set_calls, u.get_calls) for u in order]
+        k = 0
         try:
-            for k in range(n):
-                t = times[k]
+            while k < n:
                 while ev_i < n_ev and events[ev_i].k <= k:
                     a = events[ev_i]
                     st = a.unit.setters[a.type](a.unit.c, a.vr, _ONE, a.value)
                     if st > _FMI2_WARNING:
-                        raise _status_failure(a.unit, f"setting {a.variable} (event)", st, t)
+                        raise _status_failure(a.unit, f"setting {a.variable} (event)", st,
+                                              times[k])
                     ev_i += 1
-                ct, ch = c_double(t), c_double(times[k + 1] - t)
-                if jacobi:
-                    # every FMU steps on the outputs of t_k
-                    for unit, c, _, links, set_calls, _ in plan:
-                        for dst, src, si in links:
-                            dst[:] = src[si]
-                        for fn, name, vr, nvr, vals in set_calls:
-                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
-                                raise _status_failure(unit, name, st, t)
-                    for unit, c, do_step, _, _, _ in plan:
-                        if (st := do_step(c, ct, ch, _TRUE)) > _FMI2_WARNING:
-                            raise _status_failure(unit, "fmi2DoStep", st, t)
-                    for unit, c, _, _, _, get_calls in plan:
-                        for fn, name, vr, nvr, vals in get_calls:
-                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
-                                raise _status_failure(unit, name, st, t)
+                end = min(n, (k // chunk + 1) * chunk)
+                if ev_i < n_ev:
+                    end = min(end, events[ev_i].k)
+                if stepper is not None:
+                    self._kernel_steps(stepper, order, flat, times_arr, k, end)
                 else:
-                    # each FMU steps on the latest outputs, in order
-                    for unit, c, do_step, links, set_calls, get_calls in plan:
-                        for dst, src, si in links:
-                            dst[:] = src[si]
-                        for fn, name, vr, nvr, vals in set_calls:
-                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
-                                raise _status_failure(unit, name, st, t)
-                        if (st := do_step(c, ct, ch, _TRUE)) > _FMI2_WARNING:
-                            raise _status_failure(unit, "fmi2DoStep", st, t)
-                        for fn, name, vr, nvr, vals in get_calls:
-                            if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
-                                raise _status_failure(unit, name, st, t)
-                self._record(flat, k + 1, check_finite)
-                self._rows = k + 2
-                if bar is not None and (k + 1) % chunk == 0:
-                    bar.update(chunk)
+                    self._python_steps(plan, flat, times, k, end, jacobi, check_finite)
+                if bar is not None:
+                    bar.update(end - k)
+                k = end
         finally:
             if bar is not None:
                 bar.close()
+
+    def _stepper(self, order: list[_Unit], jacobi: bool, check_finite: bool) -> Stepper:
+        return Stepper([u.kernel_fmu() for u in order], self.buses, self.bus_sizes,
+                       len(self.columns), self.recorded, jacobi=jacobi,
+                       check_finite=check_finite, library=self.kernel_library)
+
+    def _kernel_steps(self, stepper: Stepper, order: list[_Unit], flat: np.ndarray,
+                      times: np.ndarray, k0: int, k1: int) -> None:
+        out = stepper.run(times, flat, k0, k1)
+        k = k0 + out.steps_done
+        self._rows = k + 1
+        if out.ok:
+            return
+        if out.function == "output check":
+            self._non_finite(flat, k + 1)
+            raise AssertionError("the kernel found a non-finite output that Python did not")
+        raise _status_failure(order[out.fmu], out.function, out.status, float(times[k]))
+
+    def _python_steps(self, plan: list, flat: np.ndarray, times: list[float], k0: int, k1: int,
+                      jacobi: bool, check_finite: bool) -> None:
+        """The reference implementation of the kernel's steps k0 .. k1-1."""
+        for k in range(k0, k1):
+            t = times[k]
+            ct, ch = c_double(t), c_double(times[k + 1] - t)
+            if jacobi:
+                # every FMU steps on the outputs of t_k
+                for unit, c, _, links, set_calls, _ in plan:
+                    for dst, src, si in links:
+                        dst[:] = src[si]
+                    for fn, name, vr, nvr, vals in set_calls:
+                        if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                            raise _status_failure(unit, name, st, t)
+                for unit, c, do_step, _, _, _ in plan:
+                    if (st := do_step(c, ct, ch, _TRUE)) > _FMI2_WARNING:
+                        raise _status_failure(unit, "fmi2DoStep", st, t)
+                for unit, c, _, _, _, get_calls in plan:
+                    for fn, name, vr, nvr, vals in get_calls:
+                        if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                            raise _status_failure(unit, name, st, t)
+            else:
+                # each FMU steps on the latest outputs, in order
+                for unit, c, do_step, links, set_calls, get_calls in plan:
+                    for dst, src, si in links:
+                        dst[:] = src[si]
+                    for fn, name, vr, nvr, vals in set_calls:
+                        if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                            raise _status_failure(unit, name, st, t)
+                    if (st := do_step(c, ct, ch, _TRUE)) > _FMI2_WARNING:
+                        raise _status_failure(unit, "fmi2DoStep", st, t)
+                    for fn, name, vr, nvr, vals in get_calls:
+                        if (st := fn(c, vr, nvr, vals)) > _FMI2_WARNING:
+                            raise _status_failure(unit, name, st, t)
+            self._record(flat, k + 1, check_finite)
+            self._rows = k + 2
 
 
 def communication_points(t0: float, h: float, n: int) -> np.ndarray:

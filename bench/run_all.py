@@ -5,7 +5,9 @@
      (bench/native_loop.c; bit-identical to the master's Gauss-Seidel run, checked below);
    - the same three FMU binaries driven from C (bench/fmu_loop.c): the time spent inside the
      FMUs, FMI layer included, with no Python around them;
-   - the vsphs master (Gauss-Seidel and Jacobi);
+   - the vsphs master (Gauss-Seidel and Jacobi), stepping in its compiled kernel
+     (kernel/stepper.c, the default) and in its Python step loop (``kernel=False``: the master
+     before the kernel, still its reference implementation and traced path);
    - OSP libcosim (libcosimpy), the same FMUs, parameters, connections and step, built
      programmatically, timing ``simulate_until`` (Jacobi: its coupling): as it comes (its
      worker threads step the FMUs in parallel on all cores), pinned to one core (its best
@@ -19,7 +21,8 @@
    error against the same plant at rtol 1e-11, which is itself checked against the independent
    scipy solution of tests/plant_reference.py over the first seconds;
 4. Monte Carlo sweep throughput (vsphs.sweep, scenarios/sweep_case1.toml, full-length runs)
-   on 1 and 2 local worker processes.
+   on 1 and 2 local worker processes, with the kernel and with the Python loop
+   (VSPHS_KERNEL=off in the workers).
 
     .venv/bin/python bench/run_all.py [--repeat 5] [--stop 40] [--sweep-samples 8] [--json]
                                       [--fmu-dir DIR]
@@ -168,8 +171,8 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
     mode = int(sc.fmus["controller"].parameters.get("mode", 1))
     observed = [q for q in sc.record if sc.variable(q).type in ("Real", "Integer")]
     times: dict[str, list[float]] = {k: [] for k in (
-        "native", "fmus_from_c", "master_gs", "master_jacobi", "libcosim", "libcosim_one_core",
-        "libcosim_observed")}
+        "native", "fmus_from_c", "master_gs", "master_jacobi", "python_gs", "python_jacobi",
+        "libcosim", "libcosim_one_core", "libcosim_observed")}
     with System(sc) as system:
         system.run(progress=False)                       # warm up (first-touch, caches)
         for _ in range(repeat):
@@ -182,20 +185,30 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
             times["master_gs"].append(system.run(progress=False).wall_time)
             times["master_jacobi"].append(system.run(progress=False,
                                                      coupling="jacobi").wall_time)
+            times["python_gs"].append(system.run(progress=False, kernel=False).wall_time)
+            times["python_jacobi"].append(system.run(progress=False, coupling="jacobi",
+                                                     kernel=False).wall_time)
             times["libcosim"].append(libcosim_run(sc, None)[0])
             times["libcosim_one_core"].append(libcosim_run(sc, None, one_core=True)[0])
             times["libcosim_observed"].append(libcosim_run(sc, observed, one_core=True)[0])
         gs = system.run(progress=False)
         ja = system.run(progress=False, coupling="jacobi")
+        same_python = all(
+            np.array_equal(system.run(progress=False, coupling=c, kernel=False)[q], r[q])
+            for c, r in (("gauss-seidel", gs), ("jacobi", ja)) for q in r.columns)
     _, rows = run_native_loop(native, sc.start_time, sc.stop_time, sc.step, "gauss-seidel",
                               params, rows=True)
     cosim_angle = libcosim_angle(sc)
     med = {k: statistics.median(v) for k, v in times.items()}
+    # the overhead is a small difference of two large times on shared cores: it is taken from
+    # the least disturbed (fastest) of the interleaved runs of each engine
+    best = {k: min(v) for k, v in times.items()}
     best_cosim = min(med["libcosim"], med["libcosim_one_core"])
     n = sc.n_steps
     return {
         "scenario": sc.name, "controller": CONTROLLERS[sc.controller][1], "steps": n,
-        "step": sc.step, "repeat": repeat, "wall_s": med, "all_wall_s": times,
+        "step": sc.step, "repeat": repeat, "wall_s": med, "best_wall_s": best,
+        "all_wall_s": times,
         "recorded_variables": len(observed),
         "ratio_master_gs_native": med["master_gs"] / med["native"],
         "ratio_master_jacobi_native": med["master_jacobi"] / med["native"],
@@ -203,10 +216,18 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
         "ratio_master_jacobi_libcosim": med["master_jacobi"] / best_cosim,
         "ratio_master_gs_libcosim": med["master_gs"] / best_cosim,
         "ratio_master_jacobi_libcosim_observed": med["master_jacobi"] / med["libcosim_observed"],
-        "overhead_us_per_step_gs": 1e6 * (med["master_gs"] - med["fmus_from_c"]) / n,
-        "overhead_us_per_step_jacobi": 1e6 * (med["master_jacobi"] - med["fmus_from_c"]) / n,
-        "share_in_fmus_gs": med["fmus_from_c"] / med["master_gs"],
-        "share_in_fmus_jacobi": med["fmus_from_c"] / med["master_jacobi"],
+        "overhead_us_per_step_gs": 1e6 * (best["master_gs"] - best["fmus_from_c"]) / n,
+        "overhead_us_per_step_jacobi": 1e6 * (best["master_jacobi"] - best["fmus_from_c"]) / n,
+        "overhead_us_per_step_python_gs": 1e6 * (best["python_gs"] - best["fmus_from_c"]) / n,
+        "overhead_us_per_step_python_jacobi": 1e6 * (best["python_jacobi"]
+                                                     - best["fmus_from_c"]) / n,
+        "ratio_master_gs_fmus_from_c": best["master_gs"] / best["fmus_from_c"],
+        "ratio_master_jacobi_fmus_from_c": best["master_jacobi"] / best["fmus_from_c"],
+        "ratio_python_gs_fmus_from_c": best["python_gs"] / best["fmus_from_c"],
+        "ratio_python_jacobi_fmus_from_c": best["python_jacobi"] / best["fmus_from_c"],
+        "kernel_equals_python_loop": bool(same_python),
+        "share_in_fmus_gs": best["fmus_from_c"] / best["master_gs"],
+        "share_in_fmus_jacobi": best["fmus_from_c"] / best["master_jacobi"],
         "native_equals_master_gs": bool(np.array_equal(rows[:, 0], gs["plant.angle"])
                                         and np.array_equal(rows[:, 1],
                                                            gs["controller.pump_speed_cmd"])),
@@ -289,14 +310,23 @@ def sweep_throughput(samples: int, stop: float, fmu_dir: str | None) -> list[dic
     from vsphs.sweep import run_sweep, same_rows
     sc = shortened(load_scenario(REPO / "scenarios" / "sweep_case1.toml", fmu_dir=fmu_dir), stop)
     out, first = [], None
-    for workers in (1, 2):
+    for stepping, workers in (("kernel", 1), ("python", 1), ("kernel", 2), ("python", 2)):
         load, pressure = os.getloadavg()[0], cpu_pressure()
         cpu = os.times()
-        res = run_sweep(sc, samples=samples, workers=workers, progress=False)
+        saved = os.environ.get("VSPHS_KERNEL")
+        if stepping == "python":
+            os.environ["VSPHS_KERNEL"] = "off"      # inherited by the pool's workers
+        try:
+            res = run_sweep(sc, samples=samples, workers=workers, progress=False)
+        finally:
+            if saved is None:
+                os.environ.pop("VSPHS_KERNEL", None)
+            else:
+                os.environ["VSPHS_KERNEL"] = saved
         cpu_s = os.times().children_user - cpu.children_user \
             + os.times().children_system - cpu.children_system   # the (joined) pool workers
         first = first or res
-        out.append({"workers": workers, "samples": res.samples, "runs": res.runs,
+        out.append({"stepping": stepping, "workers": workers, "samples": res.samples, "runs": res.runs,
                     "wall_s": res.wall_time, "samples_per_s": res.samples_per_second,
                     "runs_per_s": res.runs / res.wall_time, "worker_cpu_s": cpu_s,
                     "cores_busy": cpu_s / res.wall_time, "load_average_before": load,
@@ -314,12 +344,15 @@ def print_closed_loop(c: dict[str, Any]) -> None:
     print(f"Closed loop of case 1 ({c['scenario']}, {c['controller']}, {n * c['step']:g} s at"
           f" h = {c['step'] * 1e3:g} ms = {n} macro steps); wall time per run, median of"
           f" {c['repeat']} interleaved runs")
-    print(f"{'#':<2} {'engine':<66} {'wall [s]':>9} {'us/step':>8} {'x native':>9}")
+    print(f"{'#':<2} {'engine':<66} {'wall [s]':>9} {'us/step':>8} {'x native':>9}"
+          f" {'best us/step':>13}")
     lines = [
         ("1", "native loop: model sources linked into one C program, no FMI", "native"),
         ("", "the FMU binaries driven from C (bench/fmu_loop.c): inside the FMUs", "fmus_from_c"),
-        ("2", "vsphs master (Python, fmpy-loaded FMUs), Gauss-Seidel", "master_gs"),
-        ("2", "vsphs master, Jacobi (libcosim's coupling)", "master_jacobi"),
+        ("2", "vsphs master, compiled kernel (default), Gauss-Seidel", "master_gs"),
+        ("2", "vsphs master, compiled kernel, Jacobi (libcosim's coupling)", "master_jacobi"),
+        ("2'", "vsphs master, Python step loop (before the kernel), Gauss-Seidel", "python_gs"),
+        ("2'", "vsphs master, Python step loop, Jacobi", "python_jacobi"),
         ("3", "OSP libcosim (libcosimpy 0.0.6), Jacobi, no observer", "libcosim"),
         ("3", "OSP libcosim, no observer, pinned to one core", "libcosim_one_core"),
         ("3", f"OSP libcosim, one core, observing the master's {c['recorded_variables']}"
@@ -327,17 +360,26 @@ def print_closed_loop(c: dict[str, Any]) -> None:
     ]
     for num, label, key in lines:
         print(f"{num:<2} {label:<66} {w[key]:>9.3f} {1e6 * w[key] / n:>8.2f}"
-              f" {w[key] / w['native']:>9.2f}")
+              f" {w[key] / w['native']:>9.2f} {1e6 * c['best_wall_s'][key] / n:>13.2f}")
     print(f"ratio 2/1 (master / native): {c['ratio_master_gs_native']:.2f} Gauss-Seidel,"
           f" {c['ratio_master_jacobi_native']:.2f} Jacobi   [target < 4]")
     print(f"ratio 2/3 (master Jacobi / libcosim at its best, no observer):"
           f" {c['ratio_master_jacobi_libcosim']:.2f}; against libcosim observing:"
           f" {c['ratio_master_jacobi_libcosim_observed']:.2f}; Gauss-Seidel / libcosim"
           f" {c['ratio_master_gs_libcosim']:.2f}   [target < 1]")
-    print(f"master overhead per macro step (master - FMUs from C): "
+    print("from the fastest of the interleaved runs of each (best us/step):")
+    print(f"master overhead per macro step (master - FMUs from C), kernel: "
           f"{c['overhead_us_per_step_gs']:.2f} us Gauss-Seidel,"
-          f" {c['overhead_us_per_step_jacobi']:.2f} us Jacobi; share of the master's time inside"
-          f" the FMUs: {100 * c['share_in_fmus_gs']:.0f} % / {100 * c['share_in_fmus_jacobi']:.0f} %")
+          f" {c['overhead_us_per_step_jacobi']:.2f} us Jacobi   [target < 1 us]; Python loop:"
+          f" {c['overhead_us_per_step_python_gs']:.2f} us / "
+          f"{c['overhead_us_per_step_python_jacobi']:.2f} us")
+    print(f"master / FMUs from C, kernel: {c['ratio_master_gs_fmus_from_c']:.3f} Gauss-Seidel,"
+          f" {c['ratio_master_jacobi_fmus_from_c']:.3f} Jacobi   [target < 1.2]; Python loop:"
+          f" {c['ratio_python_gs_fmus_from_c']:.3f} / {c['ratio_python_jacobi_fmus_from_c']:.3f};"
+          f" share of the master's time inside the FMUs (kernel):"
+          f" {100 * c['share_in_fmus_gs']:.0f} % / {100 * c['share_in_fmus_jacobi']:.0f} %")
+    print(f"kernel == Python loop bit for bit, both couplings, every recorded column:"
+          f" {'yes' if c['kernel_equals_python_loop'] else 'NO'}")
     print(f"same results: native loop == master Gauss-Seidel bit for bit:"
           f" {'yes' if c['native_equals_master_gs'] else 'NO'}; libcosim == master Jacobi:"
           f" {'bit for bit' if c['libcosim_equals_master_jacobi'] else 'no'} (max |angle"
@@ -377,15 +419,20 @@ def print_accuracy(a: dict[str, Any], repeat: int) -> None:
 def print_sweep(rows: list[dict[str, Any]], stop: float) -> None:
     print(f"Monte Carlo sweep throughput (sweep_case1, {stop:g}-s runs, 3 controllers per sample,"
           " local worker processes, pool start-up included)")
-    print(f"{'workers':>7} {'samples':>8} {'runs':>5} {'wall s':>8} {'samples/s':>10}"
-          f" {'runs/s':>8} {'speed-up':>9} {'worker CPU s':>13} {'cores busy':>11}"
+    print(f"{'stepping':>8} {'workers':>7} {'samples':>8} {'runs':>5} {'wall s':>8} {'samples/s':>10}"
+          f" {'runs/s':>8} {'x row 1':>9} {'worker CPU s':>13} {'cores busy':>11}"
           f" {'load before':>12} {'same rows':>10}")
     for r in rows:
-        print(f"{r['workers']:>7} {r['samples']:>8} {r['runs']:>5} {r['wall_s']:>8.2f}"
+        print(f"{r['stepping']:>8} {r['workers']:>7} {r['samples']:>8} {r['runs']:>5} {r['wall_s']:>8.2f}"
               f" {r['samples_per_s']:>10.3f} {r['runs_per_s']:>8.2f}"
               f" {r['samples_per_s'] / rows[0]['samples_per_s']:>9.2f}"
               f" {r['worker_cpu_s']:>13.2f} {r['cores_busy']:>11.2f}"
               f" {r['load_average_before']:>12.2f} {'yes' if r['equal_to_1_worker'] else 'NO':>10}")
+    by = {(r["stepping"], r["workers"]): r["samples_per_s"] for r in rows}
+    print("  kernel / Python loop, samples/s: " + ", ".join(
+        f"{by[('kernel', w)] / by[('python', w)]:.2f}x on {w} worker{'s' if w > 1 else ''}"
+        for w in (1, 2) if ('kernel', w) in by and ('python', w) in by)
+          + "; same rows = bit-identical metrics to the first sweep")
     print("  cores busy = the workers' CPU time / wall time; below the number of workers when"
           " other processes share the cores. Before each sweep: 1-minute load average, and CPU"
           " pressure " + ", ".join(f"{r['cpu_pressure_before_pct']:.0f} %" for r in rows)

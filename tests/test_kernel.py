@@ -216,3 +216,13 @@ def test_library_checks(tmp_path, probe_dir):
         load_library(tmp_path / "missing.so")
     with pytest.raises(KernelError, match="not the vsphs stepping kernel"):
         load_library(probe_dir / "probe.so")
+
+
+def test_kernel_off_by_environment(fmu_dir, monkeypatch):
+    """VSPHS_KERNEL=off: Systems step in Python without a warning; kernel=True then fails."""
+    monkeypatch.setenv("VSPHS_KERNEL", "off")
+    sc = load_scenario(SCENARIOS / "case1_slow.toml", fmu_dir=fmu_dir)
+    with System(sc) as system:
+        assert system.kernel_library is None
+    with pytest.raises(KernelError, match="off"):
+        System(sc, kernel=True)

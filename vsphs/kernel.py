@@ -14,6 +14,8 @@ kernel ran). The Python step loop stays as the reference implementation and for 
 
 Where the library is looked for, first found wins: ``$VSPHS_KERNEL`` (a file), the FMU folder
 ``$VSPHS_FMU_DIR``, the package folder (a wheel installs it there), ``<checkout>/build``.
+``VSPHS_KERNEL=off`` turns the kernel off for every System of the process and its workers (the
+benchmark's "before" figures; a way around a suspected kernel fault).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["ABI_VERSION", "FUNCTIONS", "KernelError", "KernelFmu", "KernelPort", "Outcome",
+__all__ = ["ABI_VERSION", "FUNCTIONS", "KernelDisabled", "KernelError", "KernelFmu", "KernelPort", "Outcome",
            "Stepper", "TYPES", "find_library", "load_library"]
 
 ABI_VERSION = 1
@@ -47,6 +49,14 @@ _CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
 
 class KernelError(RuntimeError):
     """The kernel library is missing, stale (another ABI) or was handed inconsistent arrays."""
+
+
+class KernelDisabled(KernelError):
+    """VSPHS_KERNEL=off."""
+
+
+def disabled() -> bool:
+    return os.environ.get("VSPHS_KERNEL", "").strip().lower() in ("off", "0", "no", "python")
 
 
 class _Port(Structure):
@@ -79,7 +89,7 @@ def find_library() -> Path | None:
     """The kernel library's path (see the module docstring for the search order), or None."""
     here = Path(__file__).resolve().parent
     candidates: list[Path] = []
-    if os.environ.get("VSPHS_KERNEL"):
+    if os.environ.get("VSPHS_KERNEL") and not disabled():
         candidates.append(Path(os.environ["VSPHS_KERNEL"]))
     if os.environ.get("VSPHS_FMU_DIR"):
         candidates.append(Path(os.environ["VSPHS_FMU_DIR"]) / LIBRARY_NAME)
@@ -90,6 +100,9 @@ def find_library() -> Path | None:
 def load_library(path: str | Path | None = None) -> ctypes.CDLL:
     """Load the kernel and check that its ABI and structure layout are the binding's.
     Raises KernelError saying what is missing and how to build it."""
+    if path is None and disabled():
+        raise KernelDisabled("the stepping kernel is off (VSPHS_KERNEL="
+                             f"{os.environ.get('VSPHS_KERNEL')})")
     path = Path(path) if path is not None else find_library()
     if path is None:
         raise KernelError(f"the stepping kernel {LIBRARY_NAME} was not found ($VSPHS_KERNEL,"

@@ -57,7 +57,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True,
                        fmi2ValueReference)
 
-from .kernel import KernelError, KernelFmu, KernelPort, Stepper, function_addresses, \
+from .kernel import KernelDisabled, KernelError, KernelFmu, KernelPort, Stepper, function_addresses, \
     load_library
 from .results import Result
 from .scenario import COUPLINGS, FmuSpec, Scenario, ScenarioError, Value, controller_name, \
@@ -363,9 +363,10 @@ class System:
             except KernelError as exc:
                 if kernel:
                     raise
-                import warnings
-                warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
-                              stacklevel=2)
+                if not isinstance(exc, KernelDisabled):
+                    import warnings
+                    warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
+                                  stacklevel=2)
         self._dirs: dict[Path, str] = {}
         self.units: dict[str, _Unit] = {}
         try:

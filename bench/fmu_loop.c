@@ -79,11 +79,13 @@ static void check(fmi2Status st, const char *what, double t) {
     }
 }
 
-static double now(void) {
+static double clock_s(clockid_t id) {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(id, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
+
+static double now(void) { return clock_s(CLOCK_MONOTONIC); }
 
 /* value references, as in the variables.def files */
 enum { P_CMD = 1, P_ANGLE = 10, P_ANGLE_MEAS = 11, P_STEPS = 19 };
@@ -116,7 +118,7 @@ int main(int argc, char **argv) {
     const fmi2ValueReference vr_angle = P_ANGLE, vr_steps = P_STEPS;
     long n = lround(stop / h);
     double t_plant = 0, t_ctl = 0, sum_sq_err = 0, max_err = 0;
-    double wall0 = now();
+    double wall0 = now(), cpu0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
     for (long k = 0; k < n; k++) {
         double t = (double)k * h, r[2], in[3], u, phi;
         check(ref.get_real(ref.c, vr_ref, 2, r), "get ref", t);
@@ -140,13 +142,13 @@ int main(int argc, char **argv) {
         t_ctl += t1 - t0;
         t_plant += t3 - t2;
     }
-    double wall = now() - wall0;
+    double wall = now() - wall0, cpu = clock_s(CLOCK_PROCESS_CPUTIME_ID) - cpu0;
     fmi2Integer steps = 0;
     check(plant.get_integer(plant.c, &vr_steps, 1, &steps), "get steps", stop);
-    printf("{\"macro_steps\": %ld, \"wall_s\": %.6f, \"plant_us_per_step\": %.4f, "
+    printf("{\"macro_steps\": %ld, \"wall_s\": %.6f, \"cpu_s\": %.6f, \"plant_us_per_step\": %.4f, "
            "\"controller_us_per_step\": %.4f, \"plant_internal_steps\": %d, "
            "\"internal_steps_per_macro_step\": %.4f, \"rms_error_deg\": %.6f, "
-           "\"max_error_deg\": %.6f}\n", n, wall, 1e6 * t_plant / (double)n,
+           "\"max_error_deg\": %.6f}\n", n, wall, cpu, 1e6 * t_plant / (double)n,
            1e6 * t_ctl / (double)n, (int)steps, (double)steps / (double)n,
            sqrt(sum_sq_err / (double)n) * DEG, max_err * DEG);
     for (int i = 0; i < 3; i++) all[i]->free_instance(all[i]->c);

@@ -173,7 +173,15 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
     times: dict[str, list[float]] = {k: [] for k in (
         "native", "fmus_from_c", "master_gs", "master_jacobi", "python_gs", "python_jacobi",
         "libcosim", "libcosim_one_core", "libcosim_observed")}
+    cpu: dict[str, list[float]] = {k: [] for k in (
+        "fmus_from_c", "master_gs", "master_jacobi", "python_gs", "python_jacobi")}
     with System(sc) as system:
+        def master(key: str, **options: Any) -> None:
+            c = time.thread_time()
+            res = system.run(progress=False, **options)
+            cpu[key].append(time.thread_time() - c)
+            times[key].append(res.wall_time)
+
         system.run(progress=False)                       # warm up (first-touch, caches)
         for _ in range(repeat):
             report, _ = run_native_loop(native, sc.start_time, sc.stop_time, sc.step,
@@ -182,12 +190,11 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
             out = subprocess.run(fmu_loop_cmd(loop, sc, mode, fmus), check=True,
                                  capture_output=True, text=True).stdout
             times["fmus_from_c"].append(json.loads(out)["wall_s"])
-            times["master_gs"].append(system.run(progress=False).wall_time)
-            times["master_jacobi"].append(system.run(progress=False,
-                                                     coupling="jacobi").wall_time)
-            times["python_gs"].append(system.run(progress=False, kernel=False).wall_time)
-            times["python_jacobi"].append(system.run(progress=False, coupling="jacobi",
-                                                     kernel=False).wall_time)
+            cpu["fmus_from_c"].append(json.loads(out)["cpu_s"])
+            master("master_gs")
+            master("master_jacobi", coupling="jacobi")
+            master("python_gs", kernel=False)
+            master("python_jacobi", coupling="jacobi", kernel=False)
             times["libcosim"].append(libcosim_run(sc, None)[0])
             times["libcosim_one_core"].append(libcosim_run(sc, None, one_core=True)[0])
             times["libcosim_observed"].append(libcosim_run(sc, observed, one_core=True)[0])
@@ -201,14 +208,16 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
     cosim_angle = libcosim_angle(sc)
     med = {k: statistics.median(v) for k, v in times.items()}
     # the overhead is a small difference of two large times on shared cores: it is taken from
-    # the least disturbed (fastest) of the interleaved runs of each engine
+    # CPU times (median; what waiting for a core adds to wall time is not in them), and shown
+    # from the least disturbed (fastest) wall times too
     best = {k: min(v) for k, v in times.items()}
+    cpu_med = {k: statistics.median(v) for k, v in cpu.items()}
     best_cosim = min(med["libcosim"], med["libcosim_one_core"])
     n = sc.n_steps
     return {
         "scenario": sc.name, "controller": CONTROLLERS[sc.controller][1], "steps": n,
         "step": sc.step, "repeat": repeat, "wall_s": med, "best_wall_s": best,
-        "all_wall_s": times,
+        "all_wall_s": times, "cpu_s": cpu_med, "all_cpu_s": cpu,
         "recorded_variables": len(observed),
         "ratio_master_gs_native": med["master_gs"] / med["native"],
         "ratio_master_jacobi_native": med["master_jacobi"] / med["native"],
@@ -225,6 +234,15 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
         "ratio_master_jacobi_fmus_from_c": best["master_jacobi"] / best["fmus_from_c"],
         "ratio_python_gs_fmus_from_c": best["python_gs"] / best["fmus_from_c"],
         "ratio_python_jacobi_fmus_from_c": best["python_jacobi"] / best["fmus_from_c"],
+        "cpu_overhead_us_per_step_gs": 1e6 * (cpu_med["master_gs"] - cpu_med["fmus_from_c"]) / n,
+        "cpu_overhead_us_per_step_jacobi": 1e6 * (cpu_med["master_jacobi"] - cpu_med["fmus_from_c"]) / n,
+        "cpu_overhead_us_per_step_python_gs": 1e6 * (cpu_med["python_gs"] - cpu_med["fmus_from_c"]) / n,
+        "cpu_overhead_us_per_step_python_jacobi": 1e6 * (cpu_med["python_jacobi"]
+                                                     - cpu_med["fmus_from_c"]) / n,
+        "cpu_ratio_master_gs_fmus_from_c": cpu_med["master_gs"] / cpu_med["fmus_from_c"],
+        "cpu_ratio_master_jacobi_fmus_from_c": cpu_med["master_jacobi"] / cpu_med["fmus_from_c"],
+        "cpu_ratio_python_gs_fmus_from_c": cpu_med["python_gs"] / cpu_med["fmus_from_c"],
+        "cpu_ratio_python_jacobi_fmus_from_c": cpu_med["python_jacobi"] / cpu_med["fmus_from_c"],
         "kernel_equals_python_loop": bool(same_python),
         "share_in_fmus_gs": best["fmus_from_c"] / best["master_gs"],
         "share_in_fmus_jacobi": best["fmus_from_c"] / best["master_jacobi"],
@@ -367,14 +385,28 @@ def print_closed_loop(c: dict[str, Any]) -> None:
           f" {c['ratio_master_jacobi_libcosim']:.2f}; against libcosim observing:"
           f" {c['ratio_master_jacobi_libcosim_observed']:.2f}; Gauss-Seidel / libcosim"
           f" {c['ratio_master_gs_libcosim']:.2f}   [target < 1]")
-    print("from the fastest of the interleaved runs of each (best us/step):")
+    cm = c["cpu_s"]
+    print(f"CPU time per macro step (median): FMUs from C {1e6 * cm['fmus_from_c'] / n:.2f} us;"
+          f" master with the kernel {1e6 * cm['master_gs'] / n:.2f} us GS,"
+          f" {1e6 * cm['master_jacobi'] / n:.2f} us Jacobi; Python loop"
+          f" {1e6 * cm['python_gs'] / n:.2f} / {1e6 * cm['python_jacobi'] / n:.2f} us")
+    print(f"master overhead per macro step in CPU time (master - FMUs from C), kernel: "
+          f"{c['cpu_overhead_us_per_step_gs']:.2f} us Gauss-Seidel,"
+          f" {c['cpu_overhead_us_per_step_jacobi']:.2f} us Jacobi   [target < 1 us]; Python"
+          f" loop: {c['cpu_overhead_us_per_step_python_gs']:.2f} us /"
+          f" {c['cpu_overhead_us_per_step_python_jacobi']:.2f} us")
+    print(f"master / FMUs from C in CPU time, kernel: {c['cpu_ratio_master_gs_fmus_from_c']:.3f}"
+          f" Gauss-Seidel, {c['cpu_ratio_master_jacobi_fmus_from_c']:.3f} Jacobi"
+          f"   [target < 1.2]; Python loop: {c['cpu_ratio_python_gs_fmus_from_c']:.3f} /"
+          f" {c['cpu_ratio_python_jacobi_fmus_from_c']:.3f}")
+    print("the same from the fastest of the interleaved wall times of each (best us/step):")
     print(f"master overhead per macro step (master - FMUs from C), kernel: "
           f"{c['overhead_us_per_step_gs']:.2f} us Gauss-Seidel,"
-          f" {c['overhead_us_per_step_jacobi']:.2f} us Jacobi   [target < 1 us]; Python loop:"
+          f" {c['overhead_us_per_step_jacobi']:.2f} us Jacobi; Python loop:"
           f" {c['overhead_us_per_step_python_gs']:.2f} us / "
           f"{c['overhead_us_per_step_python_jacobi']:.2f} us")
     print(f"master / FMUs from C, kernel: {c['ratio_master_gs_fmus_from_c']:.3f} Gauss-Seidel,"
-          f" {c['ratio_master_jacobi_fmus_from_c']:.3f} Jacobi   [target < 1.2]; Python loop:"
+          f" {c['ratio_master_jacobi_fmus_from_c']:.3f} Jacobi; Python loop:"
           f" {c['ratio_python_gs_fmus_from_c']:.3f} / {c['ratio_python_jacobi_fmus_from_c']:.3f};"
           f" share of the master's time inside the FMUs (kernel):"
           f" {100 * c['share_in_fmus_gs']:.0f} % / {100 * c['share_in_fmus_jacobi']:.0f} %")

@@ -22,12 +22,17 @@ step loop checks the statuses of its own calls alike), or an output that is not 
 the run with :class:`SimulationError`, which names the FMU, the time, the status and the FMU's
 last log message, and carries the rows recorded so far.
 
-The step loop calls each FMU's fmi2 functions directly (ctypes function objects of the loaded
-library, without fmpy's checking wrapper) with preallocated ctypes arguments, and checks the
-returned status itself (anything above fmi2Warning stops the run, as fmpy would). The outputs
-that the master reads live in one array per type (the "bus"), each FMU's getter writing into its
-own slice of it; inputs are gathered from the bus and a result row is filled from it with one
-numpy operation each. `bench/run_all.py` measures what this costs per macro step.
+The steps run in chunks that end at events, progress updates and the end of the run. By
+default a chunk runs in the compiled stepping kernel (kernel/stepper.c through vsphs/kernel.py),
+which calls each FMU's fmi2 functions through the pointers of the library fmpy loaded; the
+Python step loop (``kernel=False``, or VSPHS_KERNEL=off) is its reference implementation, doing
+the same calls in the same order: both give the same bits (tests/test_kernel.py). The Python
+loop calls each FMU's fmi2 functions directly (ctypes function objects of the loaded library,
+without fmpy's checking wrapper) with preallocated ctypes arguments. Both check the returned
+status themselves (anything above fmi2Warning stops the run, as fmpy would). The outputs that
+the master reads live in one array per type (the "bus"), each FMU's getter writing into its own
+slice of it; inputs are gathered from the bus and a result row is filled from it.
+`bench/run_all.py` measures what this costs per macro step.
 
 The FMUs' log messages are captured per instance: each instance gets its own callback structure
 whose ``componentEnvironment`` points to its :class:`LogBook`. fmpy's native formatting proxy

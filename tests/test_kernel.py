@@ -1,4 +1,4 @@
-"""The compiled stepping kernel (kernel/stepper.c through vsphs/kernel.py) against the Python
+"""The compiled stepping kernel (kernel/stepper.c through vsphs/engine/kernel.py) against the Python
 step loop it replaces (the reference implementation, ``kernel=False``): the same bits in both
 couplings on the study's cases and on a generic FMU with Integer and Boolean connections, and
 the same failure reports (FMU, time, function, status, the FMU's last log message, the rows
@@ -6,13 +6,16 @@ kept) when a step fails or an output goes NaN in the middle of a chunk."""
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
 
 from conftest import SCENARIOS, shortened
 from probe import build_probe_fmu
 from vsphs import SimulationError, System, load_scenario
-from vsphs.kernel import KernelError, Stepper, find_library, load_library
+from vsphs.engine.kernel import (KernelError, KernelFmu, KernelPort, KernelRecord, Stepper,
+                                 find_library, load_library)
 
 CONTROLLERS = ("deso", "seso", "pid")
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -35,6 +38,24 @@ def test_kernel_is_built_and_used(fmu_dir):
         assert system.kernel_library is None
         with pytest.raises(KernelError, match="steps in Python"):
             system.run(progress=False, kernel=True)
+
+
+def test_traced_runs_step_in_python(tmp_path, fmu_dir):
+    """A traced run (every FMI call logged) goes through the Python path, with the same bits
+    as the kernel; kernel=True refuses it, saying why."""
+    path = shortened(SCENARIOS / "case2_fast.toml", tmp_path, 0.05, (0.0, 0.05))
+    sc = load_scenario(path, controller="deso", fmu_dir=fmu_dir)
+    lines: list[str] = []
+    with System(sc) as system:
+        fast = system.run(progress=False)
+        assert system.stepped_in == "kernel"
+    with System(sc, trace=lines.append) as system:
+        traced = system.run(progress=False)
+        assert system.stepped_in == "python"
+        with pytest.raises(KernelError, match="traced"):
+            system.run(progress=False, kernel=True)
+    assert sum("fmi2DoStep" in line for line in lines) >= 3 * sc.n_steps
+    same(fast, traced)
 
 
 @pytest.mark.parametrize("case", ["case1_slow", "case2_fast"])
@@ -146,7 +167,7 @@ def test_generic_fmu_all_types(tmp_path, probe_dir, coupling):
 
 
 @pytest.mark.parametrize("coupling", COUPLINGS)
-@pytest.mark.parametrize("fail_status, label", [(3, "error"), (4, "fatal"), (2, "discard")])
+@pytest.mark.parametrize("fail_status, label", [(3, "error"), (4, "fatal")])
 def test_failing_step_inside_a_chunk(tmp_path, probe_dir, coupling, fail_status, label):
     """b's fmi2DoStep fails from t = 0.457 on (step 457 of one 1000-step chunk): the error names
     b, fmi2DoStep, the status, the time and b's log message, keeps rows 0..457, the same as the
@@ -158,6 +179,7 @@ def test_failing_step_inside_a_chunk(tmp_path, probe_dir, coupling, fail_status,
         for use in (False, None, None):
             with pytest.raises(SimulationError) as info:
                 system.run(progress=False, coupling=coupling, kernel=use)
+            assert system.stepped_in == ("python" if use is False else "kernel")
             errors.setdefault(use, []).append(info.value)
         ok = system.run(progress=False, coupling=coupling, parameters={"b.fail_time": -1.0})
     assert ok.completed and len(ok.data) == 1001
@@ -168,6 +190,25 @@ def test_failing_step_inside_a_chunk(tmp_path, probe_dir, coupling, fail_status,
         assert len(err.result.data) == 458 and not err.result.completed
     assert str(py) == str(k)
     same(py.result, k.result)
+
+
+@pytest.mark.parametrize("coupling", COUPLINGS)
+def test_discarded_step_inside_a_chunk(tmp_path, probe_dir, coupling):
+    """A step that b discards (fmi2Discard) at t = 0.457 stops the run cleanly (FMI: the FMU
+    cannot go on) with the rows up to 0.457 and the reason, the same with and without the
+    kernel."""
+    sc = ring(tmp_path, probe_dir, b="{ gain = 0.25, fail_time = 0.4565, fail_status = 2 }")
+    with System(sc) as system:
+        py = system.run(progress=False, coupling=coupling, kernel=False)
+        k = system.run(progress=False, coupling=coupling)
+        assert system.stepped_in == "kernel"
+    for res in (py, k):
+        assert not res.completed and res.status == "discarded" and res.stopped_at == 0.457
+        assert len(res.data) == 458 and res.time[-1] == 0.457
+        assert "'b'" in res.error and "fmi2DoStep" in res.error
+        assert "fails as asked" in res.error
+    assert py.error == k.error
+    same(py, k)
 
 
 def test_non_finite_output_inside_a_chunk(tmp_path, probe_dir):
@@ -188,26 +229,37 @@ def test_non_finite_output_inside_a_chunk(tmp_path, probe_dir):
     assert done.completed and np.isnan(done["a.x"][-1])
 
 
-def test_kernel_refuses_inconsistent_arrays(tmp_path, probe_dir):
-    """The binding checks positions before the kernel sees them, and the kernel checks again
-    (a position past the bus is refused, not read)."""
-    sc = ring(tmp_path, probe_dir)
-    with System(sc) as system:
-        system.run(progress=False)
-        order = [system.units[n] for n in sc.order]
-        stepper = system._stepper(order, jacobi=False, check_finite=True)
-        sizes = dict(system.bus_sizes, Real=1)
-        with pytest.raises(KernelError, match="bus positions"):
-            Stepper([u.kernel_fmu() for u in order], system.buses, sizes,
-                    len(system.columns), system.recorded, jacobi=False, check_finite=True)
-        stepper._system.bus_size[0] = 1
-        rows = np.zeros((sc.n_steps + 1, len(system.columns)))
-        times = np.linspace(0.0, 1.0, sc.n_steps + 1)
-        with pytest.raises(KernelError, match="refused"):
-            stepper.run(times, rows, 0, 10)
-        assert not rows.any()
-        with pytest.raises(KernelError, match="outside"):
-            stepper.run(times, rows, 0, sc.n_steps + 1)
+def test_kernel_refuses_inconsistent_arrays():
+    """The binding checks positions and shapes before the kernel sees them, and the kernel
+    checks again on entry (a position past a bus or a row past the result is refused before
+    any FMU is called: the function addresses here are never called)."""
+    real, ints = (ctypes.c_double * 3)(), (ctypes.c_int * 2)()
+    vr, vals = (ctypes.c_uint * 1)(1), (ctypes.c_double * 1)()
+    fake = dict.fromkeys(["fmi2DoStep", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
+                          "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean"], 16)
+
+    def stepper(source=2, column=1, **kw):
+        fmu = KernelFmu("f", 16, fake, inputs={"Real": KernelPort(vr, vals, 1, real, [source])})
+        return Stepper([fmu], real, [KernelRecord(ints, [1], [column])], n_columns=2,
+                       n_rows=3, n_steps=2, jacobi=False, check_finite=True, **kw)
+
+    with pytest.raises(KernelError, match="bus positions"):
+        stepper(source=3)
+    with pytest.raises(KernelError, match="out of range"):
+        stepper(column=2)
+    s = stepper()
+    times, rows = np.array([0.0, 0.5, 1.0]), np.zeros((3, 2))
+    assert s.run(times, rows, 0, 0, 1).ok                     # nothing to do, nothing done
+    with pytest.raises(KernelError, match="refused"):
+        s.run(times, rows, 0, 2, 2)                           # rows 2, 3 of 3
+    with pytest.raises(KernelError, match="outside"):
+        s.run(times, rows, 0, 3, 1)
+    with pytest.raises(KernelError, match="C-contiguous"):
+        s.run(times, np.zeros((3, 3)), 0, 1, 1)
+    s._records[0].bus_size = 1                                # the kernel's own check
+    with pytest.raises(KernelError, match="refused"):
+        s.run(times, rows, 0, 0, 1)
+    assert not rows.any()
 
 
 def test_library_checks(tmp_path, probe_dir):
@@ -226,3 +278,31 @@ def test_kernel_off_by_environment(fmu_dir, monkeypatch):
         assert system.kernel_library is None
     with pytest.raises(KernelError, match="off"):
         System(sc, kernel=True)
+
+
+@pytest.mark.parametrize("coupling", COUPLINGS)
+def test_substeps_and_sparse_recording(tmp_path, fmu_dir, coupling):
+    """The plant at 4 substeps per macro step and every 7th communication point recorded (and
+    the last): the kernel's substep times and recording grid are the Python path's, bit for
+    bit; and the plant does run its substeps (its result differs from one step per macro
+    step)."""
+    path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 1.0, (0.5, 1.0))
+    text = path.read_text().replace('fmu = "vsphs_plant.fmu"',
+                                    'fmu = "vsphs_plant.fmu"\nsubsteps = 4')
+    assert "substeps = 4" in text
+    path.write_text(text + "\n[record]\nevery = 7\n")
+    sc = load_scenario(path, controller="seso", fmu_dir=fmu_dir)
+    assert sc.record_every == 7
+    with System(sc) as system:
+        py = system.run(progress=False, coupling=coupling, kernel=False)
+        k = system.run(progress=False, coupling=coupling)
+        assert system.stepped_in == "kernel"
+        bars = system.run(progress=True, coupling=coupling)   # chunks end every 5 steps
+    assert len(k.data) == 1000 // 7 + 2 and k.time[-1] == 1.0 and k.time[1] == 0.007
+    same(py, k)
+    same(py, bars)
+    plain = path.with_name("plain.toml")
+    plain.write_text(path.read_text().replace("substeps = 4", ""))
+    with System(load_scenario(plain, controller="seso", fmu_dir=fmu_dir)) as system:
+        one = system.run(progress=False, coupling=coupling)
+    assert not np.array_equal(one["plant.angle"], k["plant.angle"])

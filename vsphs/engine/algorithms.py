@@ -57,6 +57,9 @@ class Algorithm:
         Then initial values propagate through the connections: every connected output is read
         and every connected input set, until no connected value changes (at most
         MAX_INITIAL_PASSES passes); then initialization ends and the outputs make row 0."""
+        # the units may have been instantiated anew since __init__: bind to their current calls
+        self.plan = [(u, u.c, u.do_step, u.step_tail, u.links, u.set_calls, u.get_calls,
+                      u.substeps) for u in self.units]
         later: dict[str, list[tuple[str, Value]]] = {}
         for unit in self.units_by_definition:
             unit.setup(start, stop)

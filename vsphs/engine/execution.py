@@ -4,9 +4,12 @@ it repeatedly (fmi2Reset/fmi3Reset between runs).
 
 One run: reset (or instantiate), initialize (:meth:`Algorithm.initialize`), record row 0, then
 advance in chunks from t_0 to t_n. A chunk ends at the next timed event, the next progress
-update or the end of the run; :meth:`Execution.advance` steps a chunk (the Python reference
-implementation; a compiled kernel can take its place for the fast path, doing the same work
-on the same arrays).
+update or the end of the run; :meth:`Execution.advance` steps a chunk: by default in the
+compiled stepping kernel (:mod:`vsphs.engine.kernel`, kernel/stepper.c), which does the
+algorithm's, the finite check's and the recorder's work for the whole chunk in C through the
+FMUs' fmi2 function pointers, on the same arrays; else in Python, the reference implementation
+(the same calls in the same order: the same bits), which also serves traced runs, FMI 3.0 FMUs
+and ``kernel=False``.
 
 Failures: an FMI call that returns Error or Fatal (or any status above Warning outside doStep),
 or a real output that is not finite, stops the run with :class:`SimulationError`, which names
@@ -36,7 +39,9 @@ from .algorithms import ALGORITHMS, Algorithm
 from .description import (DescriptionError, FmuSpec, SystemDescription, Value, check_value,
                           is_supported)
 from .fmu import (DISCARD, WARNING, Failure, FmuUnit, LogBook, bus_ctype, log_callbacks,
-                  status_label)
+                  status_failure, status_label)
+from .kernel import (KernelDisabled, KernelError, KernelFmu, KernelPort, KernelRecord, Stepper,
+                     function_addresses, load_library)
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
@@ -166,9 +171,16 @@ class Execution:
     """One run of a planned system: algorithm + recorder + finite check + progress + events."""
 
     def __init__(self, desc: SystemDescription, units: Mapping[str, FmuUnit], plan: Plan,
-                 coupling: str, *, progress: bool | None = None, check_finite: bool = True):
+                 coupling: str, *, progress: bool | None = None, check_finite: bool = True,
+                 kernel: Any = None):
+        """``kernel``: the loaded kernel library (:func:`vsphs.engine.kernel.load_library`)
+        to step with where the system allows it (see :meth:`kernel_obstacle`), None: Python."""
         self.desc = desc
         self.units = units
+        self.plan = plan
+        self.jacobi = coupling == "jacobi"
+        self.kernel_library = kernel
+        self.stepper: Stepper | None = None
         self.times = communication_points(desc.start_time, desc.step, desc.n_steps)
         algorithm = ALGORITHMS[coupling]
         self.algorithm: Algorithm = algorithm(plan.ordered_units, self.times)
@@ -188,6 +200,41 @@ class Execution:
         self.algorithm.initialize(values, self.desc.start_time, self.desc.stop_time)
         for obs in self.step_observers:
             obs.observe(0)
+        if self.kernel_library is not None and self.kernel_obstacle() is None:
+            self.stepper = self._stepper()   # the units are bound to their instances by now
+
+    def kernel_obstacle(self) -> str | None:
+        """Why this run cannot step in the compiled kernel, or None if it can."""
+        for unit in self.plan.ordered_units:
+            if unit.version != 2:
+                return f"FMU '{unit.name}' is an FMI {unit.version}.0 FMU (the kernel: FMI 2.0)"
+            if unit.trace is not None:
+                return "the run is traced (traced calls go through Python)"
+            if len(unit.links) != len(unit.inputs) or any(
+                    link[0] is not buf.array for link, buf in zip(unit.links,
+                                                                 unit.inputs.values())):
+                return f"FMU '{unit.name}' has an input family fed from several buses"
+        return None
+
+    def _stepper(self) -> Stepper:
+        plan = self.plan
+        ctypes_bus = {id(plan.bus_arrays[t]): plan.buses[t] for t in plan.buses}
+        fmus = []
+        for unit in plan.ordered_units:
+            inputs = {family: KernelPort(buf.vr, buf.values, buf.n, ctypes_bus[id(src)], si)
+                      for (family, buf), (_, src, si) in zip(unit.inputs.items(), unit.links)}
+            outputs = {family: KernelPort(buf.vr, buf.values, buf.n)
+                       for family, buf in unit.fetch.items()}
+            fmus.append(KernelFmu(unit.name, unit.c.value, function_addresses(unit.slave.dll),
+                                  unit.substeps, inputs, outputs))
+        records = [KernelRecord(ctypes_bus[id(src)], si, cols)
+                   for src, si, cols in plan.record_map]
+        rec = self.recorder
+        return Stepper(fmus, plan.buses[c_double], records, n_columns=rec.flat.shape[1],
+                       n_rows=rec.flat.shape[0], n_steps=self.desc.n_steps,
+                       record_every=rec.every, jacobi=self.jacobi,
+                       check_finite=self.finite is not None,
+                       real_bus_size=len(plan.real_bus), library=self.kernel_library)
 
     def run(self) -> None:
         n = self.desc.n_steps
@@ -205,7 +252,11 @@ class Execution:
             self.progress.close()
 
     def advance(self, k0: int, k1: int) -> None:
-        """Step from t_{k0} to t_{k1} (no event inside): the per-step work, in Python."""
+        """Step from t_{k0} to t_{k1} (no event inside): the per-step work, in the kernel or
+        in Python."""
+        if self.stepper is not None:
+            self._advance_in_kernel(k0, k1)
+            return
         step = self.algorithm.step
         observers = self.step_observers
         fmi3 = self.fmi3_units
@@ -218,6 +269,23 @@ class Execution:
                 for unit in fmi3:
                     if unit.terminate_requested:
                         raise Failure(unit, "fmi3DoStep", "terminated", float(self.times[k]))
+
+    def _advance_in_kernel(self, k0: int, k1: int) -> None:
+        """What :meth:`advance` does in Python, in one call of the kernel; a failure is
+        reported as the Python path reports it (the FMU's log message is in its log book)."""
+        rec = self.recorder
+        out = self.stepper.run(self.times, rec.flat, k0, k1, rec.rows)
+        self.k = k0 + out.steps_done
+        rec.rows += out.rows_done
+        if out.ok:
+            return
+        if out.function == "output check":
+            self.k += 1
+            self.finite.observe(self.k)      # records the offending row and raises
+            raise Failure(self.plan.ordered_units[0], "output check", "a non-finite value",
+                          float(self.times[self.k]), f"Real bus position {out.index}")
+        unit = self.algorithm.units[out.fmu]
+        raise status_failure(unit, out.function, out.status, out.time)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,11 +303,27 @@ class Simulator:
 
     ``logging_on`` passes loggingOn to the FMUs (their debug categories), ``echo_log`` prints
     every FMU message as it arrives, ``trace`` (a callable taking a line, e.g. ``print``) logs
-    every FMI call with its arguments and status (slower: the traced path)."""
+    every FMI call with its arguments and status (slower: the traced path). ``kernel``: step
+    in the compiled kernel (:mod:`vsphs.engine.kernel`) where the system allows it; None = if
+    it is built (else in Python, with a warning), True = required (KernelError if missing),
+    False = never (the Python reference loop). Traced runs always step in Python."""
 
     def __init__(self, desc: SystemDescription, *, logging_on: bool = False,
-                 echo_log: bool = False, trace: Callable[[str], None] | None = None):
+                 echo_log: bool = False, trace: Callable[[str], None] | None = None,
+                 kernel: bool | None = None):
         self.description = desc
+        self.kernel_library = None
+        self.stepped_in: str | None = None   # "kernel" or "python": how the last run stepped
+        if kernel or kernel is None:
+            try:
+                self.kernel_library = load_library()
+            except KernelError as exc:
+                if kernel:
+                    raise
+                if not isinstance(exc, KernelDisabled):
+                    import warnings
+                    warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
+                                  stacklevel=2)
         self._dirs: dict[Path, str] = {}
         self.units: dict[str, FmuUnit] = {}
         try:
@@ -291,27 +375,36 @@ class Simulator:
     # --- running
     def run(self, *, parameters: Mapping[str, Any] | None = None, coupling: str | None = None,
             progress: bool | None = None, csv: str | Path | None = None,
-            check_finite: bool = True) -> Result:
+            check_finite: bool = True, kernel: bool | None = None) -> Result:
         """One run from start_time to stop_time.
 
         ``parameters`` ({"plant.load_mass": 12.0}) override the system's for this run only;
         ``coupling`` overrides the system's; ``progress`` None = a bar on long runs in a
         terminal; ``csv`` writes the result (also a partial one on failure); ``check_finite``
-        stops the run when a real variable read from an FMU is NaN or infinite.
+        stops the run when a real variable read from an FMU is NaN or infinite; ``kernel``
+        None = the Simulator's choice, False = the Python loop for this run, True = the
+        compiled kernel (KernelError when the Simulator has none or the system cannot use it).
         Raises SimulationError, whose ``result`` holds the rows recorded before the failure."""
         desc = self.description
+        if kernel and self.kernel_library is None:
+            raise KernelError("this Simulator steps in Python: the compiled kernel was not"
+                              " loaded")
         coupling = (coupling or desc.coupling).lower()
         if coupling not in COUPLINGS:
             raise ValueError(f"coupling must be one of {', '.join(COUPLINGS)}, not {coupling!r}")
         explicit, values = self._parameters(parameters or {})
         ex = Execution(desc, self.units, self.plan, coupling, progress=progress,
-                       check_finite=check_finite)
+                       check_finite=check_finite,
+                       kernel=None if kernel is False else self.kernel_library)
+        if kernel and (why := ex.kernel_obstacle()) is not None:
+            raise KernelError(f"this run cannot step in the compiled kernel: {why}")
         result = self.new_result(ex, coupling, values)
         wall = _time.perf_counter()
         log_callbacks(None)  # reclaim fmpy's logger proxy for this run
         try:
             self._reset_units()
             ex.initialize(explicit)
+            self.stepped_in = "kernel" if ex.stepper is not None else "python"
             try:
                 ex.run()
             except Failure as f:

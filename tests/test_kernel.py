@@ -7,6 +7,7 @@ kept) when a step fails or an output goes NaN in the middle of a chunk."""
 from __future__ import annotations
 
 import ctypes
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -306,3 +307,38 @@ def test_substeps_and_sparse_recording(tmp_path, fmu_dir, coupling):
     with System(load_scenario(plain, controller="seso", fmu_dir=fmu_dir)) as system:
         one = system.run(progress=False, coupling=coupling)
     assert not np.array_equal(one["plant.angle"], k["plant.angle"])
+
+
+REFERENCE_FMUS = Path(__file__).resolve().parent / "reference_fmus"
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_reference_fmus_with_and_without_the_kernel(tmp_path, version):
+    """FMUs written by someone else (the Modelica Reference-FMUs), alone and Feedthrough wired
+    to VanDerPol: FMI 2.0 ones step in the kernel, with the Python loop's bits (Stair ends with
+    fmi2Discard, a clean stop); FMI 3.0 ones fall back to the Python loop (the kernel is FMI 2.0
+    only), and kernel=True says so."""
+    d = REFERENCE_FMUS / f"fmi{version}"
+    systems = [f'stop_time = {stop}\nstep = {step}\n[fmus.m]\nfmu = "{d / f"{m}.fmu"}"\n'
+               for m, (step, stop) in {"VanDerPol": (0.01, 20.0), "BouncingBall": (0.01, 3.0),
+                                       "Stair": (0.2, 10.0), "Feedthrough": (0.1, 2.0)}.items()]
+    systems.append(f'stop_time = 2.0\nstep = 0.01\n'
+                   'connections = [["vdp.x0", "ft.Float64_continuous_input"]]\n'
+                   f'[fmus.vdp]\nfmu = "{d / "VanDerPol.fmu"}"\n'
+                   f'[fmus.ft]\nfmu = "{d / "Feedthrough.fmu"}"\n')
+    for i, body in enumerate(systems):
+        path = tmp_path / f"s{i}.toml"
+        path.write_text(f'name = "s{i}"\n' + body)
+        sc = load_scenario(path)
+        # one System per run: after Stair's discard a re-run of the same instances stops at
+        # its first step, with the Python loop as with the kernel (not the stepping's doing)
+        with System(sc) as system:
+            py = system.run(progress=False, kernel=False)
+        with System(sc) as system:
+            k = system.run(progress=False)
+            assert system.stepped_in == ("kernel" if version == 2 else "python"), body
+        if version == 3:
+            with System(sc) as system, pytest.raises(KernelError, match="FMI 3.0"):
+                system.run(progress=False, kernel=True)
+        same(py, k)
+        assert (py.status, py.error) == (k.status, k.error)

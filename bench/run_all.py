@@ -452,18 +452,23 @@ def print_sweep(rows: list[dict[str, Any]], stop: float) -> None:
     print(f"Monte Carlo sweep throughput (sweep_case1, {stop:g}-s runs, 3 controllers per sample,"
           " local worker processes, pool start-up included)")
     print(f"{'stepping':>8} {'workers':>7} {'samples':>8} {'runs':>5} {'wall s':>8} {'samples/s':>10}"
-          f" {'runs/s':>8} {'x row 1':>9} {'worker CPU s':>13} {'cores busy':>11}"
+          f" {'runs/s':>8} {'x row 1':>9} {'worker CPU s':>13} {'samples/CPU s':>14}"
+          f" {'cores busy':>11}"
           f" {'load before':>12} {'same rows':>10}")
     for r in rows:
         print(f"{r['stepping']:>8} {r['workers']:>7} {r['samples']:>8} {r['runs']:>5} {r['wall_s']:>8.2f}"
               f" {r['samples_per_s']:>10.3f} {r['runs_per_s']:>8.2f}"
               f" {r['samples_per_s'] / rows[0]['samples_per_s']:>9.2f}"
-              f" {r['worker_cpu_s']:>13.2f} {r['cores_busy']:>11.2f}"
+              f" {r['worker_cpu_s']:>13.2f} {r['samples'] / r['worker_cpu_s']:>14.3f}"
+              f" {r['cores_busy']:>11.2f}"
               f" {r['load_average_before']:>12.2f} {'yes' if r['equal_to_1_worker'] else 'NO':>10}")
-    by = {(r["stepping"], r["workers"]): r["samples_per_s"] for r in rows}
+    by = {(r["stepping"], r["workers"]): r for r in rows}
+    pairs = [w for w in (1, 2) if ("kernel", w) in by and ("python", w) in by]
     print("  kernel / Python loop, samples/s: " + ", ".join(
-        f"{by[('kernel', w)] / by[('python', w)]:.2f}x on {w} worker{'s' if w > 1 else ''}"
-        for w in (1, 2) if ('kernel', w) in by and ('python', w) in by)
+        f"{by['kernel', w]['samples_per_s'] / by['python', w]['samples_per_s']:.2f}x on {w}"
+        f" worker{'s' if w > 1 else ''}" for w in pairs) + "; samples per worker CPU second: "
+        + ", ".join(f"{by['python', w]['worker_cpu_s'] / by['kernel', w]['worker_cpu_s']:.2f}x"
+                    f" on {w}" for w in pairs)
           + "; same rows = bit-identical metrics to the first sweep")
     print("  cores busy = the workers' CPU time / wall time; below the number of workers when"
           " other processes share the cores. Before each sweep: 1-minute load average, and CPU"

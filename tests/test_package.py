@@ -51,6 +51,7 @@ def test_wheel_contains_fmus_scenarios_and_the_command(wheel):
     for sc in ("case1_slow", "case2_fast", "sweep_case1"):
         assert f"vsphs/scenarios/{sc}.toml" in names
     assert "vsphs/engine/execution.py" in names and "vsphs/dask_task.py" in names
+    assert "vsphs/vsphs_stepper.so" in names          # the compiled stepping kernel
     assert "vsphs = vsphs.cli:entry" in scripts
 
 
@@ -71,6 +72,10 @@ def test_installed_command_runs_a_shipped_scenario_from_any_folder(wheel, tmp_pa
     where = subprocess.run([str(py), "-c", "import vsphs; print(vsphs.__file__)"], cwd=anywhere,
                            env=env, capture_output=True, text=True)
     assert where.stdout.strip().startswith(str(env_dir)), where
+    kernel = subprocess.run([str(py), "-c", "from vsphs.engine.kernel import find_library,"
+                             " load_library; load_library(); print(find_library())"],
+                            cwd=anywhere, env=env, capture_output=True, text=True)
+    assert kernel.stdout.strip().startswith(str(env_dir)), kernel   # the wheel's kernel
     p = subprocess.run([str(env_dir / "bin" / "vsphs"), "run", "case1_slow", "--controller",
                         "deso", "--json", "-q", "--out", "r.csv"], cwd=anywhere, env=env,
                        capture_output=True, text=True, timeout=300)

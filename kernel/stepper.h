@@ -1,0 +1,124 @@
+/* The stepping kernel: the per-macro-step work of a fixed-step co-simulation master over FMI 2.0
+ * co-simulation FMUs, run for a chunk of steps in one call.
+ *
+ * The master (vsphs.engine) loads the FMUs, instantiates and initializes them, applies events
+ * and shows progress; between those it hands the kernel a chunk of steps [k_begin, k_end).
+ * Step k goes from times[k] to times[k + 1]:
+ *
+ *   Gauss-Seidel: for each FMU in order: copy its connected inputs from the bus, set them,
+ *                 fmi2DoStep (m equal substeps with the inputs held, m = substeps), get its
+ *                 outputs into the bus;
+ *   Jacobi:       copy and set the inputs of every FMU, then step every FMU, then get every
+ *                 FMU's outputs;
+ *
+ * then, if asked, check that every value of the Real bus is finite, and write the result row of
+ * communication point k + 1 when it is on the recording grid (k + 1 a multiple of record_every,
+ * or the last point). Column 0 (time) of the rows is the caller's.
+ *
+ * The kernel knows nothing of the models: FMUs, value references, connections and recorded
+ * columns are plain arrays. It allocates nothing, keeps no state between calls and reads and
+ * writes only inside the arrays it is given, whose bounds it checks on entry. */
+#ifndef VSPHS_STEPPER_H
+#define VSPHS_STEPPER_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "fmi2FunctionTypes.h"
+
+#define VK_ABI_VERSION 2
+
+/* input and output families, in the order of vk_fmu.inputs/outputs */
+enum { VK_REAL = 0, VK_INTEGER = 1, VK_BOOLEAN = 2, VK_NFAMILIES = 3 };
+
+/* what failed (vk_outcome.function) */
+enum {
+    VK_OK = 0,
+    VK_SET_REAL = 1, VK_SET_INTEGER = 2, VK_SET_BOOLEAN = 3,
+    VK_DO_STEP = 4,
+    VK_GET_REAL = 5, VK_GET_INTEGER = 6, VK_GET_BOOLEAN = 7,
+    VK_NON_FINITE = 8,
+    VK_BAD_ARGUMENTS = 9
+};
+
+/* The variables of one family that one FMU sets (from its own buffer, filled from a bus) or
+ * gets (into its slice of a bus). */
+typedef struct vk_port {
+    size_t n;
+    const fmi2ValueReference *vr;
+    void *values;          /* n values: fmi2Real, fmi2Integer or fmi2Boolean (both int) */
+    const void *bus;       /* inputs: the bus their producers' values are on, of the same type */
+    size_t bus_size;
+    const size_t *source;  /* inputs: the bus position of each value's producer */
+} vk_port;
+
+typedef struct vk_fmu {
+    fmi2Component component;
+    fmi2DoStepTYPE *do_step;
+    fmi2SetRealTYPE *set_real;
+    fmi2SetIntegerTYPE *set_integer;
+    fmi2SetBooleanTYPE *set_boolean;
+    fmi2GetRealTYPE *get_real;
+    fmi2GetIntegerTYPE *get_integer;
+    fmi2GetBooleanTYPE *get_boolean;
+    int64_t substeps;      /* >= 1 */
+    vk_port inputs[VK_NFAMILIES];
+    vk_port outputs[VK_NFAMILIES];
+} vk_fmu;
+
+/* Recorded columns read from one bus: row[column[j]] = bus[position[j]]. */
+typedef struct vk_record {
+    int32_t real;          /* 1: an fmi2Real bus; 0: an int bus (fmi2Integer, fmi2Boolean) */
+    const void *bus;
+    size_t bus_size;
+    size_t n;
+    const size_t *position;
+    const size_t *column;
+} vk_record;
+
+typedef struct vk_system {
+    size_t n_fmus;
+    const vk_fmu *fmus;            /* in stepping order */
+    int32_t jacobi;                /* 0: Gauss-Seidel, else Jacobi */
+    int32_t check_finite;          /* stop at a non-finite value on the Real bus */
+    const fmi2Real *real_bus;
+    size_t real_bus_size;
+    size_t n_records;
+    const vk_record *records;
+    size_t n_columns;              /* width of a result row, time first */
+    size_t n_rows;                 /* rows in the result array */
+    int64_t n_steps;               /* the run's last communication point */
+    int64_t record_every;          /* >= 1 */
+} vk_system;
+
+typedef struct vk_outcome {
+    int64_t steps_done;  /* steps completed in this call */
+    int64_t rows_done;   /* rows written in this call */
+    int32_t function;    /* VK_OK or what failed */
+    int32_t fmu;         /* index into fmus of the FMU that failed, -1 if none */
+    int32_t status;      /* the fmi2Status it returned (fmi2Error for VK_NON_FINITE) */
+    int32_t index;       /* VK_NON_FINITE: the first non-finite Real bus position */
+    double time;         /* the start of the failing (sub)step, or of the step that went NaN */
+} vk_outcome;
+
+#if defined(_WIN32)
+#define VK_EXPORT __declspec(dllexport)
+#else
+#define VK_EXPORT __attribute__((visibility("default")))
+#endif
+
+/* Steps k_begin .. k_end - 1; rows points at row 0 of a row-major n_rows x n_columns array of
+ * doubles, the first row written being row_begin; times holds t_0 .. t_{n_steps}. Returns
+ * out->function: VK_OK when all steps were done; otherwise the failing step is
+ * k_begin + out->steps_done (for VK_NON_FINITE: the step that ended at the non-finite point,
+ * whose row is not written: the caller records it with its report). */
+VK_EXPORT int32_t vk_step_chunk(const vk_system *s, const double *times, double *rows,
+                                int64_t k_begin, int64_t k_end, int64_t row_begin,
+                                vk_outcome *out);
+
+/* VK_ABI_VERSION, and the sizes of the structures above (0: vk_system, 1: vk_fmu, 2: vk_port,
+ * 3: vk_record, 4: vk_outcome; 0 for anything else), so that a binding can check its layout. */
+VK_EXPORT int32_t vk_abi_version(void);
+VK_EXPORT size_t vk_sizeof(int32_t which);
+
+#endif

@@ -108,28 +108,30 @@ def test_commands_that_need_a_controller_say_so(tmp_path, fmu_dir, command):
 
 # --- FMU messages -----------------------------------------------------------------------------
 
-def test_fmu_warnings_reach_stderr_json_and_meta(tmp_path, fmu_dir, case1_short):
-    """The plant's clipping warning (w_max = 2000 rad/s below what the loop asks) is reported
-    once with its count on stderr, in --json and in the .meta.json; -q silences stderr only;
+def test_fmu_warnings_reach_stderr_json_and_meta(tmp_path, fmu_dir):
+    """The plant's clipping warning (w_max = 3000 rad/s, below what the loop asks in every
+    fast half-cycle of case 2's first 6 s: one warning per stretch of clipping) is reported once
+    with its count on stderr, in --json and in the .meta.json; -q silences stderr only;
     --log-level error hides warnings."""
+    case = shortened(SCENARIOS / "case2_fast.toml", tmp_path, 6.0, (1.0, 2.0))
     out = tmp_path / "r.csv"
-    p = vsphs("run", str(case1_short), "--fmu-dir", str(fmu_dir), "--set", "plant.w_max=2000",
+    p = vsphs("run", str(case), "--fmu-dir", str(fmu_dir), "--set", "plant.w_max=3000",
               "--out", str(out), "--json")
     assert p.returncode == 0, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if "exceeds w_max" in ln]
     assert len(lines) == 1 and lines[0].startswith("vsphs: [plant] warning (x")
     count = int(lines[0].split("(x")[1].split(")")[0])
-    assert count > 10
+    assert count > 1
     report = json.loads(p.stdout)
     plant = [m for m in report["messages"] if m["fmu"] == "plant"]
     assert len(plant) == 1 and plant[0]["count"] == count and plant[0]["status"] == "warning"
     meta = json.loads(meta_path(out).read_text())
     assert any(m["fmu"] == "plant" and m["count"] == count for m in meta["messages"])
-    quiet = vsphs("run", str(case1_short), "--fmu-dir", str(fmu_dir), "--set",
-                  "plant.w_max=2000", "-q")
+    quiet = vsphs("run", str(case), "--fmu-dir", str(fmu_dir), "--set",
+                  "plant.w_max=3000", "-q")
     assert quiet.returncode == 0 and quiet.stderr == ""
-    errors_only = vsphs("run", str(case1_short), "--fmu-dir", str(fmu_dir), "--set",
-                        "plant.w_max=2000", "--log-level", "error")
+    errors_only = vsphs("run", str(case), "--fmu-dir", str(fmu_dir), "--set",
+                        "plant.w_max=3000", "--log-level", "error")
     assert errors_only.returncode == 0 and "warning" not in errors_only.stderr
 
 

@@ -266,6 +266,33 @@ def test_our_fmi3_builds_run_the_study_like_the_fmi2_ones(tmp_path, fmu_dir, cou
         assert np.array_equal(two[col], three[col]), col
 
 
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_fmi2_and_fmi3_builds_mixed_in_one_scenario(tmp_path, fmu_dir, coupling):
+    """FMI 2.0 and FMI 3.0 FMUs mixed in one scenario (the plant and the reference as FMI 3.0,
+    the controller as FMI 2.0) give case 1 bit for bit like the all-FMI 2.0 system: the same
+    model code behind both interfaces, and the engine converting nothing on the way."""
+    from conftest import SCENARIOS, shortened
+    fmi3 = fmu_dir / "fmi3"
+    if not (fmi3 / "vsphs_plant.fmu").is_file():
+        pytest.skip(f"no FMI 3.0 builds in {fmi3}")
+    path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 3.0, (1.0, 3.0))
+    text = path.read_text()
+    for name in ("vsphs_plant", "vsphs_reference"):
+        assert f'fmu = "{name}.fmu"' in text
+        text = text.replace(f'fmu = "{name}.fmu"', f'fmu = "{(fmi3 / name).as_posix()}.fmu"')
+    mixed_path = tmp_path / "mixed.toml"
+    mixed_path.write_text(text)
+    two = simulate(load_scenario(path, controller="deso", fmu_dir=fmu_dir), coupling=coupling,
+                   progress=False)
+    mixed = load_scenario(mixed_path, controller="deso", fmu_dir=fmu_dir)
+    assert {n: f.fmi_version for n, f in mixed.fmus.items()} == {
+        "reference": 3, "controller": 2, "plant": 3}
+    res = simulate(mixed, coupling=coupling, progress=False)
+    assert two.columns == res.columns
+    for col in two.columns:
+        assert np.array_equal(two[col], res[col]), col
+
+
 def test_enumeration_items_survive_a_reader_that_retypes_to_integer():
     """FMI 2.0 reads and writes enumerations with fmi2Get/SetInteger; a reader that retypes
     the variable to Integer keeps its declared type, and the items are still enforced."""

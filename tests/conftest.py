@@ -60,6 +60,24 @@ def fake_fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_fake_fmus(tmp_path_factory.mktemp("fake_fmus"))
 
 
+# The paper's closed loop as a scenario fragment: the connections of the reference, controller
+# and plant FMUs and their [fmus.*] tables (the plant's table last, so a test may add its
+# `parameters` line right after it).
+CLOSED_LOOP = """connections = [
+  ["reference.angle_ref", "controller.angle_ref"],
+  ["reference.angle_ref_der", "controller.angle_ref_der"],
+  ["plant.angle_meas", "controller.angle_meas"],
+  ["controller.pump_speed_cmd", "plant.pump_speed_cmd"],
+]
+[fmus.reference]
+fmu = "vsphs_reference.fmu"
+[fmus.controller]
+fmu = "vsphs_controller.fmu"
+[fmus.plant]
+fmu = "vsphs_plant.fmu"
+"""
+
+
 def shortened(src: Path, dst_dir: Path, stop_time: float, window: tuple[float, float]) -> Path:
     """A copy of a scenario file with another stop_time and metric_window."""
     text = src.read_text()

@@ -21,33 +21,22 @@ from fmpy.util import write_csv
 
 from vsphs.cli import main
 from vsphs.results import Result
+from conftest import CLOSED_LOOP
 
 REPO = Path(__file__).resolve().parent.parent
-SCENARIO = """
+SCENARIO = ("""
 name = "short_step"
 description = "Two seconds of case 1 with a load step at 1 s"
 stop_time = 2.0
 step = 1e-3
 metric_window = [0.5, 2.0]
-connections = [
-  ["reference.angle_ref", "controller.angle_ref"],
-  ["reference.angle_ref_der", "controller.angle_ref_der"],
-  ["plant.angle_meas", "controller.angle_meas"],
-  ["controller.pump_speed_cmd", "plant.pump_speed_cmd"],
-]
-[fmus.reference]
-fmu = "vsphs_reference.fmu"
-[fmus.controller]
-fmu = "vsphs_controller.fmu"
-[fmus.plant]
-fmu = "vsphs_plant.fmu"
-parameters = { load_mass = 10.0 }
+""" + CLOSED_LOOP + """parameters = { load_mass = 10.0 }
 [[events]]
 time = 1.0
 set = { "plant.tau_ext" = 2.0 }
 [metrics]
 error = ["reference.angle_ref", "plant.angle"]
-"""
+""")
 
 
 @pytest.fixture(scope="module")

@@ -7,30 +7,18 @@ from pathlib import Path
 
 import pytest
 
-from conftest import SCENARIOS
+from conftest import CLOSED_LOOP, SCENARIOS
 from fakefmu import write_fake_fmus
 from vsphs.scenario import ScenarioError, controller_mode, implied_order, load_scenario
 
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
 
-BASE = '''
+BASE = ('''
 name = "t"
 stop_time = 1.0
 step = 1e-3
-connections = [
-  ["reference.angle_ref", "controller.angle_ref"],
-  ["reference.angle_ref_der", "controller.angle_ref_der"],
-  ["plant.angle_meas", "controller.angle_meas"],
-  ["controller.pump_speed_cmd", "plant.pump_speed_cmd"],
-]
-[fmus.reference]
-fmu = "vsphs_reference.fmu"
-[fmus.controller]
-fmu = "vsphs_controller.fmu"
-[fmus.plant]
-fmu = "vsphs_plant.fmu"
-parameters = { load_mass = 10.0 }
-'''
+''' + CLOSED_LOOP + '''parameters = { load_mass = 10.0 }
+''')
 
 
 def write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:

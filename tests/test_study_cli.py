@@ -11,6 +11,7 @@ from fmpy.util import write_csv
 from vsphs.cli import main
 from vsphs.plots import Event, plot_results
 from vsphs.results import Result
+from conftest import CLOSED_LOOP
 
 
 def _result(controller: str | None, n: int = 200) -> Result:
@@ -100,27 +101,15 @@ def test_unknown_scenario_name_suggests_the_nearest(capsys):
     assert "did you mean case2_fast" in err and "case1_slow" in err and "shipped:" in err
 
 
-SHORT = """
+SHORT = ("""
 name = "short_cases"
 description = "Two seconds of case 1"
 stop_time = 2.0
 step = 1e-3
 metric_window = [0.5, 2.0]
-connections = [
-  ["reference.angle_ref", "controller.angle_ref"],
-  ["reference.angle_ref_der", "controller.angle_ref_der"],
-  ["plant.angle_meas", "controller.angle_meas"],
-  ["controller.pump_speed_cmd", "plant.pump_speed_cmd"],
-]
-[fmus.reference]
-fmu = "vsphs_reference.fmu"
-[fmus.controller]
-fmu = "vsphs_controller.fmu"
-[fmus.plant]
-fmu = "vsphs_plant.fmu"
-[metrics]
+""" + CLOSED_LOOP + """[metrics]
 error = ["reference.angle_ref", "plant.angle"]
-"""
+""")
 
 
 def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, fmu_dir):

@@ -14,28 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO, SCENARIOS, shortened
+from conftest import CLOSED_LOOP, REPO, SCENARIOS, shortened
 from vsphs.scenario import ScenarioError, load_scenario
 from vsphs.sweep import draw_samples, run_sweep, same_rows
 
-SWEEP = '''
+SWEEP = ('''
 name = "t"
 stop_time = 1.0
 step = 1e-3
 metric_window = [0.5, 1.0]
-connections = [
-  ["reference.angle_ref", "controller.angle_ref"],
-  ["reference.angle_ref_der", "controller.angle_ref_der"],
-  ["plant.angle_meas", "controller.angle_meas"],
-  ["controller.pump_speed_cmd", "plant.pump_speed_cmd"],
-]
-[fmus.reference]
-fmu = "vsphs_reference.fmu"
-[fmus.controller]
-fmu = "vsphs_controller.fmu"
-[fmus.plant]
-fmu = "vsphs_plant.fmu"
-parameters = { load_mass = 10.0 }
+''' + CLOSED_LOOP + '''parameters = { load_mass = 10.0 }
 [metrics]
 error = ["reference.angle_ref", "plant.angle"]
 energy = "plant.pump_energy"
@@ -47,7 +35,7 @@ controllers = ["deso", "pid"]
 "plant.J_A" = { uniform = [0.12, 0.18] }
 "plant.load_mass" = { normal = [10.0, 1.0] }
 "plant.beta_e" = { scale = [0.8, 1.2] }
-'''
+''')
 
 
 def write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:

@@ -14,6 +14,8 @@ from vsphs.study import CONTROLLERS, controller_mode, controller_name
 
 ENUMERATIONS = {
     ("vsphs_controller", "mode"): ("ControllerMode", {"DESO-OFRBC": 1, "SESO-OFRBC": 2, "VF-PID": 3}),
+    ("vsphs_controller", "discretization"): ("ObserverDiscretization", {
+        "reference_euler": 1, "euler_substeps": 2, "linearly_implicit": 3}),
     ("vsphs_reference", "shape"): ("TrajectoryShape", {"paper": 1, "smooth_step": 2, "ramp": 3,
                                                        "sine": 4, "chirp": 5}),
 }
@@ -46,8 +48,8 @@ def test_enumerated_parameters_declare_their_items(key):
     name, var = key
     type_name, items = ENUMERATIONS[key]
     md = raw_description(name)
-    [t] = md.typeDefinitions
-    assert t.name == type_name and t.type == "Enumeration"
+    [t] = [t for t in md.typeDefinitions if t.name == type_name]
+    assert t.type == "Enumeration"
     assert {i.name: int(i.value) for i in t.items} == items
     v = next(v for v in md.modelVariables if v.name == var)
     assert v.type == "Integer" and f"(enumeration type {type_name})" in v.description
@@ -56,7 +58,8 @@ def test_enumerated_parameters_declare_their_items(key):
 
 def test_python_reads_the_controller_names_from_the_enumeration():
     md = raw_description("vsphs_controller")
-    items = {i.name: int(i.value) for t in md.typeDefinitions for i in t.items}
+    items = {i.name: int(i.value) for t in md.typeDefinitions if t.name == "ControllerMode"
+             for i in t.items}
     assert {long: mode for mode, long in CONTROLLERS.values()} == items
     assert controller_mode("deso") == 1 and controller_name(3, True) == "VF-PID"
     with pytest.raises(ValueError):

@@ -193,28 +193,37 @@ static void write_number(FILE *f, const char *attr, double x) {
     fprintf(f, " %s=\"%s\"", attr, buf);
 }
 
-#if VSPHS_FMI_VERSION != 3
+/* The enumeration types: FMI 2.0 SimpleType/Enumeration, FMI 3.0 EnumerationType, the same
+ * items from the table. */
 static void write_type_definitions(FILE *f) {
+#if VSPHS_FMI_VERSION == 3
+    const char *open = "    <EnumerationType name=\"%s\" description=\"", *body = "\">\n";
+    const char *item = "      <Item name=\"", *close = "    </EnumerationType>\n";
+#else
+    const char *open = "    <SimpleType name=\"%s\" description=\"", *body = "\">\n      <Enumeration>\n";
+    const char *item = "        <Item name=\"", *close = "      </Enumeration>\n    </SimpleType>\n";
+#endif
     if (N_ENUM_TYPES == 0) return;
     fputs("  <TypeDefinitions>\n", f);
     for (int t = 0; t < N_ENUM_TYPES; t++) {
-        fprintf(f, "    <SimpleType name=\"%s\" description=\"", ENUM_TYPES[t].name);
+        fprintf(f, open, ENUM_TYPES[t].name);
         xml_text(f, ENUM_TYPES[t].description);
-        fputs("\">\n      <Enumeration>\n", f);
+        fputs(body, f);
         for (int i = 0; i < N_ENUM_ITEMS; i++) {
             const EnumItemInfo *e = &ENUM_ITEMS[i];
             if (e->enum_type != t) continue;
-            fputs("        <Item name=\"", f);
+            fputs(item, f);
             xml_text(f, e->name);
             fprintf(f, "\" value=\"%d\" description=\"", e->value);
             xml_text(f, e->description);
             fputs("\"/>\n", f);
         }
-        fputs("      </Enumeration>\n    </SimpleType>\n", f);
+        fputs(close, f);
     }
     fputs("  </TypeDefinitions>\n", f);
 }
 
+#if VSPHS_FMI_VERSION != 3
 /* FMI 2.0 importers that know only Real, Integer, Boolean and String variables cannot set an
  * Enumeration variable: libcosim (libcosimpy 0.0.6) answers "No such variable" to an
  * Integer initial value of one, and neither OSP-IS nor its SSP parser has an Enumeration
@@ -372,28 +381,6 @@ static void write_units(FILE *f) {
         fputs("</Unit>\n", f);
     }
     fputs("  </UnitDefinitions>\n", f);
-}
-
-/* FMI 3.0 enumeration types: the same items as FMI 2.0's TypeDefinitions. */
-static void write_type_definitions(FILE *f) {
-    if (N_ENUM_TYPES == 0) return;
-    fputs("  <TypeDefinitions>\n", f);
-    for (int t = 0; t < N_ENUM_TYPES; t++) {
-        fprintf(f, "    <EnumerationType name=\"%s\" description=\"", ENUM_TYPES[t].name);
-        xml_text(f, ENUM_TYPES[t].description);
-        fputs("\">\n", f);
-        for (int i = 0; i < N_ENUM_ITEMS; i++) {
-            const EnumItemInfo *e = &ENUM_ITEMS[i];
-            if (e->enum_type != t) continue;
-            fputs("      <Item name=\"", f);
-            xml_text(f, e->name);
-            fprintf(f, "\" value=\"%d\" description=\"", e->value);
-            xml_text(f, e->description);
-            fputs("\"/>\n", f);
-        }
-        fputs("    </EnumerationType>\n", f);
-    }
-    fputs("  </TypeDefinitions>\n", f);
 }
 
 static void write_variable(FILE *f, int i) {

@@ -193,6 +193,26 @@ static void write_number(FILE *f, const char *attr, double x) {
     fprintf(f, " %s=\"%s\"", attr, buf);
 }
 
+/* The units the variables use, with their display units (the same in FMI 2.0 and 3.0). */
+static void write_units(FILE *f) {
+    fputs("  <UnitDefinitions>\n", f);
+    for (size_t u = 0; u < N_UNITS; u++) {
+        if (!unit_used(UNITS[u].name)) continue;
+        fputs("    <Unit name=\"", f);
+        xml_text(f, UNITS[u].name);
+        fputs("\"><BaseUnit", f);
+        for (int k = 0; k < 8; k++)
+            if (UNITS[u].exp[k]) fprintf(f, " %s=\"%d\"", BASE_UNITS[k], UNITS[u].exp[k]);
+        fputs("/>", f);
+        for (size_t d = 0; d < N_DISPLAY_UNITS; d++)
+            if (!strcmp(DISPLAY_UNITS[d].unit, UNITS[u].name))
+                fprintf(f, "<DisplayUnit name=\"%s\" factor=\"%.17g\"/>", DISPLAY_UNITS[d].name,
+                        DISPLAY_UNITS[d].factor);
+        fputs("</Unit>\n", f);
+    }
+    fputs("  </UnitDefinitions>\n", f);
+}
+
 /* The enumeration types: FMI 2.0 SimpleType/Enumeration, FMI 3.0 EnumerationType, the same
  * items from the table. */
 static void write_type_definitions(FILE *f) {
@@ -315,22 +335,8 @@ static void write_model_description(FILE *f, int nsources, char **sources) {
         }
         fputs("    </SourceFiles>\n", f);
     }
-    fputs("  </CoSimulation>\n  <UnitDefinitions>\n", f);
-    for (size_t u = 0; u < N_UNITS; u++) {
-        if (!unit_used(UNITS[u].name)) continue;
-        fputs("    <Unit name=\"", f);
-        xml_text(f, UNITS[u].name);
-        fputs("\"><BaseUnit", f);
-        for (int k = 0; k < 8; k++)
-            if (UNITS[u].exp[k]) fprintf(f, " %s=\"%d\"", BASE_UNITS[k], UNITS[u].exp[k]);
-        fputs("/>", f);
-        for (size_t d = 0; d < N_DISPLAY_UNITS; d++)
-            if (!strcmp(DISPLAY_UNITS[d].unit, UNITS[u].name))
-                fprintf(f, "<DisplayUnit name=\"%s\" factor=\"%.17g\"/>", DISPLAY_UNITS[d].name,
-                        DISPLAY_UNITS[d].factor);
-        fputs("</Unit>\n", f);
-    }
-    fputs("  </UnitDefinitions>\n", f);
+    fputs("  </CoSimulation>\n", f);
+    write_units(f);
     write_type_definitions(f);
     fputs("  <LogCategories>\n", f);
     for (int k = 0; k < N_LOG_CATEGORIES; k++)
@@ -364,24 +370,6 @@ static void write_model_description(FILE *f, int nsources, char **sources) {
 #if VSPHS_FMI_VERSION == 3
 /* ------------------------------------------------------------------------- FMI 3.0 */
 
-static void write_units(FILE *f) {
-    fputs("  <UnitDefinitions>\n", f);
-    for (size_t u = 0; u < N_UNITS; u++) {
-        if (!unit_used(UNITS[u].name)) continue;
-        fputs("    <Unit name=\"", f);
-        xml_text(f, UNITS[u].name);
-        fputs("\"><BaseUnit", f);
-        for (int k = 0; k < 8; k++)
-            if (UNITS[u].exp[k]) fprintf(f, " %s=\"%d\"", BASE_UNITS[k], UNITS[u].exp[k]);
-        fputs("/>", f);
-        for (size_t d = 0; d < N_DISPLAY_UNITS; d++)
-            if (!strcmp(DISPLAY_UNITS[d].unit, UNITS[u].name))
-                fprintf(f, "<DisplayUnit name=\"%s\" factor=\"%.17g\"/>", DISPLAY_UNITS[d].name,
-                        DISPLAY_UNITS[d].factor);
-        fputs("</Unit>\n", f);
-    }
-    fputs("  </UnitDefinitions>\n", f);
-}
 
 static void write_variable(FILE *f, int i) {
     const VarInfo *x = &VAR_TABLE[i];

@@ -48,7 +48,7 @@ test: fmus
 	$(PY) -m pytest
 
 # docs/interface.md from the FMUs' modelDescription.xml and the circuit schematic
-# (tests/test_docs.py fails when the interface page is stale)
+# (tests/project/test_docs.py fails when the interface page is stale)
 docs: fmus
 	$(PY) docs/scripts/interface.py
 	$(PY) docs/scripts/schematic.py
@@ -90,4 +90,4 @@ clean:
 
 # The fidelity study of docs/fidelity.md (issue 13): tables and figures into docs/fidelity/
 fidelity: fmus
-	nice $(PY) -m vsphs.fidelity --out-dir docs/fidelity
+	nice $(PY) -m vsphs.study.fidelity --out-dir docs/fidelity

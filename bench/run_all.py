@@ -20,7 +20,7 @@
    layer) driven by the recorded case-1 command profile at rtol 1e-4 .. 1e-9 (atol = rtol/10),
    error against the same plant at rtol 1e-11, which is itself checked against the independent
    scipy solution of tests/plant_reference.py over the first seconds;
-4. Monte Carlo sweep throughput (vsphs.sweep, scenarios/sweep_case1.toml, full-length runs)
+4. Monte Carlo sweep throughput (vsphs.study.sweep, scenarios/sweep_case1.toml, full-length runs)
    on 1 and 2 local worker processes, with the kernel and with the Python loop
    (VSPHS_KERNEL=off in the workers).
 
@@ -52,7 +52,7 @@ from bench_plant import build_loop  # noqa: E402
 from native import build_native_loop, build_plant_replay, run_native_loop, run_plant_replay  # noqa: E402
 from fmpy import extract  # noqa: E402
 from vsphs import System, load_scenario  # noqa: E402
-from vsphs.scenario import CONTROLLERS, Scenario, ScenarioError  # noqa: E402
+from vsphs.study.scenario import CONTROLLERS, Scenario, ScenarioError  # noqa: E402
 
 TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 REFERENCE_RTOL = 1e-11
@@ -325,7 +325,7 @@ def cpu_pressure() -> float:
 
 
 def sweep_throughput(samples: int, stop: float, fmu_dir: str | None) -> list[dict[str, Any]]:
-    from vsphs.sweep import run_sweep, same_rows
+    from vsphs.study.sweep import run_sweep, same_rows
     sc = shortened(load_scenario(REPO / "scenarios" / "sweep_case1.toml", fmu_dir=fmu_dir), stop)
     out, first = [], None
     for stepping, workers in (("kernel", 1), ("python", 1), ("kernel", 2), ("python", 2)):

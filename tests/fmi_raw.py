@@ -1,6 +1,6 @@
 """Raw ctypes access to the fmi2 functions of one of the project's FMUs: every call returns the
 plain fmi2Status (no exception), pointers and array sizes are the caller's to choose, and the
-log messages reach a :class:`vsphs.master.LogBook` through the master's callbacks.
+log messages reach a :class:`vsphs.study.master.LogBook` through the master's callbacks.
 
 This is what an FMI importer written in C sees; the tests for misuse (call sequences, NULL
 pointers, array sizes, bad GUIDs) use it instead of fmpy's checked wrappers.
@@ -12,7 +12,7 @@ from ctypes import POINTER, byref, c_char, c_char_p, c_double, c_int, c_size_t, 
 from pathlib import Path
 
 from fmi_harness import unzipped
-from vsphs.master import LogBook, log_callbacks
+from vsphs.study.master import LogBook, log_callbacks
 
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")

@@ -1,5 +1,5 @@
 /* Life-cycle stress driver for one FMU binary, written to run under valgrind memcheck
- * (tests/test_valgrind.py):
+ * (tests/fmu/test_valgrind.py):
  *
  *   fmu_cycles LIBRARY.so GUID CYCLES INPUT_VRS OUTPUT_VRS
  *

@@ -1,6 +1,6 @@
 /* A minimal FMI 2.0 / 3.0 co-simulation driver in C, compiled natively (dlopen) and with mingw-w64
  * (LoadLibrary, run under wine) from this one file, so that the FMUs' linux64 and win64 binaries
- * are driven by the same code and their results can be compared (tests/test_wine.py).
+ * are driven by the same code and their results can be compared (tests/fmu/test_wine.py).
  *
  *   fmu_driver loop  FMI T H REF.lib REF_GUID CTRL.lib CTRL_GUID PLANT.lib PLANT_GUID VR*12
  *       The Gauss-Seidel closed loop (docs/engine.md) with every FMU at its defaults, steps of H

@@ -1,4 +1,4 @@
-/* The controller's observer update as a map, for tests/test_discretization.py: one sample of
+/* The controller's observer update as a map, for tests/fmu/test_discretization.py: one sample of
  * controller_sample (DESO, mode 1) from a given observer state (x1h, x2h, x3h, xe1h, z2, xe2h)
  * with y and u_prev given; everything else at its default (variables.def) unless set.  Built
  * as a shared library with the controller's own sources, so the test linearizes the real code. */

@@ -301,7 +301,7 @@ int main(void) {
     test_params();
     test_euler_bounds();
     test_closed_loop();
-    if (!getenv("VSPHS_NO_TIMING")) test_timing(); /* set by tests/test_c_cores.py */
+    if (!getenv("VSPHS_NO_TIMING")) test_timing(); /* set by tests/fmu/test_c_cores.py */
     printf("%s (%d failures)\n", failures ? "FAILED" : "PASSED", failures);
     return failures != 0;
 }

@@ -493,7 +493,7 @@ int main(int argc, char **argv) {
     test_initial_and_outputs(&t);
     test_robustness(&t);
     test_step_independence(&t);
-    if (!getenv("VSPHS_NO_TIMING")) test_timing(&t); /* set by tests/test_c_cores.py */
+    if (!getenv("VSPHS_NO_TIMING")) test_timing(&t); /* set by tests/fmu/test_c_cores.py */
     printf("%d passed, %d failed\n", t.passed, t.failed);
     return t.failed != 0;
 }

@@ -1,6 +1,6 @@
 """The system description the engine runs: FMUs, their parameter values, connections, stepping
 order, timed events, what to record and the macro step. It knows nothing of any study: a
-scenario file (vsphs.scenario) or a program builds one, checked against each FMU's
+scenario file (vsphs.study.scenario) or a program builds one, checked against each FMU's
 modelDescription.xml read by fmpy.
 
 Types. FMI 2.0 (Real, Integer, Enumeration, Boolean) and FMI 3.0 (Float32/64, Int8..UInt64,

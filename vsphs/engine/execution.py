@@ -34,7 +34,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import fmpy
 
-from ..results import Result
+from .results import Result
 from .algorithms import ALGORITHMS, Algorithm
 from .description import (DescriptionError, FmuSpec, SystemDescription, Value, check_value,
                           is_supported)

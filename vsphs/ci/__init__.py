@@ -1,0 +1,1 @@
+"""Continuous integration of results: reference results, baselines and the ``check`` command."""

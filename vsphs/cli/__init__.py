@@ -1,0 +1,1 @@
+"""The command line, ``vsphs`` and ``python -m vsphs``."""

@@ -17,9 +17,14 @@ JOBS ?= 2
 
 all: fmus
 
-$(VENV)/.installed: requirements.txt
+# vsphs itself is installed editable (its sources stay in vsphs/; the FMUs and the stepping
+# kernel are found in build/), without CMake and without build isolation: the build backend
+# is in requirements.txt
+$(VENV)/.installed: requirements.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+	  -C wheel.cmake=false -e .
 	touch $@
 
 venv: $(VENV)/.installed

@@ -45,14 +45,14 @@ import numpy as np
 
 BENCH = Path(__file__).resolve().parent
 REPO = BENCH.parent
-sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(BENCH))
 
 from bench_plant import build_loop  # noqa: E402
 from native import build_native_loop, build_plant_replay, run_native_loop, run_plant_replay  # noqa: E402
 from fmpy import extract  # noqa: E402
-from vsphs import System, load_scenario  # noqa: E402
-from vsphs.study.scenario import CONTROLLERS, Scenario, ScenarioError  # noqa: E402
+from vsphs.study.master import System  # noqa: E402
+from vsphs.study.paper import CONTROLLERS  # noqa: E402
+from vsphs.study.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 
 TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 REFERENCE_RTOL = 1e-11

@@ -11,12 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from fakefmu import write_fake_fmus
+
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
-sys.path.insert(0, str(TESTS))
-sys.path.insert(0, str(REPO))
-
-from fakefmu import write_fake_fmus  # noqa: E402
 
 
 def _sanitizer_subprocesses() -> None:

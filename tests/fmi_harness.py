@@ -14,7 +14,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from vsphs.study.master import LogBook, log_callbacks
+from vsphs.engine.fmu import LogBook, log_callbacks
 
 REPO = Path(__file__).resolve().parent.parent
 BUILD = Path(os.environ.get("VSPHS_FMU_DIR") or REPO / "build")  # as tests/conftest.py

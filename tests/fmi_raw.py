@@ -12,7 +12,7 @@ from ctypes import POINTER, byref, c_char, c_char_p, c_double, c_int, c_size_t, 
 from pathlib import Path
 
 from fmi_harness import unzipped
-from vsphs.study.master import LogBook, log_callbacks
+from vsphs.engine.fmu import LogBook, log_callbacks
 
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")

@@ -1,30 +1,18 @@
-"""vsphs: Python master for the co-simulation of a pump-controlled hydraulic actuator.
+"""vsphs: co-simulation kit for a pump-controlled hydraulic rotary actuator (FMI 2.0/3.0 FMUs in
+C and a Python master).
 
-Layers, each using only those above it:
+The package, each layer using only those listed before it:
 
-- :mod:`vsphs.engine`    the generic FMI co-simulation engine (knows nothing of the study):
-  system description, FMU units, Gauss-Seidel/Jacobi, observers, events, :class:`Simulator`
-- :mod:`vsphs.engine.results`   :class:`Result` (structured array + metadata), CSV via fmpy
-- :mod:`vsphs.study.paper`     the paper's study: controllers, default step from Ts, metric and
-  sweep specifications
-- :mod:`vsphs.study.scenario`  TOML scenario -> validated :class:`Scenario` (an engine system
-  description plus the study's parts)
-- :mod:`vsphs.study.master`    :class:`System` (the engine's Simulator with the study's metadata)
-- :mod:`vsphs.study.metrics`   docs/metrics.md metrics in degrees, pump energy
-- :mod:`vsphs.study.report`    tables beside the paper's rig figures (docs/metrics.md)
-- :mod:`vsphs.study.plots`     PNG figures
-- :mod:`vsphs.study.sweep`     Monte Carlo sweeps on local processes or a Dask cluster
-- :mod:`vsphs.cli.main`       ``python -m vsphs``
+- :mod:`vsphs.engine`  the generic FMI co-simulation engine for any FMI 2.0/3.0 co-simulation
+  FMU (it imports nothing else of vsphs): :func:`vsphs.engine.simulate`, the system description
+  and its builder, the generic scenario-file keys, Gauss-Seidel/Jacobi, observers, events, the
+  compiled stepping kernel, :class:`~vsphs.engine.results.Result` and result files
+- :mod:`vsphs.study`   the paper's study (Nguyen and Ahn 2023): its facts (:mod:`vsphs.study.paper`),
+  scenario files, the study's master, metrics, reports, plots, sweeps, tuning, the fair
+  comparison and the fidelity study
+- :mod:`vsphs.ci`      reference results, baselines and ``check``
+- :mod:`vsphs.export`  OSP and SSP system structures, a run in OSP libcosim
+- :mod:`vsphs.cli`     the command line (``vsphs``, ``python -m vsphs``)
+
+docs/engine.md shows the layout as a table and the engine's API.
 """
-
-from .engine import Simulator, SystemDescription
-from .study.master import LogBook, SimulationError, System, simulate
-from .study.metrics import Metrics, compute_metrics, metrics_of, tracking_error
-from .engine.results import Result, read_result
-from .study.scenario import CONTROLLERS, Scenario, ScenarioError, controller_mode, load_scenario
-
-__all__ = [
-    "CONTROLLERS", "LogBook", "Metrics", "Result", "Scenario", "ScenarioError",
-    "SimulationError", "Simulator", "System", "SystemDescription", "compute_metrics", "controller_mode", "load_scenario",
-    "metrics_of", "read_result", "simulate", "tracking_error",
-]

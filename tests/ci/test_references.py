@@ -14,7 +14,8 @@ import pytest
 from fmpy.util import read_csv, write_csv
 
 from conftest import REPO, SCENARIOS, shortened
-from vsphs import System, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 from vsphs.study.compare import (TOLERANCES, Tolerance, compare_arrays, format_comparison,
                            parse_tolerance)
 from vsphs.ci.references import (CASES, DECIMATION, REFERENCE_DIR, SIGNALS, check_references,

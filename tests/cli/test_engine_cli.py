@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from conftest import REPO, SCENARIOS, shortened
-from vsphs import load_scenario, read_result
+from vsphs.engine.results import read_result
+from vsphs.study.scenario import load_scenario
 from vsphs.engine.results import Result, meta_path
 
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}

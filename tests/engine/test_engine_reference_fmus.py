@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from vsphs import ScenarioError, load_scenario
+from vsphs.study.scenario import ScenarioError, load_scenario
 from vsphs.engine import Simulator, simulate
 from vsphs.engine.algorithms import MAX_INITIAL_PASSES
 

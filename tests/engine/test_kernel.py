@@ -14,7 +14,9 @@ import pytest
 
 from conftest import SCENARIOS, shortened
 from probe import build_probe_fmu
-from vsphs import SimulationError, System, load_scenario
+from vsphs.engine.execution import SimulationError
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 from vsphs.engine.kernel import (KernelError, KernelFmu, KernelPort, KernelRecord, Stepper,
                                  find_library, load_library)
 

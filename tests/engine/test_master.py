@@ -12,7 +12,10 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.util import read_csv
 
 from conftest import SCENARIOS, shortened
-from vsphs import SimulationError, System, load_scenario, metrics_of
+from vsphs.engine.execution import SimulationError
+from vsphs.study.master import System
+from vsphs.study.metrics import metrics_of
+from vsphs.study.scenario import load_scenario
 from vsphs.engine import Event
 
 CONTROLLERS = ("deso", "seso", "pid")

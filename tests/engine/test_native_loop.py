@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import REPO, SCENARIOS, shortened
-from vsphs import System, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 
 sys.path.insert(0, str(REPO / "bench"))
 from native import build_native_loop, run_native_loop  # noqa: E402

@@ -17,7 +17,8 @@ from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
 from conftest import REPO, SCENARIOS, shortened
-from vsphs import System, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 from vsphs.export.structures import OSP_NAMESPACE, SSP_NAMESPACES, export_osp, export_ssp, step_in_ns
 
 OSP = {"osp": OSP_NAMESPACE}

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from conftest import REPO, SCENARIOS, shortened
-from vsphs import System, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 from vsphs.export.libcosim import run_libcosim
 
 pytest.importorskip("libcosimpy")

@@ -19,7 +19,8 @@ from fmi_raw import OK, Raw, vr_array
 from test_c_cores import FLAGS, fmi2_headers
 from vsphs.study.master import System
 from vsphs.ci.references import decimate
-from vsphs.study.scenario import CONTROLLERS, controller_mode, load_scenario
+from vsphs.study.paper import CONTROLLERS, controller_mode
+from vsphs.study.scenario import load_scenario
 
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
 SPEC_EULER = REPO / "tests" / "references_spec_euler"

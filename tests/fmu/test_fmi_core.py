@@ -14,7 +14,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from fmi_harness import FMU_NAMES, FMICallException, Instance, fmu_path, unzipped
-from vsphs.study.master import LogBook, log_callbacks
+from vsphs.engine.fmu import LogBook, log_callbacks
 
 FMI2_FUNCTIONS = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",

@@ -15,7 +15,8 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from conftest import FMU_NAMES, SCENARIOS, shortened
-from vsphs import System, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 
 
 def without_binaries(src, dst) -> None:

@@ -24,7 +24,8 @@ import pytest
 from fmpy import simulate_fmu
 
 from conftest import SCENARIOS, shortened
-from vsphs import System, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import load_scenario
 
 
 def recorded_inputs(result, scenario, fmu: str, coupling: str) -> np.ndarray | None:

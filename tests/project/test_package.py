@@ -86,7 +86,9 @@ def test_installed_command_runs_a_shipped_scenario_from_any_folder(wheel, tmp_pa
     meta = json.loads((anywhere / "r.meta.json").read_text())
     assert meta["completed"]
     # the same FMU sources and compiler as build/: the same closed loop, bit for bit
-    from vsphs import load_scenario, metrics_of, simulate
+    from vsphs.study.master import simulate
+    from vsphs.study.metrics import metrics_of
+    from vsphs.study.scenario import load_scenario
     from conftest import BUILD
     if (BUILD / "vsphs_plant.fmu").is_file():
         here = metrics_of(simulate(load_scenario(REPO / "scenarios" / "case1_slow.toml",

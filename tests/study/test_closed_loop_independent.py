@@ -17,7 +17,8 @@ import pytest
 from fmi_harness import REPO
 from plant_reference import DEFAULT_PARAMS, encoder, initial_state, simulate_reference
 from vsphs.study.master import System
-from vsphs.study.scenario import controller_mode, load_scenario
+from vsphs.study.paper import controller_mode
+from vsphs.study.scenario import load_scenario
 
 T_END = 2.0
 TS = 1e-3

@@ -9,7 +9,9 @@ import pytest
 
 from conftest import CLOSED_LOOP, SCENARIOS
 from fakefmu import write_fake_fmus
-from vsphs.study.scenario import ScenarioError, controller_mode, implied_order, load_scenario
+from vsphs.engine.ordering import implied_order
+from vsphs.study.paper import controller_mode
+from vsphs.study.scenario import ScenarioError, load_scenario
 
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
 

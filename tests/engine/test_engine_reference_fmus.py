@@ -55,9 +55,11 @@ def alone(tmp_path: Path, version: int, model: str, extra: str = "") -> Path:
 
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("model", list(MODELS))
-def test_reference_fmu_alone_reproduces_its_shipped_result(tmp_path, version, model):
+def test_reference_fmu_alone_reproduces_its_shipped_result(version, model):
+    """Through the front door, vsphs.engine.simulate, with no scenario file."""
     fmu = FMUS / f"fmi{version}" / f"{model}.fmu"
-    res = simulate(load_scenario(alone(tmp_path, version, model)), progress=False)
+    step, stop = MODELS[model]
+    res = simulate({"m": fmu}, stop_time=stop, step=step)
     head, rows = reference(fmu, model)
     assert len(res.data) == len(rows)
     t_ref = np.array([float(r[0]) for r in rows])

@@ -25,7 +25,8 @@ from fmpy.util import write_csv
 from ..study.compare import Comparison, compare_arrays
 from ..study.master import System
 from ..engine.results import Result
-from ..study.scenario import CONTROLLERS, controller_mode, load_scenario
+from ..study.paper import CONTROLLERS, controller_mode
+from ..study.scenario import load_scenario
 
 __all__ = ["CASES", "DECIMATION", "REFERENCE_DIR", "SIGNALS", "check_references",
            "decimate", "reference_path", "write_references"]

@@ -18,12 +18,12 @@ from ..engine.errors import UsageError
 from ..engine.description import DescriptionError
 from ..engine.fmu import LEVELS
 from ..study.master import SimulationError, System
-from ..study.metrics import NoMetrics, has_metrics, metrics_of
+from ..study.metrics import has_metrics, metrics_of
 from ..study.report import (CASES_HEADER, compare_results, format_markdown, format_messages,
                      format_text, run_json, run_summary, to_json)
-from ..engine.results import Result, read_result
+from ..engine.results import Result
 from ..study.overlay import Overlay, check_overlay, overlay_parameters, read_overlay, scoped_controllers
-from ..study.scenario import Scenario, ScenarioError, load_scenario
+from ..study.scenario import Scenario, load_scenario
 from ..study.paper import (CONTROLLERS, PAPER_CASES, StudyError, controller_mode, controller_name,
                     needs_controller, parse_controller_list)
 
@@ -133,10 +133,9 @@ def _min_level(args: argparse.Namespace) -> int | None:
 def _system(args: argparse.Namespace, scenario: Scenario) -> System:
     """The System with the logging the arguments ask for: --fmi-log traces every FMI call to
     stderr; --log-level debug/info switches the FMUs' debug logging on."""
-    trace = None
-    if getattr(args, "fmi_log", False):
-        def trace(line: str) -> None:
-            print(f"fmi: {line}", file=sys.stderr)
+    def fmi_line(line: str) -> None:
+        print(f"fmi: {line}", file=sys.stderr)
+    trace = fmi_line if getattr(args, "fmi_log", False) else None
     level = LEVELS[getattr(args, "log_level", None) or "warning"]
     return System(scenario, logging_on=level < 1, trace=trace, message_level=min(level, 4))
 
@@ -418,7 +417,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if res.failures else 0
 
 
-# --- exchange with other tools: reference comparison, OSP/SSP export, libcosim (issue 5)
+# --- exchange with other tools: reference comparison, OSP/SSP export, libcosim
 
 
 def cmd_references(args: argparse.Namespace) -> int:
@@ -470,7 +469,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_libcosim(args: argparse.Namespace) -> int:
-    import numpy as np
     from ..export.libcosim import LibcosimError, run_libcosim
     scenario = _load(args, args.scenario, args.controller)
     try:

@@ -131,6 +131,30 @@ class SystemDescription:
     order_explicit: bool = False
     order_notes: list[str] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        """Refuse a description whose parts disagree (the derived ones are derived by
+        vsphs.engine.systemfile and vsphs.engine.builder; this catches one built by hand)."""
+        where = self.path or f"system {self.name!r}"
+        span = self.stop_time - self.start_time
+        if not (self.step > 0.0 and span > 0.0):
+            raise DescriptionError(f"{where}: expected step > 0 and stop_time > start_time, got"
+                                   f" step = {self.step!r}, [{self.start_time!r},"
+                                   f" {self.stop_time!r}]")
+        n = round(span / self.step)
+        if self.n_steps != n or abs(n * self.step - span) > 1e-9 * max(self.step, span):
+            raise DescriptionError(f"{where}: n_steps = {self.n_steps} does not match"
+                                   f" (stop_time - start_time)/step = {span:g}/{self.step:g};"
+                                   f" expected a whole number of steps, {n}")
+        if sorted(self.order) != sorted(self.fmus):
+            raise DescriptionError(f"{where}: order {self.order} must name each FMU instance"
+                                   f" ({', '.join(self.fmus)}) exactly once")
+        for qualified in (*self.record, *(c.src for c in self.connections),
+                          *(c.dst for c in self.connections), *(e.variable for e in self.events)):
+            fmu, _, name = qualified.partition(".")
+            if fmu not in self.fmus or name not in self.fmus[fmu].variables:
+                raise DescriptionError(f"{where}: {qualified!r} names no variable of the"
+                                       f" system's FMUs ({', '.join(self.fmus)})")
+
     def variable(self, qualified: str) -> ScalarVariable:
         fmu, name = qualified.split(".", 1)
         return self.fmus[fmu].variables[name]

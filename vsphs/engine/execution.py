@@ -26,27 +26,24 @@ from __future__ import annotations
 
 import shutil
 import time as _time
-from ctypes import c_double, c_int
-from dataclasses import dataclass
+from ctypes import c_double
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import fmpy
 
 from .results import Result
 from .algorithms import ALGORITHMS, Algorithm
-from .description import (DescriptionError, FmuSpec, SystemDescription, Value, check_value,
-                          is_supported)
-from .fmu import (DISCARD, WARNING, Failure, FmuUnit, LogBook, bus_ctype, log_callbacks,
-                  status_failure, status_label)
+from .description import DescriptionError, SystemDescription, Value, check_value, is_supported
+from .fmu import WARNING, Failure, FmuUnit, log_callbacks, status_failure
 from .kernel import (KernelDisabled, KernelError, KernelFmu, KernelPort, KernelRecord, Stepper,
                      function_addresses, load_library)
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
 __all__ = ["COUPLINGS", "Execution", "Plan", "SimulationError", "Simulator",
-           "communication_points", "simulate"]
+           "communication_points"]
 
 COUPLINGS = tuple(ALGORITHMS)
 
@@ -346,11 +343,6 @@ class Simulator:
             self.close()
             raise
 
-    # compatibility with the former vsphs.System
-    @property
-    def scenario(self) -> SystemDescription:
-        return self.description
-
     def __enter__(self) -> "Simulator":
         return self
 
@@ -536,9 +528,3 @@ class Simulator:
             full.update(explicit[name])
             values[name] = full
         return explicit, values
-
-
-def simulate(desc: SystemDescription, **run_options: Any) -> Result:
-    """Run a system once (Simulator + run + close)."""
-    with Simulator(desc) as sim:
-        return sim.run(**run_options)

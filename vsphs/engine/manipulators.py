@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from ctypes import c_size_t, c_uint
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 from .description import Event
 from .fmu import WARNING, FmuUnit, status_failure

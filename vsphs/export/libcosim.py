@@ -5,7 +5,7 @@ libcosim's fixed-step algorithm is a Jacobi scheme: every FMU steps from t_k on 
 inputs received at the end of the previous step, so its results are compared with the master's
 ``coupling = "jacobi"`` run. Its times are integer nanoseconds: the step is h_ns =
 round(h * 1e9), t_k = k*h_ns/1e9 and each fmi2DoStep is t_{k+1} - t_k long, the communication
-points of :func:`vsphs.study.master.communication_points`. Initialization: start values and the
+points of :func:`vsphs.engine.execution.communication_points`. Initialization: start values and the
 structure's initial values are set, every connection is propagated once per FMU in
 initialization mode, fmi2ExitInitializationMode, and the outputs then feed the first step,
 as in the master.
@@ -35,7 +35,8 @@ import numpy as np
 
 from .structures import export_osp, export_ssp, step_in_ns
 from ..engine.results import Result
-from ..study.scenario import Scenario, controller_name
+from ..study.paper import controller_name
+from ..study.scenario import Scenario
 
 __all__ = ["LibcosimError", "run_libcosim"]
 

@@ -30,7 +30,8 @@ from pathlib import Path
 from typing import Iterable
 from xml.sax.saxutils import escape, quoteattr
 
-from ..study.scenario import FmuSpec, Scenario, Value
+from ..engine.description import FmuSpec, Value
+from ..study.scenario import Scenario
 
 __all__ = ["OspExport", "OSP_NAMESPACE", "SSP_NAMESPACES", "export_osp", "export_ssp",
            "fmu_file_names", "not_carried", "ssv_document", "ssv_name",

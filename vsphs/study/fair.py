@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from .overlay import Overlay, overlay_parameters, read_overlay, write_overlay
-from .scenario import CONTROLLERS, Scenario, controller_mode, controller_name
+from .paper import CONTROLLERS, controller_mode, controller_name
+from .scenario import Scenario
 from .tune import (Constraints, Objective, Score, TuneResult, TuneUsageError, evaluate,
                    parse_space, plant_samples, plot_convergence, tune)
 

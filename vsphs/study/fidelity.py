@@ -1,4 +1,4 @@
-"""The fidelity study of docs/fidelity.md (issue 13): how the controller's discretization, the
+"""The fidelity study of docs/fidelity.md: how the controller's discretization, the
 parameters the paper does not give and the plant's external leakage move the simulated case
 studies against the rig figures of docs/metrics.md.
 
@@ -22,7 +22,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -30,7 +30,8 @@ from matplotlib.figure import Figure
 from .master import System
 from .metrics import metrics_of
 from ..engine.results import Result
-from .scenario import controller_mode, load_scenario
+from .paper import controller_mode
+from .scenario import load_scenario
 
 __all__ = ["RIG", "Variant", "criterion", "main", "run_study"]
 
@@ -45,7 +46,7 @@ RIG = {1: {"pid": (1.0033, 0.1329), "seso": (0.9717, 0.1615), "deso": (0.8354, 0
 C_T = 4.267e-12         # Table 1 internal leakage [m^3/(s*Pa)]
 _DEG = 180.0 / math.pi
 
-# The settings before issue 13 (docs/controller.md's reference algorithm and the first revision's plant)
+# docs/controller.md's reference algorithm on a plant without external leakage ("old" in the tables)
 OLD = {"controller.discretization": 1, "controller.observer_substeps": 1,
        "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 # The defaults chosen by this study (variables.def): written out so that the study states them

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from .scenario import CONTROLLERS, Scenario, ScenarioError, controller_mode, controller_name
+from .paper import CONTROLLERS, controller_mode, controller_name
+from .scenario import Scenario, ScenarioError
 
 __all__ = ["Overlay", "check_overlay", "overlay_parameters", "read_overlay", "write_overlay"]
 

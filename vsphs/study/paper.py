@@ -17,13 +17,16 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
+from ..engine.systemfile import default_experiment_step
+
 __all__ = ["CONTROLLERS", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERGY",
            "MetricsSpec", "PAPER_CASES", "StudyError", "SweepParameter", "SweepSpec",
-           "controller_mode", "controller_name", "default_step", "needs_controller"]
+           "controller_mode", "controller_name", "default_fmu_dir", "default_step", "needs_controller"]
 
 # The command line's short names for the items of the controller FMU's enumeration type
 # ControllerMode (fmu/controller/variables.def); their values (the modes) and long names are
@@ -31,6 +34,23 @@ __all__ = ["CONTROLLERS", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERG
 _CONTROLLER_SHORT_NAMES: dict[str, str] = {"deso": "DESO-OFRBC", "seso": "SESO-OFRBC",
                                            "pid": "VF-PID"}
 _CONTROLLER_ENUMERATION = "ControllerMode"
+
+
+def _has_fmus(folder: Path) -> bool:
+    return folder.is_dir() and any(folder.glob("*.fmu"))
+
+
+def default_fmu_dir() -> Path:
+    """``$VSPHS_FMU_DIR`` if set, else ``<repository>/build`` when it holds FMUs (a checkout),
+    else the FMUs installed with the package (``vsphs/fmus``)."""
+    env = os.environ.get("VSPHS_FMU_DIR")
+    if env:
+        return Path(env)
+    build = Path(__file__).resolve().parents[2] / "build"
+    installed = Path(__file__).resolve().parents[1] / "fmus"
+    if not _has_fmus(build) and _has_fmus(installed):
+        return installed
+    return build
 
 
 @functools.lru_cache(maxsize=8)
@@ -51,7 +71,6 @@ class _ControllerTable(Mapping[str, tuple[int, str]]):
     from the controller FMU's ControllerMode enumeration (read on first use)."""
 
     def __getitem__(self, short: str) -> tuple[int, str]:
-        from .scenario import default_fmu_dir  # scenario imports this module
         long_name = _CONTROLLER_SHORT_NAMES[short]
         items = _controller_items(default_fmu_dir() / "vsphs_controller.fmu")
         if long_name not in items:
@@ -156,10 +175,9 @@ def default_step(fmus: Mapping[str, Any]) -> tuple[float | None, str | None]:
         return values.pop(), None
     if len(values) > 1:
         return None, f"missing, and the FMUs' Ts differ ({candidates}); give step"
-    for f in fmus.values():
-        de = f.model.defaultExperiment
-        if de is not None and de.stepSize:
-            return float(de.stepSize), None
+    step, _ = default_experiment_step(fmus)
+    if step is not None:
+        return step, None
     return None, ("missing; expected the macro step in s (no FMU has a parameter Ts or a"
                   " DefaultExperiment stepSize)")
 

@@ -60,7 +60,8 @@ from . import sweep as _sweep
 from .master import SimulationError
 from .metrics import metrics_of
 from ..engine.results import Result
-from .scenario import CONTROLLERS, Scenario, controller_mode, controller_name
+from .paper import CONTROLLERS, controller_mode, controller_name
+from .scenario import Scenario
 
 __all__ = ["Constraints", "DEFAULT_SPACES", "Objective", "Param", "RunPool", "TuneResult",
            "TuneUsageError", "evaluate", "parse_bounds", "parse_space", "plot_convergence",

@@ -1,7 +1,7 @@
 /* The native limit: the closed loop of the three models (reference -> controller -> plant) with
  * no FMI layer and no master, the model sources linked straight in (bench/native/<model>_np.c
  * wraps each model; bench/native.py builds this program).  The same semantics as the master
- * (vsphs/study/master.py, docs/cli.md, coupling): communication points t_k as master.communication_points
+ * (vsphs/engine/execution.py, docs/cli.md, coupling): communication points t_k as communication_points
  * (whole nanoseconds: (t0_ns + k*h_ns)/1e9), each step t_{k+1} - t_k long; Gauss-Seidel with
  * the controller first (its command drives the plant over [t_k, t_k + h]) or Jacobi (every
  * model steps on the values of t_k); initialization as the master's: initialize, feed every
@@ -95,7 +95,7 @@ static void record(const Loop *L, double *row) {
     row[2] = *L->x1d;
 }
 
-/* Communication point k, as vsphs.study.master.communication_points. */
+/* Communication point k, as vsphs.engine.execution.communication_points. */
 /* One run; returns its wall time.  rows: (n + 1)*3 doubles. */
 static double run(Loop *L, double t0, double h, long n, int jacobi, double *rows) {
     char msg[512];

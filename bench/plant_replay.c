@@ -4,7 +4,7 @@
  *   plant_replay COMMANDS.bin STEP REPEAT OUT.bin [plant.var=value ...]
  *
  * COMMANDS.bin: n doubles, the pump speed command held over each step [t_k, t_(k+1)], on the
- * master's communication points from t0 = 0 (vsphs.study.master.communication_points);
+ * master's communication points from t0 = 0 (vsphs.engine.execution.communication_points);
  * OUT.bin gets (n + 1) rows of 4 doubles (angle, velocity, p1, p2; row 0 the initial state)
  * from the last run.  Prints one JSON object: the wall time of each run (initialization and n
  * steps) and the accepted internal steps. */

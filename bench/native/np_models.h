@@ -1,5 +1,5 @@
 /* The plain-C entry points of bench/native/<model>_np.c, which wrap each model without FMI, and
- * the master's communication points (vsphs.study.master.communication_points), for the benchmark
+ * the master's communication points (vsphs.engine.execution.communication_points), for the benchmark
  * programs bench/native_loop.c and bench/plant_replay.c. */
 #ifndef VSPHS_NP_MODELS_H
 #define VSPHS_NP_MODELS_H

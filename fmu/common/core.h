@@ -1,5 +1,5 @@
 /* The FMI core shared by every FMU of the project and by every FMI version's glue
- * (fmi2_functions.c today; an fmi3_functions.c sits beside it): the state machine table, call
+ * (fmi2_functions.c and fmi3_functions.c): the state machine table, call
  * checks, logging, get/set dispatch over the variable table, time keeping, stepping through
  * the model API and FMU state snapshots with their serialization.  No FMI type appears here:
  * a glue file maps its types and statuses onto these.

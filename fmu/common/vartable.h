@@ -41,7 +41,7 @@
 #define VSPHS_CTYPE_Enumeration int
 
 /* Each expansion of variables.def defines VARX (every column, etype = the enumeration type or
- * NoEnum), ENUM_TYPE and ENUM_ITEM, includes "vardef.h" and undefines them with "varundef.h". */
+ * NoEnum), ENUM_TYPE and ENUM_ITEM and includes "vardef.h", which undefines them again. */
 
 /* The values of all variables, named as in modelDescription.xml. */
 typedef struct Vars {

@@ -141,7 +141,6 @@ def test_parse_tolerance():
 
 
 def test_check_cli_exit_codes(tmp_path, fmu_dir):
-    env = {"VSPHS_FMU_DIR": str(fmu_dir)}
     ref = reference_path("case2_fast", "pid")
     data = read_csv(str(ref))
     same = tmp_path / "same.csv"

@@ -1,4 +1,4 @@
-"""Engine-level behaviour seen from the command line and the Python API (issues 14 and 12):
+"""Engine-level behaviour seen from the command line and the Python API:
 generic scenarios, FMU warnings reaching the user, atomic result files, Ctrl-C, output
 locations checked before any work, sweep usage errors, appended and resumable sweeps, and a
 Dask sweep against `dask scheduler` / `dask worker` started as separate processes."""
@@ -12,7 +12,6 @@ import signal
 import socket
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 

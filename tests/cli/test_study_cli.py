@@ -1,9 +1,8 @@
-"""Plots, describe and scenario names (issue 12, point 4): labels, plain fmpy CSVs, events,
+"""Plots, describe and scenario names: labels, plain fmpy CSVs, events,
 titles, nothing to plot, the describe listing, the nearest shipped scenario."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 from fmpy.util import write_csv

@@ -1,4 +1,4 @@
-"""SSP export (issue 12 point 5, issue 14): parameter values also as .ssv files referenced from
+"""SSP export: parameter values also as .ssv files referenced from
 the bindings, a system-level .ssv that fmpy applies, what does not travel is printed, and two
 FMUs with one base name get distinct names."""
 
@@ -8,7 +8,6 @@ import shutil
 import zipfile
 from pathlib import Path
 
-import numpy as np
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import read_ssd, read_ssv
 

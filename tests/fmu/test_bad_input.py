@@ -225,7 +225,7 @@ def test_controller_refuses_a_step_of_more_than_1e7_samples():
 
 
 def test_controller_bounds_samples_times_observer_substeps():
-    """Issue 14: observer_substeps = 1000 and h = 1000 s ran 40 s inside one call. The work of
+    """observer_substeps = 1000 and h = 1000 s ran 40 s inside one call. The work of
     one call, samples x observer sub-steps, is bounded by 1e7 (fmu/controller/model.h):
     10000 samples x 1000 sub-steps is refused, 10000 x 1000 at the bound (h = 10 s) runs."""
     for h, ok in ((10.0, True), (10.001, False), (1000.0, False)):

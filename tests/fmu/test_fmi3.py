@@ -4,7 +4,6 @@ last bit; they validate with fmpy, carry both platform tuples, follow FMI 3.0's 
 types, and keep the FMU state rules of FMI 2.0 (integrity checks on deserialization)."""
 from __future__ import annotations
 
-import ctypes
 import os
 import zipfile
 from pathlib import Path

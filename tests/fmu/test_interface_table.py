@@ -122,7 +122,7 @@ def test_booleans_are_stored_as_true_or_false(value):
 
 
 def test_input_beyond_its_declared_range_is_refused_naming_it():
-    """tau_ext = 1e30 (issue 14) is refused at the step with the input's name and range, not
+    """tau_ext = 1e30 is refused at the step with the input's name and range, not
     with an integrator message that names neither."""
     inst = Raw("vsphs_plant").initialize()
     assert inst.set_real("tau_ext", 1e30) == OK  # Reals are range-checked where they act

@@ -1,5 +1,5 @@
-"""Issue 14's defects of the C core, each pinned by a test that failed before the fix
-(docs/fmi-interface-rules.md states the rules these check):
+"""FMU states and the time base of the C core (docs/fmi-interface-rules.md states the rules
+these check):
 
 - parameters restored from a serialized FMU state pass the checks of fmi2Set*/initialization;
 - every single-bit flip of a serialized state is refused (CRC-32C over the whole payload);
@@ -73,7 +73,7 @@ def offset_of(a: bytes, b: bytes, fmt: str, va, vb) -> int:
 ])
 def test_parameters_restored_from_a_serialized_state_pass_the_same_checks(
         name, var, fmt, good, other, bad, fragment):
-    """Issue 14: load_mass = -1e4, J_A = -0.15 or Ts = 1e-9, refused by fmi2Set*/initialization,
+    """load_mass = -1e4, J_A = -0.15 or Ts = 1e-9, refused by fmi2Set*/initialization,
     were accepted through fmi2DeSerializeFMUstate and the instance stepped. The payload is
     forged the way an attacker would: the parameter patched and the CRC recomputed."""
     kind = "int" if fmt == "<i" else "real"
@@ -100,7 +100,7 @@ def test_parameters_restored_from_a_serialized_state_pass_the_same_checks(
 
 
 def test_every_single_bit_flip_of_a_serialized_plant_state_is_refused():
-    """Issue 14: of 1136 single-bit flips only the header's were refused. The state now ends
+    """of 1136 single-bit flips only the header's were refused. The state now ends
     with a CRC-32C over every byte before it, which detects every single-bit error (and every
     burst up to 32 bits); each of the 8*size flips is refused with a message, and the
     untouched state is still accepted."""
@@ -129,7 +129,7 @@ def test_every_single_bit_flip_of_a_serialized_plant_state_is_refused():
 
 
 def test_a_tiny_first_step_does_not_poison_the_plant_integrator():
-    """Issue 14: fmi2DoStep(0, h <= 1e-19) then fmi2DoStep(h, 1e-3) failed with "step size too
+    """fmi2DoStep(0, h <= 1e-19) then fmi2DoStep(h, 1e-3) failed with "step size too
     small after 0 s of a 0.001 s step": the step-size memory of the tiny span was below the
     floor of the next one. Each step now ends where asked, and the next normal step costs a
     normal number of internal steps (fewer than 100, where the loop takes about 1 to 10)."""
@@ -163,7 +163,7 @@ def failing_plant() -> tuple[Raw, list[float]]:
 
 
 def test_a_failed_plant_step_names_the_likely_cause_and_keeps_the_last_outputs():
-    """Issue 14: after a failed step fmi2GetReal returned the partly advanced state (p2 =
+    """after a failed step fmi2GetReal returned the partly advanced state (p2 =
     -584 MPa), and the message ("0 steps, 0 rejected") named no cause. With tau_ext = -1e6 N*m
     the vane reaches its stop within 1 ms and the second step fails."""
     inst, before = failing_plant()
@@ -231,7 +231,7 @@ def accumulated_master(tmp_path_factory):
     (1e6 - 100.0, 200_000),   # accumulated times at 1e6 s: ulp 1.2e-10, drift 4.7e-11 per step
 ])
 def test_a_master_accumulating_t_gets_one_sample_per_step(accumulated_master, t0, steps):
-    """Issue 14: a master accumulating t += 1e-3 drifted past the controller's 1 us sampling
+    """a master accumulating t += 1e-3 drifted past the controller's 1 us sampling
     slack after about 7160 s, and one step then executed two samples. Samples are now counted
     from the start time by the exact sum of the steps (fmu/controller/model.h), so every step
     of h = Ts executes exactly one sample at any time up to (and beyond) 1e6 s; the driver
@@ -244,7 +244,7 @@ def test_a_master_accumulating_t_gets_one_sample_per_step(accumulated_master, t0
 
 @pytest.mark.parametrize("name", ["vsphs_plant", "vsphs_controller", "vsphs_reference"])
 def test_communication_point_mismatch_is_refused_at_large_times(name):
-    """Issue 14: the tolerance was 1e-9*|t|, so at t0 = 1e7 s fmi2DoStep(t0 + 5 ms) was
+    """the tolerance was 1e-9*|t|, so at t0 = 1e7 s fmi2DoStep(t0 + 5 ms) was
     accepted. It is now 4 ulps of t or 1e-6 of the step, whichever is larger: at 1e7 s 4 ulps
     are 7.5 ns."""
     t0 = 1e7

@@ -103,7 +103,8 @@ def test_links_in_readme_and_docs_resolve():
 
 
 def test_nothing_cites_the_absent_specification():
-    """docs/model.md is not in the repository: README, docs, code and scenarios cite docs/ instead."""
+    """The project's specification is not in the repository: README, docs, code and scenarios cite
+    docs/ (docs/model.md, docs/controller.md, ...) instead."""
     pattern = re.compile(r"\bSPEC\b")
     hits = []
     for sub in ("README.md", "docs", "vsphs", "fmu", "scenarios", "tests", "bench"):

@@ -1,4 +1,4 @@
-"""An independent check of a closed-loop figure (issue 14): case 2 with DESO-OFRBC at the
+"""An independent check of a closed-loop figure: case 2 with DESO-OFRBC at the
 default settings, computed once by the FMUs through the project's master and once by a loop
 written here from the reference algorithms alone: the controller of docs/controller.md (ESO 2.1, DOB 2.2,
 DSC law 2.3) with the default discretization (a linearly implicit Euler step of the observers,

@@ -7,7 +7,6 @@
  *
  * Prints one JSON object. */
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -15,6 +14,7 @@
 #include <time.h>
 
 #include "fmi2FunctionTypes.h"
+#include "../tests/c/fmu_binary.h"
 
 typedef struct Fmu {
     void *lib;
@@ -42,32 +42,22 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     va_end(ap);
 }
 
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (!p) {
-        fprintf(stderr, "missing symbol %s\n", name);
-        exit(1);
-    }
-    return p;
-}
+#define LOAD(field, fn) if (!FMU_BINARY_LOAD(f->lib, f->field, #fn)) exit(1)
 
 static void load(Fmu *f, const char *path, const char *guid, const char *name) {
     static const fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!f->lib) {
-        fprintf(stderr, "%s\n", dlerror());
-        exit(1);
-    }
-    f->instantiate = (fmi2InstantiateTYPE *)sym(f->lib, "fmi2Instantiate");
-    f->setup = (fmi2SetupExperimentTYPE *)sym(f->lib, "fmi2SetupExperiment");
-    f->enter_init = (fmi2EnterInitializationModeTYPE *)sym(f->lib, "fmi2EnterInitializationMode");
-    f->exit_init = (fmi2ExitInitializationModeTYPE *)sym(f->lib, "fmi2ExitInitializationMode");
-    f->do_step = (fmi2DoStepTYPE *)sym(f->lib, "fmi2DoStep");
-    f->get_real = (fmi2GetRealTYPE *)sym(f->lib, "fmi2GetReal");
-    f->set_real = (fmi2SetRealTYPE *)sym(f->lib, "fmi2SetReal");
-    f->get_integer = (fmi2GetIntegerTYPE *)sym(f->lib, "fmi2GetInteger");
-    f->set_integer = (fmi2SetIntegerTYPE *)sym(f->lib, "fmi2SetInteger");
-    f->free_instance = (fmi2FreeInstanceTYPE *)sym(f->lib, "fmi2FreeInstance");
+    f->lib = fmu_binary_open(path);
+    if (!f->lib) exit(1);
+    LOAD(instantiate, fmi2Instantiate);
+    LOAD(setup, fmi2SetupExperiment);
+    LOAD(enter_init, fmi2EnterInitializationMode);
+    LOAD(exit_init, fmi2ExitInitializationMode);
+    LOAD(do_step, fmi2DoStep);
+    LOAD(get_real, fmi2GetReal);
+    LOAD(set_real, fmi2SetReal);
+    LOAD(get_integer, fmi2GetInteger);
+    LOAD(set_integer, fmi2SetInteger);
+    LOAD(free_instance, fmi2FreeInstance);
     f->c = f->instantiate(name, fmi2CoSimulation, guid, "", &cb, fmi2False, fmi2False);
     if (!f->c) exit(1);
 }

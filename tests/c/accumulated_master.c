@@ -1,5 +1,5 @@
 /* A master that keeps its time as t += h (the way many hand-written masters do), driving the
- * controller FMU binary through fmi2DoStep (tests/test_time_base.py):
+ * controller FMU binary through fmi2DoStep (tests/fmu/test_state_and_time_base.py):
  *
  *   accumulated_master LIBRARY.so GUID T0 STEPS
  *
@@ -11,7 +11,6 @@
  * is checked; the program prints the count of wrong steps and the drift of the accumulated t
  * from T0 + k*h, and exits 0 only if no step was wrong and every call returned fmi2OK. */
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -19,6 +18,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmu_binary.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
@@ -32,27 +32,15 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     va_end(ap);
 }
 
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (!p) {
-        fprintf(stderr, "missing %s\n", name);
-        exit(2);
-    }
-    return p;
-}
-
-#define FN(type, name) type *name; { void *p_ = sym(lib, #name); memcpy(&name, &p_, sizeof p_); }
+#define FN(type, name) type *name; if (!FMU_BINARY_LOAD(lib, name, #name)) return 2;
 
 int main(int argc, char **argv) {
     if (argc != 5) {
         fprintf(stderr, "usage: %s LIBRARY.so GUID T0 STEPS\n", argv[0]);
         return 2;
     }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "%s\n", dlerror());
-        return 2;
-    }
+    void *lib = fmu_binary_open(argv[1]);
+    if (!lib) return 2;
     FN(fmi2InstantiateTYPE, fmi2Instantiate)
     FN(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
     FN(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)

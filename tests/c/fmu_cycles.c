@@ -11,13 +11,13 @@
  * against what the FMU must answer.  Exit status 0 if all were as expected.  The library is
  * opened once and closed at the end, so that valgrind sees every allocation freed. */
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmu_binary.h"
 
 typedef struct Api {
     fmi2InstantiateTYPE *Instantiate;
@@ -72,12 +72,7 @@ static size_t parse_vrs(const char *s, fmi2ValueReference *vr, size_t max) {
 }
 
 static int load(void *lib, Api *a) {
-#define SYM(f)                                                                              \
-    do {                                                                                    \
-        void *p = dlsym(lib, "fmi2" #f);                                                    \
-        if (!p) { fprintf(stderr, "missing fmi2" #f "\n"); return 1; }                      \
-        memcpy(&a->f, &p, sizeof p);                                                        \
-    } while (0)
+#define SYM(f) if (!FMU_BINARY_LOAD(lib, a->f, "fmi2" #f)) return 1
     SYM(Instantiate); SYM(FreeInstance); SYM(SetupExperiment); SYM(EnterInitializationMode);
     SYM(ExitInitializationMode); SYM(Terminate); SYM(Reset); SYM(GetReal); SYM(SetReal);
     SYM(DoStep); SYM(GetFMUstate); SYM(SetFMUstate); SYM(FreeFMUstate);
@@ -126,8 +121,8 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s LIBRARY.so GUID CYCLES INPUT_VRS OUTPUT_VRS\n", argv[0]);
         return 2;
     }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+    void *lib = fmu_binary_open(argv[1]);
+    if (!lib) return 2;
     Api a;
     if (load(lib, &a)) return 2;
     const char *guid = argv[2];

@@ -24,17 +24,7 @@
 #include "fmi2FunctionTypes.h"
 #include "fmi3FunctionTypes.h"
 
-#ifdef _WIN32
-#include <windows.h>
-#define LIB_OPEN(path) ((void *)LoadLibraryA(path))
-#define LIB_SYM(lib, name) ((void *)GetProcAddress((HMODULE)(lib), name))
-#define LIB_CLOSE(lib) FreeLibrary((HMODULE)(lib))
-#else
-#include <dlfcn.h>
-#define LIB_OPEN(path) dlopen(path, RTLD_NOW | RTLD_LOCAL)
-#define LIB_SYM(lib, name) dlsym(lib, name)
-#define LIB_CLOSE(lib) dlclose(lib)
-#endif
+#include "fmu_binary.h"
 
 typedef struct Fmu {
     int fmi3;
@@ -100,19 +90,13 @@ static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String c
     if (status >= fmi3Error) fprintf(stderr, "[%s] %s\n", category, message);
 }
 
-static void *sym(Fmu *f, const char *name) {
-    void *p = LIB_SYM(f->lib, name);
-    if (!p) die("%s: function %s not exported", f->name, name);
-    return p;
-}
-
-#define LOAD(field, fn) f->field = (fn##TYPE *)sym(f, #fn)
+#define LOAD(field, fn) if (!FMU_BINARY_LOAD(f->lib, f->field, #fn)) die("%s: %s", f->name, #fn)
 
 static void fmu_open(Fmu *f, int fmi3, const char *path, const char *guid) {
     memset(f, 0, sizeof *f);
     f->fmi3 = fmi3;
     f->name = path;
-    f->lib = LIB_OPEN(path);
+    f->lib = fmu_binary_open(path);
     if (!f->lib) die("cannot load %s", path);
     if (fmi3) {
         LOAD(instantiate3, fmi3InstantiateCoSimulation);
@@ -234,7 +218,7 @@ static void load_state(Fmu *f, const char *file) {
 static void fmu_close(Fmu *f) {
     if (f->fmi3) f->free3(f->inst);
     else f->free2(f->inst);
-    LIB_CLOSE(f->lib);
+    fmu_binary_close(f->lib);
 }
 
 /* vr: angle, velocity, p1, p2 */

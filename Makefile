@@ -93,6 +93,6 @@ bench: fmus
 clean:
 	rm -rf build results
 
-# The fidelity study of docs/fidelity.md (issue 13): tables and figures into docs/fidelity/
+# The fidelity study of docs/fidelity.md: tables and figures into docs/fidelity/
 fidelity: fmus
 	nice $(PY) -m vsphs.study.fidelity --out-dir docs/fidelity

@@ -72,6 +72,13 @@ set(VSPHS_WIN64_DIR "" CACHE PATH "Folder with cross-built win64 DLLs to package
 if(VSPHS_WIN64_DIR)
   get_filename_component(VSPHS_WIN64_DIR "${VSPHS_WIN64_DIR}" ABSOLUTE BASE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
 endif()
+# Likewise the aarch64-linux libraries (cmake/aarch64-linux.cmake), packaged into
+# binaries/aarch64-linux/ of the FMI 3.0 FMUs only: FMI 2.0 names no platform for aarch64
+# (its binaries/ folders are win32, win64, linux32, linux64, darwin32 and darwin64).
+set(VSPHS_AARCH64_DIR "" CACHE PATH "Folder with cross-built aarch64-linux libraries to package into the FMI 3.0 FMUs")
+if(VSPHS_AARCH64_DIR)
+  get_filename_component(VSPHS_AARCH64_DIR "${VSPHS_AARCH64_DIR}" ABSOLUTE BASE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
+endif()
 
 set(COMMON_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fmu/common")
 # the FMI glue (fmi2_functions.c or fmi3_functions.c) comes first, see add_fmu_version
@@ -80,6 +87,11 @@ set(COMMON_SOURCES ${COMMON_DIR}/core.c ${COMMON_DIR}/vartable.c
 set(COMMON_HEADERS ${COMMON_DIR}/core.h ${COMMON_DIR}/vartable.h ${COMMON_DIR}/vardef.h ${COMMON_DIR}/checks.h
     ${COMMON_DIR}/model_api.h ${COMMON_DIR}/rosenbrock.h ${COMMON_DIR}/me_table.h)
 set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
+# No contraction of a*b + c into one fused multiply-add: on aarch64 (which has FMA) the results
+# then equal x86_64's (which has none without -march) to the math library's rounding, not to
+# the contraction's (docs/platforms.md measures both).  -std=c11 already implies it for gcc;
+# the flag keeps it so in a GNU dialect and with other compilers.
+set(FP_FLAGS -ffp-contract=off)
 
 # add_fmu(<modelIdentifier> <model folder> <sources...>), the sources relative to fmu/
 # (the model's own, and generic numerics of common/ it needs)
@@ -124,7 +136,7 @@ function(add_fmu_version fmi name dir)
     # C99 printf family (%zu) instead of msvcrt's, linked into the DLL
     target_compile_definitions(${target} PRIVATE __USE_MINGW_ANSI_STDIO=1)
   endif()
-  target_compile_options(${target} PRIVATE ${STRICT_FLAGS})
+  target_compile_options(${target} PRIVATE ${STRICT_FLAGS} ${FP_FLAGS})
   if(VSPHS_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)
     target_link_options(${target} PRIVATE -fsanitize=${VSPHS_SANITIZE})
@@ -160,6 +172,17 @@ function(add_fmu_version fmi name dir)
                        COMMAND ${CMAKE_COMMAND} -E copy "${dll}" "${stage}/binaries/${win_platform}/")
     set(extra_depends "${dll}")
   endif()
+  if(VSPHS_AARCH64_DIR AND fmi EQUAL 3)
+    set(so "${VSPHS_AARCH64_DIR}/fmi3/${name}.so")
+    list(APPEND extra_binaries COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/aarch64-linux"
+                               COMMAND ${CMAKE_COMMAND} -E copy "${so}" "${stage}/binaries/aarch64-linux/")
+    list(APPEND extra_depends "${so}")
+  endif()
+  if(fmi EQUAL 3)
+    set(md_gen_args -b "${stage}/sources/buildDescription.xml")
+  else()
+    set(md_gen_args "")
+  endif()
   set(source_names "")
   foreach(s ${sources})
     get_filename_component(b "${s}" NAME)
@@ -169,7 +192,7 @@ function(add_fmu_version fmi name dir)
     OUTPUT "${fmu}"
     COMMAND ${CMAKE_COMMAND} -E rm -rf "${stage}"
     COMMAND ${CMAKE_COMMAND} -E make_directory "${stage}/binaries/${platform}" "${stage}/sources" "${out_dir}"
-    COMMAND $<TARGET_FILE:${md_gen}> "${stage}/modelDescription.xml" ${source_names}
+    COMMAND $<TARGET_FILE:${md_gen}> "${stage}/modelDescription.xml" ${md_gen_args} ${source_names}
     COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:${target}> "${stage}/binaries/${platform}/"
     ${extra_binaries}
     COMMAND ${CMAKE_COMMAND} -E copy ${files_for_sources} "${stage}/sources/"
@@ -187,8 +210,11 @@ function(add_fmu_version fmi name dir)
   endif()
 endfunction()
 
+option(VSPHS_FMI3_ONLY "Build the FMI 3.0 FMUs only (the aarch64-linux cross build)" OFF)
 function(add_fmu name dir)
-  add_fmu_version(2 ${name} ${dir} ${ARGN})
+  if(NOT VSPHS_FMI3_ONLY)
+    add_fmu_version(2 ${name} ${dir} ${ARGN})
+  endif()
   add_fmu_version(3 ${name} ${dir} ${ARGN})
 endfunction()
 

@@ -7,13 +7,15 @@ VENV := .venv
 PY := $(VENV)/bin/python
 CMAKE_BUILD := build/cmake
 CMAKE_WIN64 := build/cmake-win64
+CMAKE_AARCH64 := build/cmake-aarch64
 CMAKE_SANITIZE := build/cmake-sanitize
 SANITIZE_FMUS := build/sanitize
 SANITIZERS ?= address,undefined,float-cast-overflow
 MINGW_CC := x86_64-w64-mingw32-gcc
+AARCH64_CC := aarch64-linux-gnu-gcc
 JOBS ?= 2
 
-.PHONY: all venv win64 fmus test test-fast test-sanitize cases fair bench docs clean fidelity
+.PHONY: all venv win64 aarch64 fmus test test-fast test-sanitize cases fair bench docs clean fidelity
 
 all: fmus
 
@@ -34,6 +36,18 @@ win64: venv
 	cmake -S . -B $(CMAKE_WIN64) -DCMAKE_TOOLCHAIN_FILE=cmake/mingw-w64.cmake -DVSPHS_PYTHON=$(abspath $(PY)) > /dev/null
 	cmake --build $(CMAKE_WIN64) -j $(JOBS)
 
+# The aarch64-linux libraries of the FMI 3.0 FMUs (cross-compiled with Debian's
+# gcc-aarch64-linux-gnu), which the host build packages into binaries/aarch64-linux/.
+# Without the cross-compiler the FMI 3.0 FMUs carry no aarch64 binary (with a note); CI
+# (.ci/run) installs it, and there the binaries are required.
+aarch64: venv
+	@command -v $(AARCH64_CC) >/dev/null 2>&1 || { echo "make: $(AARCH64_CC) not found. The FMI 3.0"\
+	  "FMUs carry binaries/aarch64-linux/*.so cross-compiled with it; install it (Debian/Ubuntu,"\
+	  "as root): apt-get install gcc-aarch64-linux-gnu libc6-dev-arm64-cross" >&2; exit 1; }
+	cmake -S . -B $(CMAKE_AARCH64) -DCMAKE_TOOLCHAIN_FILE=cmake/aarch64-linux.cmake -DVSPHS_FMI3_ONLY=ON \
+	  -DVSPHS_PYTHON=$(abspath $(PY)) > /dev/null
+	cmake --build $(CMAKE_AARCH64) -j $(JOBS)
+
 fmus: venv
 	@if command -v $(MINGW_CC) >/dev/null 2>&1; then \
 	  $(MAKE) --no-print-directory win64 && win64_dir=$(abspath $(CMAKE_WIN64)); \
@@ -41,7 +55,14 @@ fmus: venv
 	  echo "note: $(MINGW_CC) not found: building the FMUs without binaries/win64" \
 	    "(apt-get install gcc-mingw-w64-x86-64 adds them)"; win64_dir=; \
 	fi; \
-	cmake -S . -B $(CMAKE_BUILD) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_WIN64_DIR=$$win64_dir > /dev/null && \
+	if command -v $(AARCH64_CC) >/dev/null 2>&1; then \
+	  $(MAKE) --no-print-directory aarch64 && aarch64_dir=$(abspath $(CMAKE_AARCH64)); \
+	else \
+	  echo "note: $(AARCH64_CC) not found: building the FMI 3.0 FMUs without binaries/aarch64-linux" \
+	    "(apt-get install gcc-aarch64-linux-gnu libc6-dev-arm64-cross adds them)"; aarch64_dir=; \
+	fi; \
+	cmake -S . -B $(CMAKE_BUILD) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_WIN64_DIR=$$win64_dir \
+	  -DVSPHS_AARCH64_DIR=$$aarch64_dir > /dev/null && \
 	cmake --build $(CMAKE_BUILD) -j $(JOBS)
 
 test: fmus

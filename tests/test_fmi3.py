@@ -61,13 +61,20 @@ def test_same_variables_and_units_as_fmi2(fmu_dir, fmi3_dir, name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_carries_both_platform_tuples(fmi3_dir, name):
+def test_carries_the_platform_tuples(fmi3_dir, name):
+    """x86_64-linux always; x86_64-windows (mingw-w64) and aarch64-linux (gcc-aarch64-linux-gnu)
+    when their cross-compilers are installed, which CI requires; the sources and their build
+    description always."""
     with zipfile.ZipFile(fmi3_dir / f"{name}.fmu") as zf:
-        binaries = sorted(n for n in zf.namelist() if n.startswith("binaries/") and not n.endswith("/"))
+        names = zf.namelist()
+    binaries = sorted(n for n in names if n.startswith("binaries/") and not n.endswith("/"))
     want = [f"binaries/x86_64-linux/{name}.so"]
     if any(n.startswith("binaries/x86_64-windows/") for n in binaries) or os.environ.get("CI"):
         want.append(f"binaries/x86_64-windows/{name}.dll")
-    assert binaries == want
+    if any(n.startswith("binaries/aarch64-linux/") for n in binaries) or os.environ.get("CI"):
+        want.append(f"binaries/aarch64-linux/{name}.so")
+    assert binaries == sorted(want)
+    assert "sources/buildDescription.xml" in names
 
 
 class Loop:

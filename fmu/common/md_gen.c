@@ -1,7 +1,9 @@
 /* Writes a model's modelDescription.xml from its variable table (the same table the FMU's
  * get/set dispatch and GUID come from).
  *
- *   md_gen OUTPUT.xml SOURCE.c...     the source files are listed in <SourceFiles>
+ *   md_gen OUTPUT.xml SOURCE.c...                       FMI 2.0: the sources go to <SourceFiles>
+ *   md_gen OUTPUT.xml -b buildDescription.xml SOURCE.c... FMI 3.0: the sources go to the build
+ *                                                       description (sources/buildDescription.xml)
  *
  * Built with VSPHS_FMI_VERSION=3 it writes the FMI 3.0 description (the second
  * write_model_description), else FMI 2.0.  Models with MODEL_HAS_ME get a ModelExchange element
@@ -407,7 +409,7 @@ static void write_variable(FILE *f, int i) {
 }
 
 static void write_model_description(FILE *f, int nsources, char **sources) {
-    (void)nsources, (void)sources; /* FMI 3.0 lists sources in sources/buildDescription.xml */
+    (void)nsources, (void)sources; /* FMI 3.0 lists them in sources/buildDescription.xml */
     char guid[39];
     core_guid(guid);
     fprintf(f, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
@@ -460,17 +462,53 @@ static void write_model_description(FILE *f, int nsources, char **sources) {
 }
 #endif
 
+#if VSPHS_FMI_VERSION == 3
+/* sources/buildDescription.xml (FMI 3.0, section 2.5.2): one build configuration, the C sources
+ * in the order given, and the one definition the sources need besides them (the FMI version of
+ * the glue; core.h would default it to 2).  The headers sit beside the sources, in sources/,
+ * which a build tool puts on the include path. */
+static int write_build_description(const char *path, int nsources, char **sources) {
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        perror(path);
+        return 1;
+    }
+    fprintf(f, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<fmiBuildDescription fmiVersion=\"3.0\">\n"
+            "  <BuildConfiguration modelIdentifier=\"%s\" description=\"Any C11 compiler: "
+            "compile the source files into a shared library named after the modelIdentifier "
+            "with the FMI 3.0 headers on the include path; link libm\">\n"
+            "    <SourceFileSet language=\"C11\">\n", MODEL_IDENTIFIER);
+    for (int i = 0; i < nsources; i++) {
+        const char *base = strrchr(sources[i], '/');
+        fputs("      <SourceFile name=\"", f);
+        xml_text(f, base ? base + 1 : sources[i]);
+        fputs("\"/>\n", f);
+    }
+    fputs("      <PreprocessorDefinition name=\"VSPHS_FMI_VERSION\" value=\"3\" "
+          "description=\"The FMI version of the glue (fmi3_functions.c)\"/>\n"
+          "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n", f);
+    return fclose(f) ? 1 : 0;
+}
+#endif
+
 int main(int argc, char **argv) {
-    if (argc < 2) {
-        fprintf(stderr, "usage: %s OUTPUT.xml SOURCE.c...\n", argv[0]);
+    const char *usage = VSPHS_FMI_VERSION == 3 ? "OUTPUT.xml -b buildDescription.xml SOURCE.c..."
+                                               : "OUTPUT.xml SOURCE.c...";
+    const int first_source = VSPHS_FMI_VERSION == 3 ? 4 : 2;
+    if (argc < first_source + 1 || (VSPHS_FMI_VERSION == 3 && strcmp(argv[2], "-b"))) {
+        fprintf(stderr, "usage: %s %s\n", argv[0], usage);
         return 2;
     }
     if (check_table()) return 1;
+#if VSPHS_FMI_VERSION == 3
+    if (write_build_description(argv[3], argc - first_source, argv + first_source)) return 1;
+#endif
     FILE *f = fopen(argv[1], "w");
     if (!f) {
         perror(argv[1]);
         return 1;
     }
-    write_model_description(f, argc - 2, argv + 2);
+    write_model_description(f, argc - first_source, argv + first_source);
     return fclose(f) ? 1 : 0;
 }

@@ -85,7 +85,7 @@ test-fast: fmus
 test-sanitize: fmus
 	cmake -S . -B $(CMAKE_SANITIZE) -DVSPHS_PYTHON=$(abspath $(PY)) -DVSPHS_SANITIZE=$(SANITIZERS) \
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFMU_OUTPUT_DIR=$(abspath $(SANITIZE_FMUS)) \
-	  -DVSPHS_WIN64_DIR=$(abspath $(CMAKE_WIN64)) > /dev/null
+	  -DVSPHS_WIN64_DIR=$(abspath $(CMAKE_WIN64)) -DVSPHS_AARCH64_DIR=$(if $(wildcard $(CMAKE_AARCH64)/fmi3),$(abspath $(CMAKE_AARCH64))) > /dev/null
 	cmake --build $(CMAKE_SANITIZE) -j $(JOBS)
 	VSPHS_SANITIZE=$(SANITIZERS) VSPHS_FMU_DIR=$(abspath $(SANITIZE_FMUS)) \
 	  LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libstdc++.so.6)" \

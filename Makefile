@@ -15,7 +15,7 @@ MINGW_CC := x86_64-w64-mingw32-gcc
 AARCH64_CC := aarch64-linux-gnu-gcc
 JOBS ?= 2
 
-.PHONY: all venv win64 aarch64 fmus test test-fast test-sanitize cases fair bench docs clean fidelity
+.PHONY: all venv win64 aarch64 fmus test test-fast test-sanitize cases fair bench bench-realtime docs clean fidelity
 
 all: fmus
 
@@ -105,6 +105,10 @@ fair: fmus
 # native loop, FMUs from C, master, libcosim; plant cost per controller; accuracy vs cost; sweep
 bench: fmus
 	$(PY) bench/run_all.py
+
+# per-sample execution time of the controller and reference FMUs (docs/realtime.md)
+bench-realtime: fmus
+	$(PY) bench/realtime.py
 
 clean:
 	rm -rf build results

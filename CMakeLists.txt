@@ -206,7 +206,8 @@ if(NOT VSPHS_BINARIES_ONLY)
   set_target_properties(vsphs_stepper PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden
                         LIBRARY_OUTPUT_DIRECTORY "${FMU_OUTPUT_DIR}"
                         RUNTIME_OUTPUT_DIRECTORY "${FMU_OUTPUT_DIR}")
-  target_include_directories(vsphs_stepper PRIVATE ${KERNEL_DIR} ${FMI2_INCLUDE_DIR})
+  target_include_directories(vsphs_stepper PRIVATE ${KERNEL_DIR})
+  target_include_directories(vsphs_stepper SYSTEM PRIVATE ${FMI2_INCLUDE_DIR} ${FMI3_INCLUDE_DIR})
   target_compile_options(vsphs_stepper PRIVATE ${STRICT_FLAGS})
   if(VSPHS_SANITIZE)
     target_compile_options(vsphs_stepper PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)

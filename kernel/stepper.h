@@ -1,19 +1,25 @@
 /* The stepping kernel: the per-macro-step work of a fixed-step co-simulation master over FMI 2.0
- * co-simulation FMUs, run for a chunk of steps in one call.
+ * and FMI 3.0 co-simulation FMUs (in any mix), run for a chunk of steps in one call.
  *
  * The master (vsphs.engine) loads the FMUs, instantiates and initializes them, applies events
  * and shows progress; between those it hands the kernel a chunk of steps [k_begin, k_end).
  * Step k goes from times[k] to times[k + 1]:
  *
  *   Gauss-Seidel: for each FMU in order: copy its connected inputs from the bus, set them,
- *                 fmi2DoStep (m equal substeps with the inputs held, m = substeps), get its
- *                 outputs into the bus;
+ *                 fmi2DoStep or fmi3DoStep (m equal substeps with the inputs held,
+ *                 m = substeps), get its outputs into the bus;
  *   Jacobi:       copy and set the inputs of every FMU, then step every FMU, then get every
  *                 FMU's outputs;
  *
- * then, if asked, check that every value of the Real bus is finite, and write the result row of
+ * then, if asked, check that every value of the Real bus is finite, write the result row of
  * communication point k + 1 when it is on the recording grid (k + 1 a multiple of record_every,
- * or the last point). Column 0 (time) of the rows is the caller's.
+ * or the last point), and stop if an FMI 3.0 FMU asked to terminate in that step (fmi3DoStep's
+ * terminateSimulation). Column 0 (time) of the rows is the caller's.
+ *
+ * The three families are Real, Integer and Boolean: fmi2Real/fmi3Float64 (double),
+ * fmi2Integer/fmi3Int32 (int32) and fmi2Boolean (int) or fmi3Boolean (bool, one byte); each port
+ * and bus says which element type it holds, and an input copied from a bus of the other integer
+ * type is converted as C converts (nonzero -> true, true -> 1).
  *
  * The kernel knows nothing of the models: FMUs, value references, connections and recorded
  * columns are plain arrays. It allocates nothing, keeps no state between calls and reads and
@@ -24,9 +30,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "fmi2FunctionTypes.h"
+#include <stdbool.h>
 
-#define VK_ABI_VERSION 2
+#include "fmi2FunctionTypes.h"
+#include "fmi3FunctionTypes.h"
+
+#define VK_ABI_VERSION 3
 
 /* input and output families, in the order of vk_fmu.inputs/outputs */
 enum { VK_REAL = 0, VK_INTEGER = 1, VK_BOOLEAN = 2, VK_NFAMILIES = 3 };
@@ -38,37 +47,48 @@ enum {
     VK_DO_STEP = 4,
     VK_GET_REAL = 5, VK_GET_INTEGER = 6, VK_GET_BOOLEAN = 7,
     VK_NON_FINITE = 8,
-    VK_BAD_ARGUMENTS = 9
+    VK_BAD_ARGUMENTS = 9,
+    VK_TERMINATED = 10     /* an FMI 3.0 FMU set terminateSimulation in the step */
 };
+
+/* element types of ports, buses and recorded buses */
+enum { VK_DOUBLE = 0, VK_INT32 = 1, VK_BOOL8 = 2 };
 
 /* The variables of one family that one FMU sets (from its own buffer, filled from a bus) or
  * gets (into its slice of a bus). */
 typedef struct vk_port {
     size_t n;
-    const fmi2ValueReference *vr;
-    void *values;          /* n values: fmi2Real, fmi2Integer or fmi2Boolean (both int) */
-    const void *bus;       /* inputs: the bus their producers' values are on, of the same type */
+    const fmi2ValueReference *vr; /* fmi3ValueReference is the same uint32 */
+    void *values;          /* n values of type `type` */
+    int32_t type;          /* VK_DOUBLE (Real), VK_INT32 (Integer), VK_INT32 or VK_BOOL8 (Boolean) */
+    int32_t bus_type;      /* inputs: the element type of bus (VK_DOUBLE only with VK_DOUBLE) */
+    const void *bus;       /* inputs: the bus their producers' values are on */
     size_t bus_size;
     const size_t *source;  /* inputs: the bus position of each value's producer */
 } vk_port;
 
+/* The FMU's functions: fmi2 (fmi_version 2) or fmi3 (3) ones, in the same slots, called through
+ * the type of their version (FMI 3.0: fmi3DoStep, fmi3Set/GetFloat64, Int32, Boolean). */
+typedef void (*vk_function)(void);
+
 typedef struct vk_fmu {
-    fmi2Component component;
-    fmi2DoStepTYPE *do_step;
-    fmi2SetRealTYPE *set_real;
-    fmi2SetIntegerTYPE *set_integer;
-    fmi2SetBooleanTYPE *set_boolean;
-    fmi2GetRealTYPE *get_real;
-    fmi2GetIntegerTYPE *get_integer;
-    fmi2GetBooleanTYPE *get_boolean;
+    void *component;       /* fmi2Component or fmi3Instance */
+    int32_t fmi_version;   /* 2 or 3 */
+    vk_function do_step;
+    vk_function set[VK_NFAMILIES]; /* SetReal/SetFloat64, SetInteger/SetInt32, SetBoolean */
+    vk_function get[VK_NFAMILIES];
     int64_t substeps;      /* >= 1 */
     vk_port inputs[VK_NFAMILIES];
     vk_port outputs[VK_NFAMILIES];
+    /* FMI 3.0: where fmi3DoStep writes its output arguments (the caller's variables, read by it
+     * after a chunk: lastSuccessfulTime after a discard); unused for FMI 2.0 */
+    bool *event_handling_needed, *terminate_simulation, *early_return;
+    double *last_successful_time;
 } vk_fmu;
 
 /* Recorded columns read from one bus: row[column[j]] = bus[position[j]]. */
 typedef struct vk_record {
-    int32_t real;          /* 1: an fmi2Real bus; 0: an int bus (fmi2Integer, fmi2Boolean) */
+    int32_t type;          /* VK_DOUBLE, VK_INT32 or VK_BOOL8: the bus's element type */
     const void *bus;
     size_t bus_size;
     size_t n;
@@ -96,9 +116,11 @@ typedef struct vk_outcome {
     int64_t rows_done;   /* rows written in this call */
     int32_t function;    /* VK_OK or what failed */
     int32_t fmu;         /* index into fmus of the FMU that failed, -1 if none */
-    int32_t status;      /* the fmi2Status it returned (fmi2Error for VK_NON_FINITE) */
+    int32_t status;      /* the status it returned (fmi2Error for VK_NON_FINITE; fmi3OK or
+                          * fmi3Warning for VK_TERMINATED) */
     int32_t index;       /* VK_NON_FINITE: the first non-finite Real bus position */
-    double time;         /* the start of the failing (sub)step, or of the step that went NaN */
+    double time;         /* the start of the failing (sub)step, of the step that went NaN, or
+                          * of the step in which an FMU asked to terminate */
 } vk_outcome;
 
 #if defined(_WIN32)
@@ -111,7 +133,8 @@ typedef struct vk_outcome {
  * doubles, the first row written being row_begin; times holds t_0 .. t_{n_steps}. Returns
  * out->function: VK_OK when all steps were done; otherwise the failing step is
  * k_begin + out->steps_done (for VK_NON_FINITE: the step that ended at the non-finite point,
- * whose row is not written: the caller records it with its report). */
+ * whose row is not written: the caller records it with its report; for VK_TERMINATED the step
+ * is complete, its row written and counted in steps_done). */
 VK_EXPORT int32_t vk_step_chunk(const vk_system *s, const double *times, double *rows,
                                 int64_t k_begin, int64_t k_end, int64_t row_begin,
                                 vk_outcome *out);

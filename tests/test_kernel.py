@@ -315,9 +315,10 @@ REFERENCE_FMUS = Path(__file__).resolve().parent / "reference_fmus"
 @pytest.mark.parametrize("version", [2, 3])
 def test_reference_fmus_with_and_without_the_kernel(tmp_path, version):
     """FMUs written by someone else (the Modelica Reference-FMUs), alone and Feedthrough wired
-    to VanDerPol: FMI 2.0 ones step in the kernel, with the Python loop's bits (Stair ends with
-    fmi2Discard, a clean stop); FMI 3.0 ones fall back to the Python loop (the kernel is FMI 2.0
-    only), and kernel=True says so."""
+    to VanDerPol: FMI 2.0 and FMI 3.0 ones step in the kernel (except with FMI 3.0
+    Feedthrough, whose Float32, Int8 .. UInt64 outputs are recorded), with the Python loop's bits and the same
+    way of stopping (Stair ends with a discard in FMI 2.0 and a request to terminate
+    in FMI 3.0: a clean stop at the same row)."""
     d = REFERENCE_FMUS / f"fmi{version}"
     systems = [f'stop_time = {stop}\nstep = {step}\n[fmus.m]\nfmu = "{d / f"{m}.fmu"}"\n'
                for m, (step, stop) in {"VanDerPol": (0.01, 20.0), "BouncingBall": (0.01, 3.0),
@@ -336,9 +337,120 @@ def test_reference_fmus_with_and_without_the_kernel(tmp_path, version):
             py = system.run(progress=False, kernel=False)
         with System(sc) as system:
             k = system.run(progress=False)
-            assert system.stepped_in == ("kernel" if version == 2 else "python"), body
-        if version == 3:
-            with System(sc) as system, pytest.raises(KernelError, match="FMI 3.0"):
-                system.run(progress=False, kernel=True)
+            # FMI 3.0 Feedthrough's Float32, Int8 .. UInt64 outputs are recorded (every output
+            # is, by default): types the kernel lacks, so those runs step in Python
+            other_types = version == 3 and "Feedthrough" in body
+            assert system.stepped_in == ("python" if other_types else "kernel"), body
         same(py, k)
         assert (py.status, py.error) == (k.status, k.error)
+
+
+# ---------------------------------------------------------------------------------------------
+# FMI 3.0 and mixed FMI 2.0 / 3.0 systems
+
+
+def fmi3_scenario(tmp_path, fmu_dir, case, stop, versions):
+    """A shortened case with each FMU taken from build/ (FMI 2.0) or build/fmi3/ (3.0), as
+    ``versions`` (reference, controller, plant) says."""
+    path = shortened(SCENARIOS / f"{case}.toml", tmp_path, stop, (0.0, stop))
+    text = path.read_text()
+    for name, version in zip(("reference", "controller", "plant"), versions):
+        d = fmu_dir / "fmi3" if version == 3 else fmu_dir
+        text = text.replace(f'fmu = "vsphs_{name}.fmu"', f'fmu = "{d / f"vsphs_{name}.fmu"}"')
+    out = tmp_path / f"{case}_{''.join(map(str, versions))}.toml"
+    out.write_text(text)
+    return load_scenario(out)
+
+
+@pytest.mark.parametrize("case", ["case1_slow", "case2_fast"])
+@pytest.mark.parametrize("coupling", COUPLINGS)
+def test_fmi3_same_bits_as_python_loop_and_fmi2(tmp_path, fmu_dir, case, coupling):
+    """The FMI 3.0 builds step in the kernel (fmi3DoStep, fmi3Set/GetFloat64, Int32) with the
+    Python loop's bits, for every controller in both couplings; and since both builds run the
+    same C code, their results equal the FMI 2.0 builds' to the bit, as does a mixed system
+    (plant FMI 3.0, controller FMI 2.0, reference FMI 3.0)."""
+    if not (fmu_dir / "fmi3" / "vsphs_plant.fmu").is_file():
+        pytest.skip("FMI 3.0 FMUs not built")
+    systems = {v: fmi3_scenario(tmp_path, fmu_dir, case, 1.5, v)
+               for v in ((2, 2, 2), (3, 3, 3), (3, 2, 3))}
+    results: dict = {}
+    for versions, sc in systems.items():
+        with System(sc) as system:
+            for mode in (1, 2, 3):
+                p = {"controller.mode": mode}
+                k = system.run(progress=False, coupling=coupling, parameters=p)
+                assert system.stepped_in == "kernel"
+                assert k.completed and len(k.data) == 1501
+                if versions != (2, 2, 2):
+                    py = system.run(progress=False, coupling=coupling, parameters=p,
+                                    kernel=False)
+                    assert system.stepped_in == "python"
+                    same(py, k)
+                results[versions, mode] = k
+    for mode in (1, 2, 3):
+        assert np.abs(results[(2, 2, 2), mode]["plant.angle"] - 0.0873).max() > 1e-3
+        same(results[(2, 2, 2), mode], results[(3, 3, 3), mode])
+        same(results[(2, 2, 2), mode], results[(3, 2, 3), mode])
+
+
+MIXED = """
+name = "mixed_ring"
+stop_time = 0.5
+step = 1e-3
+connections = [
+  ["a.x", "ft.Float64_continuous_input"], ["a.i", "ft.Int32_input"],
+  ["a.b", "ft.Boolean_input"],
+  ["ft.Float64_continuous_output", "b.x_in"], ["ft.Int32_output", "b.i_in"],
+  ["ft.Boolean_output", "b.b_in"],
+  ["b.x", "a.x_in"], ["b.i", "a.i_in"], ["b.b", "a.b_in"],
+]
+order = ["a", "ft", "b"]
+
+[fmus.a]
+fmu = "{PROBE}"
+
+[fmus.ft]
+fmu = "{FT}"
+
+[fmus.b]
+fmu = "{PROBE}"
+parameters = { gain = 0.25 }
+
+[record]
+variables = ["a.x", "a.i", "a.b", "ft.Float64_continuous_output", "ft.Int32_output",
+             "ft.Boolean_output", "b.x", "b.i", "b.b"]
+"""
+
+
+@pytest.mark.parametrize("coupling", COUPLINGS)
+def test_mixed_fmi2_fmi3_all_types(tmp_path, probe_dir, coupling):
+    """Real, Integer and Boolean values passed from an FMI 2.0 FMU through an FMI 3.0 one
+    (Reference-FMUs Feedthrough: Float64, Int32, Boolean; fmi2Boolean int -> fmi3Boolean bool
+    and back) to another FMI 2.0 FMU: the kernel gives the Python loop's bits, the values do
+    travel (Feedthrough's outputs equal its inputs, b negates the Boolean it gets), and a
+    system with an FMI 3.0 type the kernel lacks (Int64) steps in Python, saying why."""
+    text = MIXED.replace("{PROBE}", str(probe_dir / "probe.fmu")).replace(
+        "{FT}", str(REFERENCE_FMUS / "fmi3" / "Feedthrough.fmu"))
+    path = tmp_path / "mixed.toml"
+    path.write_text(text)
+    sc = load_scenario(path)
+    with System(sc) as system:
+        py = system.run(progress=False, coupling=coupling, kernel=False)
+        k = system.run(progress=False, coupling=coupling)
+        assert system.stepped_in == "kernel"
+    same(py, k)
+    assert len(set(k["b.i"])) > 100 and len(set(k["b.x"])) > 100
+    if coupling == "gauss-seidel":
+        for src, dst in (("a.x", "Float64_continuous_output"), ("a.i", "Int32_output"),
+                         ("a.b", "Boolean_output")):
+            assert np.array_equal(k[src][1:], k[f"ft.{dst}"][1:]), dst
+        # probe.c: b = not b_in, so the Boolean went int -> bool -> int and arrived
+        assert np.array_equal(k["b.b"][1:], 1.0 - k["ft.Boolean_output"][1:])
+        assert set(k["a.b"][1:]) | set(k["b.b"][1:]) == {0.0, 1.0}
+    path.write_text(text.replace('"ft.Boolean_output", "b.x", "b.i", "b.b"]',
+                                 '"ft.Boolean_output", "ft.Int64_output", "b.x", "b.i", "b.b"]'))
+    with System(load_scenario(path)) as system:
+        system.run(progress=False, coupling=coupling)
+        assert system.stepped_in == "python"
+        with pytest.raises(KernelError, match="Int64"):
+            system.run(progress=False, coupling=coupling, kernel=True)

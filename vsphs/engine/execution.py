@@ -7,9 +7,10 @@ advance in chunks from t_0 to t_n. A chunk ends at the next timed event, the nex
 update or the end of the run; :meth:`Execution.advance` steps a chunk: by default in the
 compiled stepping kernel (:mod:`vsphs.engine.kernel`, kernel/stepper.c), which does the
 algorithm's, the finite check's and the recorder's work for the whole chunk in C through the
-FMUs' fmi2 function pointers, on the same arrays; else in Python, the reference implementation
-(the same calls in the same order: the same bits), which also serves traced runs, FMI 3.0 FMUs
-and ``kernel=False``.
+FMUs' fmi2 and fmi3 function pointers, on the same arrays; else in Python, the reference
+implementation (the same calls in the same order: the same bits), which also serves traced
+runs, FMI 3.0 FMUs with variables of other types than Float64, Int32 and Boolean on their
+connections or records, and ``kernel=False``.
 
 Failures: an FMI call that returns Error or Fatal (or any status above Warning outside doStep),
 or a real output that is not finite, stops the run with :class:`SimulationError`, which names
@@ -40,8 +41,8 @@ from .description import (DescriptionError, FmuSpec, SystemDescription, Value, c
                           is_supported)
 from .fmu import (DISCARD, WARNING, Failure, FmuUnit, LogBook, bus_ctype, log_callbacks,
                   status_failure, status_label)
-from .kernel import (KernelDisabled, KernelError, KernelFmu, KernelPort, KernelRecord, Stepper,
-                     function_addresses, load_library)
+from .kernel import (FAMILIES, FMI3_FAMILIES, KernelDisabled, KernelError, KernelFmu,
+                     KernelPort, KernelRecord, Stepper, function_addresses, load_library)
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
@@ -206,8 +207,13 @@ class Execution:
     def kernel_obstacle(self) -> str | None:
         """Why this run cannot step in the compiled kernel, or None if it can."""
         for unit in self.plan.ordered_units:
-            if unit.version != 2:
-                return f"FMU '{unit.name}' is an FMI {unit.version}.0 FMU (the kernel: FMI 2.0)"
+            if unit.version not in (2, 3):
+                return f"FMU '{unit.name}' is an FMI {unit.version}.0 FMU (the kernel: 2.0, 3.0)"
+            families = FMI3_FAMILIES if unit.version == 3 else FAMILIES
+            other = sorted((set(unit.inputs) | set(unit.fetch)) - set(families))
+            if other:
+                return (f"FMU '{unit.name}' has {', '.join(other)} variables connected or"
+                        f" recorded (the kernel: {', '.join(families)})")
             if unit.trace is not None:
                 return "the run is traced (traced calls go through Python)"
             if len(unit.links) != len(unit.inputs) or any(
@@ -225,8 +231,10 @@ class Execution:
                       for (family, buf), (_, src, si) in zip(unit.inputs.items(), unit.links)}
             outputs = {family: KernelPort(buf.vr, buf.values, buf.n)
                        for family, buf in unit.fetch.items()}
-            fmus.append(KernelFmu(unit.name, unit.c.value, function_addresses(unit.slave.dll),
-                                  unit.substeps, inputs, outputs))
+            fmus.append(KernelFmu(unit.name, unit.c.value,
+                                  function_addresses(unit.slave.dll, unit.version),
+                                  unit.substeps, inputs, outputs, unit.version,
+                                  unit.step_outputs if unit.version == 3 else None))
         records = [KernelRecord(ctypes_bus[id(src)], si, cols)
                    for src, si, cols in plan.record_map]
         rec = self.recorder
@@ -285,6 +293,8 @@ class Execution:
             raise Failure(self.plan.ordered_units[0], "output check", "a non-finite value",
                           float(self.times[self.k]), f"Real bus position {out.index}")
         unit = self.algorithm.units[out.fmu]
+        if out.terminated:
+            raise Failure(unit, "fmi3DoStep", "terminated", out.time)
         raise status_failure(unit, out.function, out.status, out.time)
 
 

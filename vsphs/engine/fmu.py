@@ -268,6 +268,8 @@ class FmuUnit:
         self._terminate = c_bool()
         self._early = c_bool()
         self._last_time = c_double()
+        #: fmi3DoStep's output variables, in its argument order (the kernel writes them too)
+        self.step_outputs = (self._event, self._terminate, self._early, self._last_time)
 
     # --- lifecycle
     def instantiate(self) -> None:

@@ -2,11 +2,13 @@
 FMUs as ``vsphs_stepper.so``; ``.dll`` on Windows, ``.dylib`` on macOS).
 
 The kernel runs a chunk of macro steps in one call: for each step the copy of connected values
-from the bus, fmi2Set*, fmi2DoStep (with the unit's substeps), fmi2Get* into the bus
-(Gauss-Seidel or Jacobi), the non-finite check and the result row, through the FMUs' own fmi2
-function pointers (taken from the libraries fmpy loaded). It is generic: FMUs, value
-references, connections and recorded columns are arrays that the engine prepares; it knows
-nothing of the models. FMI 2.0 only: a system with an FMI 3.0 FMU steps in Python.
+from the bus, fmi2Set*/fmi3Set*, fmi2DoStep/fmi3DoStep (with the unit's substeps),
+fmi2Get*/fmi3Get* into the bus (Gauss-Seidel or Jacobi), the non-finite check, the result row
+and FMI 3.0's request to terminate, through the FMUs' own function pointers (taken from the
+libraries fmpy loaded). FMI 2.0 and 3.0 FMUs mix freely; the families are Real, Integer and
+Boolean (FMI 3.0: Float64, Int32, Boolean; a system with another FMI 3.0 type connected or
+recorded steps in Python). It is generic: FMUs, value references, connections and recorded
+columns are arrays that the engine prepares; it knows nothing of the models.
 
 The engine keeps everything else: instantiation, initialization, events, progress and the error
 report (the kernel returns which FMU, which function, which status and the time; the engine
@@ -31,18 +33,27 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["ABI_VERSION", "FUNCTIONS", "KernelDisabled", "KernelError", "KernelFmu",
+__all__ = ["ABI_VERSION", "FMI3_FUNCTIONS", "FUNCTIONS", "KernelDisabled", "KernelError", "KernelFmu",
            "KernelPort", "KernelRecord", "LIBRARY_NAME", "Outcome", "Stepper", "disabled",
-           "find_library", "function_addresses", "load_library"]
+           "find_library", "function_addresses", "function_names", "load_library"]
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 FAMILIES = ("Real", "Integer", "Boolean")
+#: the same three families in FMI 3.0, slot for slot
+FMI3_FAMILIES = ("Float64", "Int32", "Boolean")
 NON_FINITE = 8
 BAD_ARGUMENTS = 9
-# vk_outcome.function -> the fmi2 function (or check) that failed
+TERMINATED = 10
+# element types of ports and buses (stepper.h: VK_DOUBLE, VK_INT32, VK_BOOL8)
+_ELEMENT = {c_double: 0, ctypes.c_int: 1, ctypes.c_bool: 2}
+# vk_outcome.function -> the fmi2 function (or check) that failed; FMI3_FUNCTIONS for FMI 3.0
 FUNCTIONS = {1: "fmi2SetReal", 2: "fmi2SetInteger", 3: "fmi2SetBoolean", 4: "fmi2DoStep",
              5: "fmi2GetReal", 6: "fmi2GetInteger", 7: "fmi2GetBoolean",
              NON_FINITE: "output check", BAD_ARGUMENTS: "kernel arguments"}
+FMI3_FUNCTIONS = {1: "fmi3SetFloat64", 2: "fmi3SetInt32", 3: "fmi3SetBoolean", 4: "fmi3DoStep",
+                  5: "fmi3GetFloat64", 6: "fmi3GetInt32", 7: "fmi3GetBoolean",
+                  NON_FINITE: "output check", BAD_ARGUMENTS: "kernel arguments",
+                  TERMINATED: "fmi3DoStep"}
 _SUFFIX = {"win32": ".dll", "darwin": ".dylib"}.get(sys.platform, ".so")
 LIBRARY_NAME = "vsphs_stepper" + _SUFFIX
 
@@ -60,19 +71,21 @@ def disabled() -> bool:
 
 
 class _Port(Structure):
-    _fields_ = [("n", c_size_t), ("vr", c_void_p), ("values", c_void_p), ("bus", c_void_p),
-                ("bus_size", c_size_t), ("source", c_void_p)]
+    _fields_ = [("n", c_size_t), ("vr", c_void_p), ("values", c_void_p), ("type", c_int32),
+                ("bus_type", c_int32), ("bus", c_void_p), ("bus_size", c_size_t),
+                ("source", c_void_p)]
 
 
 class _Fmu(Structure):
-    _fields_ = [("component", c_void_p), ("do_step", c_void_p),
-                ("set_real", c_void_p), ("set_integer", c_void_p), ("set_boolean", c_void_p),
-                ("get_real", c_void_p), ("get_integer", c_void_p), ("get_boolean", c_void_p),
-                ("substeps", c_int64), ("inputs", _Port * 3), ("outputs", _Port * 3)]
+    _fields_ = [("component", c_void_p), ("fmi_version", c_int32), ("do_step", c_void_p),
+                ("set", c_void_p * 3), ("get", c_void_p * 3),
+                ("substeps", c_int64), ("inputs", _Port * 3), ("outputs", _Port * 3),
+                ("event_handling_needed", c_void_p), ("terminate_simulation", c_void_p),
+                ("early_return", c_void_p), ("last_successful_time", c_void_p)]
 
 
 class _Record(Structure):
-    _fields_ = [("real", c_int32), ("bus", c_void_p), ("bus_size", c_size_t), ("n", c_size_t),
+    _fields_ = [("type", c_int32), ("bus", c_void_p), ("bus_size", c_size_t), ("n", c_size_t),
                 ("position", c_void_p), ("column", c_void_p)]
 
 
@@ -140,12 +153,18 @@ def load_library(path: str | Path | None = None) -> ctypes.CDLL:
     return lib
 
 
-def function_addresses(dll: Any) -> dict[str, int]:
-    """The addresses of the fmi2 functions the kernel calls, from a loaded FMU library (the
-    ctypes.CDLL fmpy opened: ``FMU2Slave.dll``)."""
+def function_names(fmi_version: int = 2) -> tuple[str, ...]:
+    """The functions the kernel calls: doStep, then Set and Get of each family."""
+    prefix, families = ("fmi3", FMI3_FAMILIES) if fmi_version == 3 else ("fmi2", FAMILIES)
+    return ((f"{prefix}DoStep",) + tuple(f"{prefix}Set{t}" for t in families)
+            + tuple(f"{prefix}Get{t}" for t in families))
+
+
+def function_addresses(dll: Any, fmi_version: int = 2) -> dict[str, int]:
+    """The addresses of the fmi2 (or fmi3) functions the kernel calls, from a loaded FMU
+    library (the ctypes.CDLL fmpy opened: ``FMU2Slave.dll``, ``FMU3Slave.dll``)."""
     out = {}
-    for name in ("fmi2DoStep", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
-                 "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean"):
+    for name in function_names(fmi_version):
         try:
             out[name] = ctypes.cast(dll[name], c_void_p).value
         except AttributeError:
@@ -168,15 +187,20 @@ class KernelPort:
 
 @dataclass
 class KernelFmu:
-    """One FMU instance for the kernel: its fmi2Component, the addresses of its fmi2DoStep,
-    fmi2Set*/fmi2Get* (``functions``: name -> address), its substeps and its ports per family
-    ("Real", "Integer", "Boolean")."""
+    """One FMU instance for the kernel: its fmi2Component (fmi3Instance), the addresses of its
+    doStep and Set*/Get* functions (``functions``: name -> address, :func:`function_names`),
+    its substeps and its ports per family ("Real", "Integer", "Boolean"; FMI 3.0 "Float64",
+    "Int32", "Boolean"). FMI 3.0: ``step_outputs``, the four ctypes variables fmi3DoStep writes
+    (eventHandlingNeeded, terminateSimulation, earlyReturn: c_bool; lastSuccessfulTime:
+    c_double), which the caller reads after a chunk."""
     name: str
     component: int
     functions: dict[str, int]
     substeps: int = 1
     inputs: dict[str, KernelPort] = field(default_factory=dict)
     outputs: dict[str, KernelPort] = field(default_factory=dict)
+    fmi_version: int = 2
+    step_outputs: tuple[Any, Any, Any, Any] | None = None
 
 
 @dataclass
@@ -194,7 +218,9 @@ class Outcome:
     ``function`` (an fmi2 function name or "output check"), the index ``fmu`` into the stepping
     order, ``status`` (fmi2Status), ``time`` (the start of the failing step or substep; for the
     output check the point that went non-finite) and for the output check the first non-finite
-    position ``index`` on the Real bus."""
+    position ``index`` on the Real bus. ``terminated``: an FMI 3.0 FMU (``fmu``) asked to
+    terminate in the step starting at ``time`` (``function`` fmi3DoStep, the step completed
+    and counted in ``steps_done``)."""
     steps_done: int
     rows_done: int
     function: str | None
@@ -202,6 +228,7 @@ class Outcome:
     status: int
     index: int
     time: float
+    terminated: bool = False
 
     @property
     def ok(self) -> bool:
@@ -222,24 +249,40 @@ class Stepper:
                  jacobi: bool, check_finite: bool, real_bus_size: int | None = None,
                  library: ctypes.CDLL | None = None):
         self.lib = library or load_library()
+        self.versions = [f.fmi_version for f in fmus]
         self.n_columns, self.n_rows, self.n_steps = n_columns, n_rows, n_steps
         self._keep: list[Any] = []            # every array the structures point into
         self._fmus = (_Fmu * max(len(fmus), 1))()
         for i, f in enumerate(fmus):
             c = self._fmus[i]
             c.component = f.component
-            fn = f.functions
-            c.do_step = fn["fmi2DoStep"]
-            c.set_real, c.set_integer, c.set_boolean = (fn[f"fmi2Set{t}"] for t in FAMILIES)
-            c.get_real, c.get_integer, c.get_boolean = (fn[f"fmi2Get{t}"] for t in FAMILIES)
+            if f.fmi_version not in (2, 3):
+                raise KernelError(f"FMU '{f.name}': FMI {f.fmi_version}: 2 or 3 expected")
+            c.fmi_version = f.fmi_version
+            names = function_names(f.fmi_version)
+            try:
+                c.do_step = f.functions[names[0]]
+                c.set[:] = [f.functions[n] for n in names[1:4]]
+                c.get[:] = [f.functions[n] for n in names[4:7]]
+            except KeyError as exc:
+                raise KernelError(f"FMU '{f.name}': no address of {exc.args[0]}") from None
             if int(f.substeps) < 1:
                 raise KernelError(f"FMU '{f.name}': substeps must be >= 1, not {f.substeps}")
             c.substeps = int(f.substeps)
+            families = FMI3_FAMILIES if f.fmi_version == 3 else FAMILIES
             for family in set(f.inputs) | set(f.outputs):
-                if family not in FAMILIES:
+                if family not in families:
                     raise KernelError(f"FMU '{f.name}': the kernel has no {family} family"
-                                      " (FMI 2.0 Real, Integer, Boolean only)")
-            for j, family in enumerate(FAMILIES):
+                                      f" (FMI {f.fmi_version}.0: {', '.join(families)})")
+            if f.fmi_version == 3:
+                outs = f.step_outputs
+                if outs is None or [type(o) for o in outs] != [ctypes.c_bool] * 3 + [c_double]:
+                    raise KernelError(f"FMU '{f.name}': FMI 3.0 needs fmi3DoStep's output"
+                                      " variables (3 x c_bool, c_double)")
+                (c.event_handling_needed, c.terminate_simulation, c.early_return,
+                 c.last_successful_time) = (ctypes.addressof(o) for o in outs)
+                self._keep += list(outs)
+            for j, family in enumerate(families):
                 if family in f.inputs:
                     self._port(c.inputs[j], f.inputs[family], family, f.name, True)
                 if family in f.outputs:
@@ -247,16 +290,16 @@ class Stepper:
         self._records = (_Record * max(len(records), 1))()
         for g, r in enumerate(records):
             c = self._records[g]
-            if r.bus._type_ not in (c_double, ctypes.c_int):
-                raise KernelError(f"a recorded bus of {r.bus._type_.__name__}: c_double or"
-                                  " c_int expected")
+            if r.bus._type_ not in _ELEMENT:
+                raise KernelError(f"a recorded bus of {r.bus._type_.__name__}: c_double,"
+                                  " c_int or c_bool expected")
             if len(r.positions) != len(r.columns):
                 raise KernelError(f"recorded columns: {len(r.positions)} bus positions for"
                                   f" {len(r.columns)} columns")
             if any(not 0 <= p < len(r.bus) for p in r.positions) or \
                     any(not 0 < col < n_columns for col in r.columns):
                 raise KernelError("recorded columns out of range")
-            c.real = int(r.bus._type_ is c_double)
+            c.type = _ELEMENT[r.bus._type_]
             c.bus = ctypes.addressof(r.bus)
             c.bus_size = len(r.bus)
             c.n = len(r.positions)
@@ -291,17 +334,25 @@ class Stepper:
             return
         if _length(port.vr) < port.n or _length(port.values) < port.n:
             raise KernelError(f"FMU '{fmu}': {family} port shorter than its {port.n} variables")
-        want = c_double if family == "Real" else ctypes.c_int
+        want = {"Real": c_double, "Float64": c_double, "Integer": ctypes.c_int,
+                "Int32": ctypes.c_int}.get(family, ctypes.c_bool if family == "Boolean"
+                                           and port.values._type_ is ctypes.c_bool
+                                           else ctypes.c_int)
         if port.values._type_ is not want:
             raise KernelError(f"FMU '{fmu}': {family} values of {port.values._type_.__name__}")
         c.n = port.n
         c.vr = ctypes.addressof(port.vr)
         c.values = ctypes.addressof(port.values)
+        c.type = _ELEMENT[want]
         self._keep += [port.vr, port.values]
         if is_input:
             src = port.source if port.source is not None else ()
-            if port.bus is None or port.bus._type_ is not want:
-                raise KernelError(f"FMU '{fmu}': {family} inputs need a bus of {want.__name__}")
+            # a Boolean input may come from the other Boolean representation (c_int, c_bool)
+            buses = (ctypes.c_int, ctypes.c_bool) if family == "Boolean" else (want,)
+            if port.bus is None or port.bus._type_ not in buses:
+                raise KernelError(f"FMU '{fmu}': {family} inputs need a bus of"
+                                  f" {' or '.join(b.__name__ for b in buses)}")
+            c.bus_type = _ELEMENT[port.bus._type_]
             if len(src) != port.n or any(not 0 <= p < len(port.bus) for p in src):
                 raise KernelError(f"FMU '{fmu}': {family} inputs need {port.n} bus positions"
                                   f" below {len(port.bus)}")
@@ -330,6 +381,8 @@ class Stepper:
         if o.function == BAD_ARGUMENTS:
             raise KernelError("the kernel refused its arguments (a null pointer, a position or"
                               " a row out of range)")
+        names = FMI3_FUNCTIONS if 0 <= o.fmu < len(self.versions) \
+            and self.versions[o.fmu] == 3 else FUNCTIONS
         return Outcome(int(o.steps_done), int(o.rows_done),
-                       FUNCTIONS.get(o.function) if o.function else None, int(o.fmu),
-                       int(o.status), int(o.index), float(o.time))
+                       names.get(o.function) if o.function else None, int(o.fmu),
+                       int(o.status), int(o.index), float(o.time), o.function == TERMINATED)

@@ -62,7 +62,23 @@ SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "fmi2GetIntegerStatus": (c_int, [C, c_int, IP]),
     "fmi2GetBooleanStatus": (c_int, [C, c_int, IP]),
     "fmi2GetStringStatus": (c_int, [C, c_int, POINTER(c_char_p)]),
+    # Model Exchange (the plant and the reference)
+    "fmi2EnterEventMode": (c_int, [C]),
+    "fmi2NewDiscreteStates": (c_int, [C, c_void_p]),
+    "fmi2EnterContinuousTimeMode": (c_int, [C]),
+    "fmi2CompletedIntegratorStep": (c_int, [C, c_int, IP, IP]),
+    "fmi2SetTime": (c_int, [C, c_double]),
+    "fmi2SetContinuousStates": (c_int, [C, DP, c_size_t]),
+    "fmi2GetDerivatives": (c_int, [C, DP, c_size_t]),
+    "fmi2GetEventIndicators": (c_int, [C, DP, c_size_t]),
+    "fmi2GetContinuousStates": (c_int, [C, DP, c_size_t]),
+    "fmi2GetNominalsOfContinuousStates": (c_int, [C, DP, c_size_t]),
 }
+# the functions only models with Model Exchange export
+ME_ONLY = {"fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+           "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates",
+           "fmi2GetDerivatives", "fmi2GetEventIndicators", "fmi2GetContinuousStates",
+           "fmi2GetNominalsOfContinuousStates"}
 
 _LIBS: dict[str, ctypes.CDLL] = {}
 
@@ -75,6 +91,8 @@ def library(name: str) -> ctypes.CDLL:
         so = Path(directory, "binaries", "linux64", md.coSimulation.modelIdentifier + ".so")
         lib = ctypes.CDLL(str(so))
         for fn, (restype, argtypes) in SIGNATURES.items():
+            if fn in ME_ONLY and not hasattr(lib, fn):
+                continue
             f = getattr(lib, fn)
             f.restype = restype
             f.argtypes = argtypes

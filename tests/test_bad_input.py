@@ -9,7 +9,7 @@ Called through ctypes (tests/fmi_raw.py), as a C importer would call the FMUs.
 from __future__ import annotations
 
 import math
-from ctypes import Structure, byref, c_char_p, c_double, c_int, c_void_p
+from ctypes import Structure, byref, c_char, c_char_p, c_double, c_int, c_void_p
 
 import pytest
 
@@ -215,20 +215,20 @@ def test_tunable_parameter_out_of_range_is_rolled_back():
     inst.free()
 
 
-def test_controller_refuses_a_step_of_more_than_1e7_samples():
+def test_controller_refuses_a_step_of_more_than_2e6_samples():
     """A step that would take hours of samples is refused instead of holding the importer."""
     inst = Raw("vsphs_controller").initialize()
     assert inst.DoStep(0.0, 1e5, 1) == ERROR
     assert "would need 100000000 samples of Ts = 0.001 x 1 observer sub-steps = 1e+08; " \
-           "expected at most 10000000 per call" in inst.last_error()
+           "expected at most 2000000 per call" in inst.last_error()
     inst.free()
 
 
 def test_controller_bounds_samples_times_observer_substeps():
-    """Issue 14: observer_substeps = 1000 and h = 1000 s ran 40 s inside one call. The work of
-    one call, samples x observer sub-steps, is bounded by 1e7 (fmu/controller/model.h):
-    10000 samples x 1000 sub-steps is refused, 10000 x 1000 at the bound (h = 10 s) runs."""
-    for h, ok in ((10.0, True), (10.001, False), (1000.0, False)):
+    """The work of one call, samples x observer sub-steps, is bounded by 2e6
+    (fmu/controller/model.h: at most about 0.4 s of CPU time): with 1000 sub-steps, 2000
+    samples (h = 2 s) run, one more sample or h = 1000 s is refused."""
+    for h, ok in ((2.0, True), (2.001, False), (1000.0, False)):
         inst = Raw("vsphs_controller")
         assert inst.SetInteger(vr_array(inst.vr("observer_substeps")), 1, (c_int * 1)(1000)) == OK
         inst.initialize()
@@ -434,10 +434,49 @@ def test_foreign_or_garbage_fmu_state_pointers_are_refused():
     s = c_void_p()
     assert ctl.GetFMUstate(byref(s)) == OK
     assert plant.SetFMUstate(s) == ERROR
-    assert "not a state of this FMU" in plant.last_error()
+    assert "not a live state of this instance" in plant.last_error()
     junk = (c_double * 4096)()
     assert plant.Reset() == OK
     assert plant.SetFMUstate(junk) == ERROR
     assert ctl.FreeFMUstate(byref(s)) == OK
     plant.free()
     ctl.free()
+
+
+def test_a_freed_fmu_state_is_refused_without_reading_its_memory():
+    """A state is looked up among its instance's live states by its address, never by a tag
+    read through the pointer: with a freeMemory callback that keeps the block intact (as many
+    allocators do, for a while), a freed state still holds its tag, and a check that read it
+    would restore it. Here fmi2SetFMUstate, fmi2SerializeFMUstate and fmi2FreeFMUstate of a
+    freed state are refused, and so is a live state of another instance of the same FMU."""
+    from fmpy.fmi2 import fmi2CallbackFreeMemoryTYPE
+
+    kept = []
+    keep = fmi2CallbackFreeMemoryTYPE(lambda p: kept.append(p))  # freed, never released
+    inst = Raw("vsphs_controller")
+    inst.free()
+    inst._callbacks.freeMemory = keep
+    inst.c = inst.lib.fmi2Instantiate(b"x", CO_SIMULATION, inst.md.guid.encode(), None,
+                                      byref(inst._callbacks), 0, 0)
+    inst.initialize()
+    s = c_void_p()
+    assert inst.GetFMUstate(byref(s)) == OK
+    freed = c_void_p(s.value)
+    assert inst.FreeFMUstate(byref(s)) == OK and kept == [freed.value]
+    assert inst.SetFMUstate(freed) == ERROR
+    assert "not a live state of this instance (freed" in inst.last_error(), inst.last_error()
+    assert inst.Reset() == OK
+    buf = (c_char * 4096)()
+    assert inst.SerializeFMUstate(freed, buf, 4096) == ERROR
+    assert inst.Reset() == OK
+    assert inst.FreeFMUstate(byref(freed)) == ERROR and len(kept) == 1  # not freed twice
+    assert inst.Reset() == OK
+    other = Raw("vsphs_controller").initialize()
+    theirs = c_void_p()
+    assert other.GetFMUstate(byref(theirs)) == OK
+    inst.initialize()
+    assert inst.SetFMUstate(theirs) == ERROR
+    assert other.SetFMUstate(theirs) == OK
+    assert other.FreeFMUstate(byref(theirs)) == OK
+    other.free()
+    inst.free()

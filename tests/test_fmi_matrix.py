@@ -140,13 +140,11 @@ def enter(name: str, state: str) -> Raw:
         assert inst.SetReal(vr_array(*out), 1, (c_double * 1)(1.0)) == ERROR  # an output
     elif state == FAILED:
         blob = patched_blob(inst)
-        helper = Raw(name).initialize()
         buf = (c_char * len(blob)).from_buffer_copy(blob)
         fs = c_void_p()
-        assert helper.DeSerializeFMUstate(buf, len(blob), byref(fs)) == OK
+        assert inst.DeSerializeFMUstate(buf, len(blob), byref(fs)) == OK
         assert inst.SetFMUstate(fs) == OK
-        assert helper.FreeFMUstate(byref(fs)) == OK
-        helper.free()
+        assert inst.FreeFMUstate(byref(fs)) == OK
     assert inst.state_name() == state
     return inst
 
@@ -213,9 +211,16 @@ class Call:
             size = c_size_t()
             return inst.SerializedFMUstateSize(self.a_state(), byref(size))
         if fn == "SerializeFMUstate":
+            # a state of the instance itself where it can give one (a state is its instance's),
+            # else one of the helper (the call is then illegal and not applied)
             size = c_size_t()
             assert self.helper.SerializedFMUstateSize(self.a_state(), byref(size)) == OK
-            return inst.SerializeFMUstate(self.a_state(), (c_char * size.value)(), size)
+            s = c_void_p()
+            if inst.GetFMUstate(byref(s)) != OK:
+                return inst.SerializeFMUstate(self.a_state(), (c_char * size.value)(), size)
+            st = inst.SerializeFMUstate(s, (c_char * size.value)(), size)
+            inst.FreeFMUstate(byref(s))
+            return st
         if fn == "DeSerializeFMUstate":
             size = c_size_t()
             assert self.helper.SerializedFMUstateSize(self.a_state(), byref(size)) == OK
@@ -224,7 +229,7 @@ class Call:
             s = c_void_p()
             st = inst.DeSerializeFMUstate(buf, size, byref(s))
             if s.value:
-                assert inst.FreeFMUstate(byref(s)) == OK or self.helper.FreeFMUstate(byref(s)) == OK
+                assert inst.FreeFMUstate(byref(s)) == OK
             return st
         if fn == "GetDirectionalDerivative":
             return inst.GetDirectionalDerivative(None, 0, None, 0, None, None)

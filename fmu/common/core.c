@@ -476,6 +476,41 @@ typedef struct Snapshot {
     ModelState s;
 } Snapshot;
 
+/* A live FMU state: the snapshot first (the FMU state pointer points to it), then the links of
+ * the instance's list. */
+typedef struct SnapshotNode {
+    Snapshot snap;
+    struct SnapshotNode *prev, *next;
+} SnapshotNode;
+
+/* The instance's live state at `state`, or NULL: pointers are compared, not dereferenced. */
+static SnapshotNode *live_state(const Instance *inst, const void *state) {
+    for (SnapshotNode *n = inst->snapshots; n; n = n->next)
+        if ((const void *)n == state) return n;
+    return NULL;
+}
+
+static Snapshot *new_state(Instance *inst) {
+    SnapshotNode *n = inst->cb.alloc(inst, sizeof *n);
+    if (!n) return NULL;
+    n->prev = NULL;
+    n->next = inst->snapshots;
+    if (n->next) n->next->prev = n;
+    inst->snapshots = n;
+    return &n->snap;
+}
+
+static void drop_state(Instance *inst, SnapshotNode *n) {
+    if (n->prev) n->prev->next = n->next;
+    else inst->snapshots = n->next;
+    if (n->next) n->next->prev = n->prev;
+    inst->cb.free(inst, n);
+}
+
+void core_free_all_fmu_states(Instance *inst) {
+    while (inst->snapshots) drop_state(inst, inst->snapshots);
+}
+
 typedef struct SerialHeader {
     char magic[8];        /* "VSPHSFMU" */
     uint32_t version;     /* SERIAL_VERSION */
@@ -527,7 +562,7 @@ static int phase_ok(const Instance *inst, const Snapshot *p) {
 /* The values of a snapshot pass what fmi2Set* and initialization would ask of them: every
  * Integer, Enumeration and Boolean is one the setters store, every Real finite, the times
  * finite; in a phase after initialization the parameters pass model_validate (declared ranges
- * and the model's rules).  0, or 1 with msg. */
+ * and the model's rules) and the model's state its field table and model_check_state.  0, or 1 with msg. */
 static int snapshot_values_ok(const Snapshot *p, char *msg, size_t len) {
     if (!isfinite(p->time) || !isfinite(p->start_time) || !isfinite(p->stop_time)) {
         snprintf(msg, len, "time = %.16g, start time = %.16g, stop time = %.16g: expected finite "
@@ -550,14 +585,18 @@ static int snapshot_values_ok(const Snapshot *p, char *msg, size_t len) {
     const int initialized = p->phase == PH_StepComplete || p->phase == PH_StepFailed ||
                             p->phase == PH_Terminated || p->phase == PH_EventMode ||
                             p->phase == PH_ContinuousTimeMode;
-    return initialized && model_validate(&p->v, msg, len);
+    if (!initialized) return 0;
+    return model_validate(&p->v, msg, len) ||
+           check_state_fields(&p->s, MODEL_STATE_FIELDS, MODEL_N_STATE_FIELDS, msg, len) ||
+           model_check_state(&p->s, &p->v, p->time, p->start_time, msg, len);
 }
 
 CoreStatus core_get_fmu_state(Instance *inst, const char *fn, void **state) {
     if (!state) return core_refuse(inst, "%s: FMUstate is NULL.", fn);
-    if (*state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
-        return core_refuse(inst, "%s: *FMUstate is neither NULL nor a state of this FMU.", fn);
-    Snapshot *p = *state ? (Snapshot *)*state : inst->cb.alloc(inst, sizeof *p);
+    if (*state && !live_state(inst, *state))
+        return core_refuse(inst, "%s: *FMUstate is neither NULL nor a live state of this "
+                           "instance.", fn);
+    Snapshot *p = *state ? (Snapshot *)*state : new_state(inst);
     if (!p) return core_refuse(inst, "%s: out of memory.", fn);
     take_snapshot(inst, p);
     *state = p;
@@ -566,24 +605,28 @@ CoreStatus core_get_fmu_state(Instance *inst, const char *fn, void **state) {
 
 CoreStatus core_set_fmu_state(Instance *inst, const char *fn, const void *state) {
     if (!state) return core_refuse(inst, "%s: FMUstate is NULL.", fn);
+    if (!live_state(inst, state))
+        return core_refuse(inst, "%s: FMUstate is not a live state of this instance (freed, of "
+                           "another instance or FMU, or not a state).", fn);
     const Snapshot *p = state;
     if (p->tag != inst->snapshot_tag || !phase_ok(inst, p))
         return core_refuse(inst, "%s: FMUstate is not a state of this FMU.", fn);
     char why[768];
     if (snapshot_values_ok(p, why, sizeof why))
-        return core_refuse(inst, "%s: the state holds a value its setters would refuse: %s.", fn,
+        return core_refuse(inst, "%s: the state holds a value that the setters or the model would refuse: %s.", fn,
                            why);
     restore_snapshot(inst, p);
     return CORE_OK;
 }
 
 CoreStatus core_free_fmu_state(Instance *inst, const char *fn, void **state) {
-    if (state && *state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
-        return core_refuse(inst, "%s: *FMUstate is not a state of this FMU.", fn);
-    if (state && *state) {
-        inst->cb.free(inst, *state);
-        *state = NULL;
-    }
+    if (!state || !*state) return CORE_OK;
+    SnapshotNode *n = live_state(inst, *state);
+    if (!n)
+        return core_refuse(inst, "%s: *FMUstate is not a live state of this instance (freed "
+                           "already, of another instance or FMU, or not a state).", fn);
+    drop_state(inst, n);
+    *state = NULL;
     return CORE_OK;
 }
 
@@ -616,8 +659,8 @@ CoreStatus core_serialize(Instance *inst, const char *fn, const void *state, uns
     if (!state || !out || size < need)
         return core_refuse(inst, "%s: expected a state and a buffer of %zu bytes but got %s, %zu "
                            "bytes.", fn, need, state ? "a state" : "NULL", size);
-    if (((const Snapshot *)state)->tag != inst->snapshot_tag)
-        return core_refuse(inst, "%s: FMUstate is not a state of this FMU.", fn);
+    if (!live_state(inst, state))
+        return core_refuse(inst, "%s: FMUstate is not a live state of this instance.", fn);
     SerialHeader h;
     make_header(inst, &h);
     memcpy(out, &h, sizeof h);
@@ -659,11 +702,12 @@ CoreStatus core_deserialize(Instance *inst, const char *fn, const unsigned char 
         return core_refuse(inst, "%s: invalid FMI state %d in the buffer.", fn, (int)snap.phase);
     char why[768];
     if (snapshot_values_ok(&snap, why, sizeof why))
-        return core_refuse(inst, "%s: the state holds a value its setters would refuse: %s.", fn,
+        return core_refuse(inst, "%s: the state holds a value that the setters or the model would refuse: %s.", fn,
                            why);
-    if (*state && ((const Snapshot *)*state)->tag != inst->snapshot_tag)
-        return core_refuse(inst, "%s: *FMUstate is neither NULL nor a state of this FMU.", fn);
-    Snapshot *p = *state ? (Snapshot *)*state : inst->cb.alloc(inst, sizeof *p);
+    if (*state && !live_state(inst, *state))
+        return core_refuse(inst, "%s: *FMUstate is neither NULL nor a live state of this "
+                           "instance.", fn);
+    Snapshot *p = *state ? (Snapshot *)*state : new_state(inst);
     if (!p) return core_refuse(inst, "%s: out of memory.", fn);
     *p = snap;
     *state = p;

@@ -115,7 +115,8 @@ typedef struct CoreCallbacks {
 struct Instance {
     const char *instance_name;       /* owned by the glue */
     char guid[40];                   /* core_guid() */
-    uint64_t snapshot_tag;           /* marks this FMU's snapshots */
+    uint64_t snapshot_tag;           /* marks this FMU's serialized snapshots */
+    struct SnapshotNode *snapshots;  /* the live FMU states of this instance, a list */
     CoreCallbacks cb;
     int logging_on_at_instantiate;
     int logging_on;
@@ -199,9 +200,14 @@ CoreStatus core_do_step(Instance *inst, const char *fn, double t, double h);
 
 /* ---- FMU states ---- */
 
+/* An FMU state is this instance's: the pointer is looked up among the instance's live states
+ * (compared, never dereferenced), so a freed, foreign or garbage pointer is refused without
+ * reading what it points to. */
 CoreStatus core_get_fmu_state(Instance *inst, const char *fn, void **state);
 CoreStatus core_set_fmu_state(Instance *inst, const char *fn, const void *state);
 CoreStatus core_free_fmu_state(Instance *inst, const char *fn, void **state);
+/* Frees every FMU state the importer has not freed (at fmi2FreeInstance). */
+void core_free_all_fmu_states(Instance *inst);
 size_t core_serialized_size(void);
 CoreStatus core_serialize(Instance *inst, const char *fn, const void *state, unsigned char *out,
                           size_t size);

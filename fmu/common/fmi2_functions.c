@@ -120,6 +120,7 @@ void fmi2FreeInstance(fmi2Component c) {
     Fmi2Instance *f = (Fmi2Instance *)c;
     if (!f) return;
     core_log(&f->core, LOG_CALLS, "fmi2FreeInstance");
+    core_free_all_fmu_states(&f->core);
     fmi2CallbackFunctions cb = f->cb;
     mem_free(&cb, f->instance_name);
     mem_free(&cb, f);

@@ -142,6 +142,7 @@ void fmi3FreeInstance(fmi3Instance instance) {
     Fmi3Instance *f = (Fmi3Instance *)instance;
     if (!f) return;
     core_log(&f->core, LOG_CALLS, "fmi3FreeInstance");
+    core_free_all_fmu_states(&f->core);
     free(f->instance_name);
     free(f);
 }

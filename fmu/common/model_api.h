@@ -11,6 +11,7 @@
 
 #include <stddef.h>
 
+#include "checks.h"
 #include "vartable.h"
 #include "model.h"
 
@@ -30,6 +31,20 @@ ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len)
  * outputs in v.  Must not allocate.  On MODEL_ERROR s and v may be partly advanced: the caller
  * keeps copies (fmu/common/core.c restores the last communication point). */
 ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len);
+
+/* Every field of ModelState with what a computed value of it satisfies (finite, in range,
+ * whole; checks.h), one line per field: the core checks a restored state against it before
+ * model_check_state. */
+extern const StateField MODEL_STATE_FIELDS[];
+extern const size_t MODEL_N_STATE_FIELDS;
+
+/* The rules between the fields of a model state s restored from an FMU state
+ * (fmi2SetFMUstate, fmi2DeSerializeFMUstate), its variables v, its `time` and the instance's
+ * start_time, each field having passed MODEL_STATE_FIELDS: 0 if they hold as in a computed state
+ * (consistent with the time and with v), else 1 with msg.  A CRC detects damage, not intent:
+ * these checks stand between a forged state and model_step. */
+int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
+                      char *msg, size_t len);
 
 #if defined(MODEL_HAS_ME) && MODEL_HAS_ME
 /* ---- Model Exchange, for models whose model.h defines MODEL_HAS_ME 1 (structure in me.def,

@@ -2,7 +2,9 @@
  * [t, t + h) and holds the outputs in between, so any communication step may be used.  The
  * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
+
 
 #include "model_api.h"
 
@@ -58,18 +60,87 @@ static double elapsed_minus(double ehi, double elo, double n, double Ts) {
     return ((ehi - p) + elo) - perr;
 }
 
-/* The samples due in a step ending at elapsed time (ehi + elo): those n >= n_samples with
- * n*Ts < elapsed - tol.  tol absorbs how a master's step sizes round (h = t_{k+1} - t_k of
- * times rounded to ulps of t): a millionth of Ts or a few ulps of the elapsed time. */
-static double samples_due(const ModelState *s, const Vars *v, double ehi, double elo) {
-    const double ulp = nextafter(fabs(ehi), INFINITY) - fabs(ehi);
-    const double tol = fmax(1e-6 * v->Ts, 8.0 * ulp);
-    double n = (double)s->c.n_samples;
-    double due = floor((ehi - tol) / v->Ts) + 1.0 - n; /* a guess, corrected exactly below */
-    if (!(due >= 0.0)) due = 0.0;
-    while (due > 0.0 && !(elapsed_minus(ehi, elo, n + due - 1.0, v->Ts) > tol)) due -= 1.0;
-    while (elapsed_minus(ehi, elo, n + due, v->Ts) > tol) due += 1.0;
-    return due;
+/* The samples taken by the elapsed time ehi + elo: the n >= 0 with n*Ts < elapsed - tol.  tol
+ * absorbs how a master's step sizes round (h = t_{k+1} - t_k of times rounded to ulps of t): a
+ * millionth of Ts or a few ulps of the elapsed time.  Below CONTROLLER_MAX_SAMPLES the quotient
+ * (ehi - tol)/Ts is within one of the count, so a few corrections each way settle it; 0, or 1 if
+ * the elapsed time is not a finite number in [0, CONTROLLER_MAX_SAMPLES*Ts). */
+static int samples_by(double ehi, double elo, double Ts, double *count) {
+    if (!isfinite(ehi) || !isfinite(elo) || !(ehi >= 0.0) || !(ehi / Ts < CONTROLLER_MAX_SAMPLES))
+        return 1;
+    const double ulp = nextafter(ehi, INFINITY) - ehi;
+    const double tol = fmax(1e-6 * Ts, 8.0 * ulp);
+    double n = floor((ehi - tol) / Ts) + 1.0;
+    if (!(n >= 0.0)) n = 0.0;
+    for (int k = 0; k < 4 && n > 0.0 && !(elapsed_minus(ehi, elo, n - 1.0, Ts) > tol); k++) n -= 1.0;
+    for (int k = 0; k < 4 && elapsed_minus(ehi, elo, n, Ts) > tol; k++) n += 1.0;
+    if ((n > 0.0 && !(elapsed_minus(ehi, elo, n - 1.0, Ts) > tol)) ||
+        elapsed_minus(ehi, elo, n, Ts) > tol)
+        return 1; /* not settled: cannot happen below CONTROLLER_MAX_SAMPLES */
+    *count = n;
+    return 0;
+}
+
+/* The fields of the state and what a computed one satisfies; the counters below
+ * CONTROLLER_MAX_SAMPLES, the estimates, filters and commands finite. */
+#define F(field, kind, lo, hi, unit) {#field, offsetof(ModelState, field), kind, lo, hi, unit}
+const StateField MODEL_STATE_FIELDS[] = {
+    F(c.eso.x1h, SF_REAL, -INFINITY, INFINITY, "rad"),
+    F(c.eso.x2h, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.eso.x3h, SF_REAL, -INFINITY, INFINITY, "rad/s2"),
+    F(c.eso.xe1h, SF_REAL, -INFINITY, INFINITY, "rad/s3"),
+    F(c.dob.z2, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.dob.xe2h, SF_REAL, -INFINITY, INFINITY, "rad/s2"),
+    F(c.dsc.a1f, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.dsc.a2f, SF_REAL, -INFINITY, INFINITY, "rad/s2"),
+    F(c.pid.I, SF_REAL, -INFINITY, INFINITY, "rad.s"),
+    F(c.pid.e_prev, SF_REAL, -INFINITY, INFINITY, "rad"),
+    F(c.u_prev, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.n_samples, SF_U64, 0.0, CONTROLLER_MAX_SAMPLES, ""),
+    F(c.out.pump_speed_cmd, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.out.x2_hat, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.out.x3_hat, SF_REAL, -INFINITY, INFINITY, "rad/s2"),
+    F(c.out.xe1_hat, SF_REAL, -INFINITY, INFINITY, "rad/s3"),
+    F(c.out.xe2_hat, SF_REAL, -INFINITY, INFINITY, "rad/s2"),
+    F(c.out.e1, SF_REAL, -INFINITY, INFINITY, "rad"),
+    F(t0, SF_REAL, -INFINITY, INFINITY, "s"),
+    F(elapsed_hi, SF_REAL, 0.0, INFINITY, "s"),
+    F(elapsed_lo, SF_REAL, -INFINITY, INFINITY, "s"),
+};
+#undef F
+const size_t MODEL_N_STATE_FIELDS = sizeof MODEL_STATE_FIELDS / sizeof MODEL_STATE_FIELDS[0];
+
+int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
+                      char *msg, size_t len) {
+    if (s->t0 != start_time)
+        return check_report(msg, len, "t0 = %.16g s: expected the start time %.16g s", s->t0,
+                            start_time);
+    const double ehi = s->elapsed_hi, elo = s->elapsed_lo;
+    if (!(fabs(elo) <= nextafter(ehi, INFINITY) - ehi))
+        return check_report(msg, len, "elapsed_lo = %.16g s: expected at most one ulp of "
+                            "elapsed_hi = %.16g s", elo, ehi);
+    /* the time is the master's sum of steps, each within max(4 ulps, 1e-6 h) of the FMU's and
+     * rounded once more: together below 1e-5 of the elapsed time for up to 1e10 steps */
+    const double drift = fabs(ehi - (time - start_time));
+    if (!(drift <= 1e-5 * ehi + 1e-6 * v->Ts))
+        return check_report(msg, len, "elapsed_hi = %.16g s: expected the time elapsed since the "
+                            "start, %.16g s, within %.3g s", ehi, time - start_time,
+                            1e-5 * ehi + 1e-6 * v->Ts);
+    double count = NAN;
+    if (samples_by(ehi, elo, v->Ts, &count) || (double)s->c.n_samples != count)
+        return check_report(msg, len, "c.n_samples = %llu: expected the samples of Ts = %.16g s by "
+                            "the elapsed time %.16g s, %.0f", (unsigned long long)s->c.n_samples,
+                            v->Ts, ehi, count);
+    const ControllerOutputs *o = &s->c.out;
+    const double held[] = {o->pump_speed_cmd, o->x2_hat, o->x3_hat, o->xe1_hat, o->xe2_hat, o->e1};
+    const double outs[] = {v->pump_speed_cmd, v->x2_hat, v->x3_hat, v->xe1_hat, v->xe2_hat, v->e1};
+    static const char *const names[] = {"c.out.pump_speed_cmd", "c.out.x2_hat", "c.out.x3_hat",
+                                        "c.out.xe1_hat", "c.out.xe2_hat", "c.out.e1"};
+    for (int i = 0; i < 6; i++)
+        if (held[i] != outs[i])
+            return check_report(msg, len, "%s = %.16g: expected the output variable it "
+                                "holds, %.16g", names[i], held[i], outs[i]);
+    return 0;
 }
 
 ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, size_t len) {
@@ -77,7 +148,20 @@ ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, si
     two_sum(s->elapsed_hi, h, &ehi, &elo);
     elo += s->elapsed_lo;
     two_sum(ehi, elo, &ehi, &elo);
-    const double due = samples_due(s, v, ehi, elo);
+    double count = NAN;
+    if (samples_by(ehi, elo, v->Ts, &count)) {
+        snprintf(msg, len, "communicationStepSize = %.16g: the elapsed time since the start "
+                 "would be %.16g s; expected a finite time of fewer than %.0f samples of Ts = "
+                 "%.16g s.", h, ehi, CONTROLLER_MAX_SAMPLES, v->Ts);
+        return MODEL_ERROR;
+    }
+    if (count < (double)s->c.n_samples) {
+        snprintf(msg, len, "n_samples = %llu at an elapsed time of %.16g s: expected no more "
+                 "than the %.0f samples of Ts = %.16g s due by then.",
+                 (unsigned long long)s->c.n_samples, ehi, count, v->Ts);
+        return MODEL_ERROR;
+    }
+    const double due = count - (double)s->c.n_samples;
     const double per_sample = v->mode == 3 ? 1.0 : (double)v->observer_substeps;
     if (due * per_sample > CONTROLLER_MAX_WORK) {
         snprintf(msg, len, "communicationStepSize = %.16g would need %.0f samples of Ts = %.16g "

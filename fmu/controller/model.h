@@ -21,7 +21,15 @@ typedef struct ModelState {
 } ModelState;
 
 /* One controller call (fmi2DoStep) may run at most this many observer sub-steps (samples
- * times observer_substeps; a VF-PID sample counts as one): about 0.5 s of CPU time. */
-#define CONTROLLER_MAX_WORK 1e7
+ * times observer_substeps; a VF-PID sample counts as one).  The costliest unit is a whole
+ * DESO-OFRBC sample with the linearly implicit observers and one sub-step, about 0.2 us of CPU
+ * time on the reference machine (bench/controller_bound.py prints each mode and
+ * discretization), so a call takes at most about 0.4 s of CPU time there. */
+#define CONTROLLER_MAX_WORK 2e6
+
+/* At most 2^46 samples (2230 years at Ts = 1 ms, 2.2 years at Ts = 1 us): the counts and n*Ts
+ * stay exact, the sample tolerance of 8 ulps of the elapsed time stays below Ts/64, and the
+ * count follows from the elapsed time with a bounded correction. */
+#define CONTROLLER_MAX_SAMPLES 70368744177664.0
 
 #endif

@@ -1,8 +1,10 @@
 /* Plant model: docs/model.md, integrated over each communication step by hydraulics.c.  The
  * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
+
 
 #include "model_api.h"
 
@@ -37,6 +39,40 @@ static void set_outputs(const ModelState *s, Vars *v) {
     v->integrator_steps = (int)fmin(s->integ.n_steps, 2147483647.0);
     v->motor_speed = s->x[X_WP];
     set_locals(v, s->x);
+}
+
+/* The fields of the state and what a computed one satisfies: the states finite (the chamber
+ * volumes positive, below), the integrator's step proposal finite and >= 0, its counters whole
+ * and exact, the clipping flag 0 or 1. */
+#define F(field, kind, lo, hi, unit) {#field, offsetof(ModelState, field), kind, lo, hi, unit}
+const StateField MODEL_STATE_FIELDS[] = {
+    F(x[X_PHI], SF_REAL, -INFINITY, INFINITY, "rad"),
+    F(x[X_W], SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(x[X_P1], SF_REAL, -INFINITY, INFINITY, "Pa"),
+    F(x[X_P2], SF_REAL, -INFINITY, INFINITY, "Pa"),
+    F(x[X_WP], SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(x[X_E], SF_REAL, -INFINITY, INFINITY, "J"),
+    F(integ.h_next, SF_REAL, 0.0, INFINITY, "s"),
+    F(integ.n_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
+    F(integ.n_rejected, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
+    F(integ.last_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
+    F(clipping, SF_FLAG, 0.0, 1.0, ""),
+};
+#undef F
+const size_t MODEL_N_STATE_FIELDS = sizeof MODEL_STATE_FIELDS / sizeof MODEL_STATE_FIELDS[0];
+
+int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
+                      char *msg, size_t len) {
+    (void)time, (void)start_time; /* autonomous */
+    const double V1 = v->V01 + v->D_A * s->x[X_PHI], V2 = v->V02 - v->D_A * s->x[X_PHI];
+    if (!(V1 > 0.0) || !(V2 > 0.0))
+        return check_report(msg, len, "x[X_PHI] = %.16g rad: expected an angle at which both "
+                            "chamber volumes are positive (V1 = %.6g m3, V2 = %.6g m3)",
+                            s->x[X_PHI], V1, V2);
+    if (s->integ.last_steps > s->integ.n_steps)
+        return check_report(msg, len, "integ.last_steps = %.16g: expected at most integ.n_steps "
+                            "= %.16g", s->integ.last_steps, s->integ.n_steps);
+    return 0;
 }
 
 ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {

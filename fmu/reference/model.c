@@ -1,6 +1,7 @@
 /* Reference model: the outputs are the trajectory and its derivatives at the current time.  The
  * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stddef.h>
 
 #include "model_api.h"
 #include "trajectory.h"
@@ -16,6 +17,17 @@ static void set_outputs(Vars *v, double t) {
     v->angle_ref = x[0];
     v->angle_ref_der = x[1];
     v->angle_ref_der2 = x[2];
+}
+
+const StateField MODEL_STATE_FIELDS[] = {
+    {"unused", offsetof(ModelState, unused), SF_REAL, -INFINITY, INFINITY, ""},
+};
+const size_t MODEL_N_STATE_FIELDS = 1;
+
+int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
+                      char *msg, size_t len) {
+    (void)s, (void)v, (void)time, (void)start_time, (void)msg, (void)len;
+    return 0; /* no state: the outputs follow the time, which the core checks finite */
 }
 
 ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {

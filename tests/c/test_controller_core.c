@@ -3,7 +3,8 @@
  *   2. forward-Euler stability of eso.c's and dob.c's error dynamics at w*Ts = 1.99 and 2.01;
  *   3. closed loop with an independent simulation of docs/controller.md's nominal x1, x2, x3 model (RK4,
  *      100 sub-steps per sample, u held) under constant d1, d2: observer errors and tracking;
- *   4. wall time per controller_sample in each mode.
+ *   4. wall time per controller_sample in each mode;
+ *   5. the sample count at the ends of the elapsed-time range (no open-ended loop).
  * Build: gcc -std=c11 -O2 -I fmu/common -I fmu/controller tests/c/test_controller_core.c
  *        fmu/controller/{nominal,eso,dob,dsc,pid,controller}.c fmu/common/vartable.c -lm */
 #define _POSIX_C_SOURCE 199309L
@@ -297,7 +298,45 @@ static void test_timing(void) {
     }
 }
 
+/* ---- 5. the sample count at the ends of the elapsed-time range ---- */
+
+/* A state at elapsed time e with the sample count it implies, built by a one-sample step from
+ * a state just before it (so each count comes from the model, not from this test). */
+static void test_sample_count_bounds(void) {
+    Vars v;
+    vars_set_defaults(&v);
+    ModelState s;
+    char msg[512];
+    expect(model_start(&s, &v, 0.0, msg, sizeof msg) != MODEL_ERROR, "controller starts");
+    /* far along: elapsed time 2^45 Ts (1100 years at 1 ms), n_samples as the model counts */
+    s.elapsed_hi = 35184372088832.0 * v.Ts;
+    s.elapsed_lo = 0.0;
+    s.c.n_samples = 35184372088832ull;
+    ModelStatus st = model_advance(&s, &v, s.elapsed_hi, v.Ts, msg, sizeof msg);
+    printf("      %s\n", msg);
+    expect(st == MODEL_OK && s.c.n_samples == 35184372088833ull,
+           "at 2^45 samples a step of Ts takes exactly one sample");
+    /* beyond the bound, or not a number: refused at once, no loop */
+    const double bad[] = {1e300, 70368744177664.0 * v.Ts, INFINITY, NAN, -1.0};
+    for (int i = 0; i < 5; i++) {
+        ModelState f = s;
+        f.elapsed_hi = bad[i];
+        msg[0] = '\0';
+        st = model_advance(&f, &v, 0.0, v.Ts, msg, sizeof msg);
+        printf("      elapsed_hi = %g: \"%s\"\n", bad[i], msg);
+        expect(st == MODEL_ERROR && strstr(msg, "expected a finite time of fewer than") != NULL,
+               "an elapsed time beyond 2^46 samples or not finite is refused");
+    }
+    /* a count ahead of the elapsed time is refused, not wrapped round */
+    ModelState f = s;
+    f.c.n_samples += 10;
+    st = model_advance(&f, &v, 0.0, v.Ts, msg, sizeof msg);
+    expect(st == MODEL_ERROR && strstr(msg, "expected no more than the") != NULL,
+           "a sample count ahead of the elapsed time is refused");
+}
+
 int main(void) {
+    test_sample_count_bounds();
     test_params();
     test_euler_bounds();
     test_closed_loop();

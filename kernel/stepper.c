@@ -163,15 +163,15 @@ int32_t vk_step_chunk(const vk_system *s, const double *times, double *rows, int
         return out->function;
     }
     for (int64_t k = k_begin; k < k_end; k++) {
-        const double t = times[k];
-        if (step(s, t, times[k + 1], out)) return out->function;
+        const double t = times[k - k_begin], t_next = times[k - k_begin + 1];
+        if (step(s, t, t_next, out)) return out->function;
         if (s->check_finite) {
             const long bad = first_non_finite(s);
             if (bad >= 0) {
                 out->function = VK_NON_FINITE;
                 out->status = fmi2Error;
                 out->index = (int32_t)bad;
-                out->time = times[k + 1];
+                out->time = t_next;
                 return out->function;
             }
         }

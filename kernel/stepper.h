@@ -26,7 +26,7 @@
 
 #include "fmi2FunctionTypes.h"
 
-#define VK_ABI_VERSION 2
+#define VK_ABI_VERSION 3
 
 /* input and output families, in the order of vk_fmu.inputs/outputs */
 enum { VK_REAL = 0, VK_INTEGER = 1, VK_BOOLEAN = 2, VK_NFAMILIES = 3 };
@@ -108,7 +108,9 @@ typedef struct vk_outcome {
 #endif
 
 /* Steps k_begin .. k_end - 1; rows points at row 0 of a row-major n_rows x n_columns array of
- * doubles, the first row written being row_begin; times holds t_0 .. t_{n_steps}. Returns
+ * doubles, the first row written being row_begin; times holds the chunk's communication points
+ * t_{k_begin} .. t_{k_end} (times[0] is t_{k_begin}: the caller builds the grid per chunk, so
+ * that its memory does not grow with the run). Returns
  * out->function: VK_OK when all steps were done; otherwise the failing step is
  * k_begin + out->steps_done (for VK_NON_FINITE: the step that ended at the non-finite point,
  * whose row is not written: the caller records it with its report). */

@@ -87,7 +87,7 @@ from fmpy.model_description import ModelDescription, ScalarVariable
 
 from .engine.description import (Connection, DescriptionError, Event, FmuSpec, SystemDescription,
                                  Value, check_value, is_supported, kind_of, parse_start)
-from .engine.execution import COUPLINGS, communication_points
+from .engine.execution import COUPLINGS, Grid
 from .engine.manipulators import event_step
 from .engine.ordering import broken_constraints, implied_order
 from .engine.ordering import order_constraints as _constraints
@@ -321,17 +321,20 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
 
 
 def _check_memory(r: _Reader, sc: Scenario) -> None:
-    """Refuse, at load, a result that would not fit the memory limit."""
+    """Refuse, at load, a run whose memory would not fit the limit. What grows with a run is
+    its recorded rows: per row the time and the recorded columns (8 bytes each) and the
+    recorder's row index (8 bytes); the communication points are computed per chunk of
+    steps (vsphs.engine.execution.Grid), a fixed size."""
     try:
         limit_mb = float(os.environ.get("VSPHS_MAX_RESULT_MB", MAX_RESULT_MB))
     except ValueError:
         limit_mb = float(MAX_RESULT_MB)
     rows, cols = sc.recorded_rows, len(sc.record) + 1
-    size = rows * cols * 8
+    size = rows * (cols + 1) * 8
     if size > limit_mb * 2**20:
         need = math.ceil(size / (limit_mb * 2**20)) * sc.record_every
         raise r.fail("stop_time", f"the result would take {size / 2**30:.3g} GiB in memory"
-                     f" ({rows} rows x {cols} columns of 8 bytes), more than the limit of"
+                     f" ({rows} rows x {cols} columns of 8 bytes and a row index), more than the limit of"
                      f" {limit_mb:g} MiB (VSPHS_MAX_RESULT_MB). Record every n-th point"
                      f" ([record] every = {need} or more), fewer variables ([record] variables),"
                      " or a shorter run")
@@ -499,7 +502,7 @@ def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
         if not t0 <= time <= t1:
             raise r.fail(f"{where}.time", f"expected a time in [{t0:g}, {t1:g}], got {time:g}")
         if event_step(time, t0, step) >= n_steps:
-            last = float(communication_points(t0, step, n_steps)[n_steps - 1])
+            last = Grid(t0, step, n_steps)[n_steps - 1]
             raise r.fail(f"{where}.time", f"an event at t = {time:g} s would never be applied:"
                          " events take effect at the first communication point at or after"
                          " their time, before the FMUs step from it, and the last step begins"

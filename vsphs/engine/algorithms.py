@@ -37,10 +37,12 @@ MAX_INITIAL_PASSES = 10
 class Algorithm:
     name = "?"
 
-    def __init__(self, units: Sequence[FmuUnit], times: np.ndarray):
+    def __init__(self, units: Sequence[FmuUnit], times: Any):
+        """``times``: the communication points, t_k = times[k] (an execution's Grid, or an
+        array)."""
         self.units = list(units)           # in stepping order
         self.times = times
-        self.times_list = times.tolist()
+        self.times_list = times
         self.t0 = float(times[0])
         self.plan = [(u, u.c, u.do_step, u.step_tail, u.links, u.set_calls, u.get_calls,
                       u.substeps) for u in self.units]

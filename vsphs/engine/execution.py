@@ -45,7 +45,7 @@ from .kernel import (KernelDisabled, KernelError, KernelFmu, KernelPort, KernelR
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
-__all__ = ["COUPLINGS", "Execution", "Plan", "SimulationError", "Simulator",
+__all__ = ["COUPLINGS", "Execution", "Grid", "Plan", "SimulationError", "Simulator",
            "communication_points", "simulate"]
 
 COUPLINGS = tuple(ALGORITHMS)
@@ -68,21 +68,57 @@ class SimulationError(Exception):
         super().__init__(msg)
 
 
-def communication_points(t0: float, h: float, n: int) -> np.ndarray:
-    """t_0 .. t_n: the doubles nearest to the exact times ``t0 + k*h``.
+class Grid:
+    """The communication points t_0 .. t_n, the doubles nearest to the exact times
+    ``t0 + k*h``, computed where they are needed (``grid[k]``, ``grid.at(ks)``,
+    ``grid.chunk(k0, k1)``) instead of held: a run's memory does not grow with its steps.
 
     When t0 and h are whole numbers of nanoseconds (1e-3 s is), t_k = (t0_ns + k*h_ns)/1e9,
     one correctly rounded division of exact integers: the grid OSP libcosim steps on (its
     times are integer nanoseconds), so that the same FMUs give bit-identical results in both.
     Otherwise t_k = t0 + k*h. Either way the engine steps ``doStep(t_k, t_{k+1} - t_k)``,
     whose end is exactly the next communication point; ``t_k + h`` with a constant h would
-    drift from ``t0 + (k+1)*h`` by an ulp, which a closed loop amplifies."""
-    t0_ns, h_ns = round(t0 * 1e9), round(h * 1e9)
-    whole = (h_ns > 0 and abs(h_ns - h * 1e9) <= 1e-3 and abs(t0_ns - t0 * 1e9) <= 1e-3
-             and abs(t0_ns) + n * h_ns < 2**53)
-    if whole:
-        return (t0_ns + np.arange(n + 1, dtype=np.int64) * h_ns) / 1e9
-    return t0 + np.arange(n + 1, dtype=np.float64) * h
+    drift from ``t0 + (k+1)*h`` by an ulp, which a closed loop amplifies. Every way of asking
+    gives the same doubles (an integer below 2^53 converts to a double exactly, in Python as
+    in numpy)."""
+
+    def __init__(self, t0: float, h: float, n: int):
+        self.t0, self.h, self.n = float(t0), float(h), int(n)
+        t0_ns, h_ns = round(t0 * 1e9), round(h * 1e9)
+        self.whole = (h_ns > 0 and abs(h_ns - h * 1e9) <= 1e-3 and abs(t0_ns - t0 * 1e9) <= 1e-3
+                      and abs(t0_ns) + n * h_ns < 2**53)
+        self.t0_ns, self.h_ns = t0_ns, h_ns
+
+    def __len__(self) -> int:
+        return self.n + 1
+
+    def __getitem__(self, k: int) -> float:
+        if not 0 <= k <= self.n:
+            raise IndexError(f"communication point {k} outside 0..{self.n}")
+        if self.whole:
+            return (self.t0_ns + k * self.h_ns) / 1e9
+        return self.t0 + float(k) * self.h
+
+    def at(self, ks: np.ndarray) -> np.ndarray:
+        """t_k for an array of indices."""
+        ks = np.asarray(ks, dtype=np.int64)
+        if self.whole:
+            return (self.t0_ns + ks * self.h_ns) / 1e9
+        return self.t0 + ks.astype(np.float64) * self.h
+
+    def chunk(self, k0: int, k1: int) -> np.ndarray:
+        """t_{k0} .. t_{k1} (k1 - k0 + 1 doubles)."""
+        return self.at(np.arange(k0, k1 + 1, dtype=np.int64))
+
+
+#: steps per chunk of the grid handed to the compiled kernel: 8 * 65536 bytes of times
+KERNEL_CHUNK = 65536
+
+
+def communication_points(t0: float, h: float, n: int) -> np.ndarray:
+    """t_0 .. t_n as one array (see :class:`Grid`, which the engine uses so as not to hold
+    them all)."""
+    return Grid(t0, h, n).chunk(0, n)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,7 +217,7 @@ class Execution:
         self.jacobi = coupling == "jacobi"
         self.kernel_library = kernel
         self.stepper: Stepper | None = None
-        self.times = communication_points(desc.start_time, desc.step, desc.n_steps)
+        self.times = Grid(desc.start_time, desc.step, desc.n_steps)
         algorithm = ALGORITHMS[coupling]
         self.algorithm: Algorithm = algorithm(plan.ordered_units, self.times)
         self.algorithm._by_definition = list(units.values())
@@ -274,10 +310,14 @@ class Execution:
         """What :meth:`advance` does in Python, in one call of the kernel; a failure is
         reported as the Python path reports it (the FMU's log message is in its log book)."""
         rec = self.recorder
-        out = self.stepper.run(self.times, rec.flat, k0, k1, rec.rows)
-        self.k = k0 + out.steps_done
-        rec.rows += out.rows_done
-        if out.ok:
+        for c0 in range(k0, k1, KERNEL_CHUNK):
+            c1 = min(c0 + KERNEL_CHUNK, k1)
+            out = self.stepper.run(self.times.chunk(c0, c1), rec.flat, c0, c1, rec.rows)
+            self.k = c0 + out.steps_done
+            rec.rows += out.rows_done
+            if not out.ok:
+                break
+        else:
             return
         if out.function == "output check":
             self.k += 1

@@ -35,7 +35,7 @@ __all__ = ["ABI_VERSION", "FUNCTIONS", "KernelDisabled", "KernelError", "KernelF
            "KernelPort", "KernelRecord", "LIBRARY_NAME", "Outcome", "Stepper", "disabled",
            "find_library", "function_addresses", "load_library"]
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 FAMILIES = ("Real", "Integer", "Boolean")
 NON_FINITE = 8
 BAD_ARGUMENTS = 9
@@ -312,13 +312,15 @@ class Stepper:
 
     def run(self, times: np.ndarray, rows: np.ndarray, k_begin: int, k_end: int,
             row_begin: int) -> Outcome:
-        """Steps k_begin .. k_end - 1 (from times[k] to times[k + 1]); the rows of the grid
-        points among k_begin + 1 .. k_end are written into ``rows`` from ``row_begin`` on
-        (C-contiguous float64, n_rows x n_columns). The arrays must stay alive and unmoved
-        during the call (they are the caller's)."""
-        if not (0 <= k_begin <= k_end <= self.n_steps and len(times) > self.n_steps):
+        """Steps k_begin .. k_end - 1 (from t_k to t_{k+1}); ``times`` holds the chunk's
+        communication points t_{k_begin} .. t_{k_end} (times[0] is t_{k_begin}); the rows of
+        the grid points among k_begin + 1 .. k_end are written into ``rows`` from
+        ``row_begin`` on (C-contiguous float64, n_rows x n_columns). The arrays must stay
+        alive and unmoved during the call (they are the caller's)."""
+        if not (0 <= k_begin <= k_end <= self.n_steps and len(times) > k_end - k_begin):
             raise KernelError(f"steps {k_begin}..{k_end} outside the run's {self.n_steps}"
-                              f" steps and {len(times)} times")
+                              f" steps, or fewer than {k_end - k_begin + 1} times given"
+                              f" ({len(times)})")
         if rows.dtype != np.float64 or rows.shape != (self.n_rows, self.n_columns) \
                 or not rows.flags.c_contiguous or times.dtype != np.float64 \
                 or not times.flags.c_contiguous:

@@ -27,7 +27,8 @@ class Recorder:
     """The result rows: time and the recorded columns of every ``every``-th communication
     point (and the last one), read from the bus with one numpy operation per type."""
 
-    def __init__(self, plan: "Plan", times: np.ndarray, every: int = 1):
+    def __init__(self, plan: "Plan", times: Any, every: int = 1):
+        """``times``: the communication points (an execution's Grid, or an array)."""
         self.columns = ["time"] + list(plan.record)
         self.every = max(1, int(every))
         n = len(times) - 1
@@ -39,7 +40,7 @@ class Recorder:
         if ks[-1] != n:
             ks = np.append(ks, n)
         self.ks = ks
-        self.flat[:, 0] = times[ks]
+        self.flat[:, 0] = times.at(ks) if hasattr(times, "at") else times[ks]
         self.record_map = plan.record_map
         self.rows = 0          # rows filled
 
@@ -67,14 +68,15 @@ class Recorder:
         self.rows += 1
 
     def result_data(self) -> np.ndarray:
-        return self.data if self.rows == len(self.data) else self.data[:self.rows].copy()
+        """The rows filled (a view: a run cut short costs no copy)."""
+        return self.data if self.rows == len(self.data) else self.data[:self.rows]
 
 
 class FiniteCheck:
     """Stops the run when a real output the engine reads is NaN or infinite, naming the FMU,
     the variables and the time."""
 
-    def __init__(self, plan: "Plan", times: np.ndarray, recorder: Recorder | None = None):
+    def __init__(self, plan: "Plan", times: Any, recorder: Recorder | None = None):
         self.real_bus = plan.real_bus
         self.units = plan.ordered_units
         self.times = times

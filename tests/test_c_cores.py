@@ -18,7 +18,8 @@ FLAGS = ["-std=c11", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-g"]
 # (model folder, sources relative to fmu/): each program links its model's FMI-free API
 # (model.c, common/model_api.c), the functions the FMU glue calls too
 PROGRAMS = {
-    "test_plant_core": ("plant", ["plant/model.c", "plant/hydraulics.c", "common/rosenbrock.c"]),
+    "test_plant_core": ("plant", ["plant/model.c", "plant/hydraulics.c", "plant/encoder.c",
+                                  "common/rosenbrock.c"]),
     "test_controller_core": ("controller", ["controller/model.c", "controller/nominal.c",
                                             "controller/eso.c", "controller/dob.c",
                                             "controller/dsc.c", "controller/pid.c",

@@ -159,6 +159,10 @@ ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, 
     n.u_prev = u;
     n.n_samples += 1;
     n.out.pump_speed_cmd = u;
+    if (v->command_delay == 1) { /* output the previous sample's command, hold this one */
+        n.out.pump_speed_cmd = s->u_pending;
+        n.u_pending = u;
+    }
     n.out.e1 = y - x1d;
     *s = n;
     return CONTROLLER_OK;

@@ -45,6 +45,7 @@ typedef struct ControllerState {
     Dsc dsc;
     Pid pid;
     double u_prev;       /* clipped command of the previous sample [rad/s], 0 at first */
+    double u_pending;    /* with command_delay = 1: the command to output at the next sample */
     uint64_t n_samples;  /* samples taken since controller_reset */
     ControllerOutputs out;
 } ControllerState;

@@ -5,7 +5,7 @@
 
 #define MODEL_IDENTIFIER "vsphs_controller"
 #define MODEL_NAME_DESCRIPTION "DESO-OFRBC, SESO-OFRBC and VF-PID pump speed controllers of Nguyen & Ahn 2023, sampled with period Ts"
-#define MODEL_STATE_VERSION 2
+#define MODEL_STATE_VERSION 3
 #define MODEL_DEFAULT_STOP_TIME 40.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
 

@@ -32,20 +32,21 @@ static void set_locals(Vars *v, const double x[PLANT_NX]) {
     v->z_stop_high = v->phi_max - x[X_PHI];
 }
 
-static void set_outputs(const ModelState *s, Vars *v) {
+static void set_outputs(const ModelState *s, Vars *v, double t) {
     plant_outputs(v, s->x);
+    encoder_apply_noise(v, s->x[X_PHI], t - s->t0);
     v->integrator_steps = (int)fmin(s->integ.n_steps, 2147483647.0);
     v->motor_speed = s->x[X_WP];
     set_locals(v, s->x);
 }
 
 ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {
-    (void)t0; /* autonomous */
     (void)msg, (void)len;
     plant_initial_state(v, s->x);
     memset(&s->integ, 0, sizeof s->integ);
     s->clipping = 0;
-    set_outputs(s, v);
+    s->t0 = t0;
+    set_outputs(s, v, t0);
     return MODEL_OK;
 }
 
@@ -68,10 +69,10 @@ ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, si
     ModelStatus st = check_clipping(s, v, t, msg, len);
     if (plant_advance(v, s->x, h, &s->integ, why, sizeof why)) {
         snprintf(msg, len, "step from t = %.16g over h = %.16g: %s", t, h, why);
-        set_outputs(s, v);
+        set_outputs(s, v, t);
         return MODEL_ERROR;
     }
-    set_outputs(s, v);
+    set_outputs(s, v, t + h);
     return st;
 }
 
@@ -87,11 +88,12 @@ void model_me_set_states(ModelState *s, const double x[]) {
 }
 
 ModelStatus model_me_evaluate(const ModelState *s, Vars *v, double t, char *msg, size_t len) {
-    (void)t, (void)msg, (void)len; /* autonomous */
+    (void)msg, (void)len; /* autonomous but for the encoder noise grid */
     double x[PLANT_NX];
     for (int i = 0; i < PLANT_NX; i++) x[i] = s->x[i];
     if (!(v->tau_m > 0.0)) x[X_WP] = plant_motor_input(v);
     plant_outputs(v, x);
+    encoder_apply_noise(v, x[X_PHI], t - s->t0);
     v->integrator_steps = 0;
     v->motor_speed = s->x[X_WP];
     set_locals(v, x);

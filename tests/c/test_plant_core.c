@@ -1,7 +1,8 @@
 /* Standalone checks of the plant core (fmu/plant/hydraulics.c, fmu/common/rosenbrock.c), no FMI:
  *
  *   gcc -std=c11 -Wall -Wextra -Wpedantic -Werror -O2 -I fmu/common -I fmu/plant \
- *       tests/c/test_plant_core.c fmu/plant/model.c fmu/plant/hydraulics.c fmu/common/rosenbrock.c \
+ *       tests/c/test_plant_core.c fmu/plant/model.c fmu/plant/hydraulics.c fmu/plant/encoder.c \
+ *       fmu/common/rosenbrock.c \
  *       fmu/common/{vartable,checks,model_api}.c -lm -o build/test_plant_core
  *   build/test_plant_core                 run all checks, print figures; exit 0 if all pass
  *   build/test_plant_core csv TS H T FILE|- [RTOL ATOL]

@@ -336,6 +336,46 @@ def test_fair_command_writes_its_table(tmp_path, fmu_dir):
     md = (out / "fair.md").read_text()
     for name in ("DESO-OFRBC", "SESO-OFRBC", "VF-PID"):
         assert f"| {name} default |" in md
-        assert f"| {name} tuned on tiny_a |" in md and f"| {name} tuned on tiny_b |" in md
+        assert (f"| {name} tuned on tiny_a (seed 1) |" in md
+                and f"| {name} tuned on tiny_b (seed 1) |" in md)
     data = json.loads((out / "fair.json").read_text())
     assert data["budget"] == 2 and set(data["tunes"]) == {"tiny_a", "tiny_b"}
+
+
+def test_fair_statistics_over_seeds_and_widened_held_out_plants_with_rig_effects(tmp_path,
+                                                                                 fmu_dir):
+    """Two seeds, the rig-limiting effects and held-out plants from a widened table: every
+    tuning and held-out run carries the effects (with distinct noise seeds), no held-out plant is
+    a tuning plant and each lies in the widened ranges, and the intervals in fair.json are the
+    bootstrap of the per-run M_e over seeds x plants (the mean equals their plain mean)."""
+    c = short_case2(tmp_path, name="tiny_s", stop=0.6)
+    out = tmp_path / "fair"
+    r = cli("fair", "--cases", str(c), "--controllers", "seso,pid", "--budget", "2",
+            "--robust", "2", "--seeds", "2", "--rig", "--holdout-samples", "3",
+            "--holdout-widen", "1.5", "--bootstrap", "500", "--workers", "0",
+            "--out-dir", str(out), "--fmu-dir", str(fmu_dir))
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "fair.json").read_text())
+    assert data["seeds"] == [1, 2] and data["rig"]["controller.command_delay"] == 1
+    tune_s, held_s = data["tuning_samples"]["tiny_s"], data["holdout_samples"]["tiny_s"]
+    assert [s["plant.noise_seed"] for s in tune_s] == [1, 2]
+    assert [s["plant.noise_seed"] for s in held_s] == [1001, 1002, 1003]
+    for s in tune_s + held_s:
+        assert s["plant.noise_std"] > 0 and s["plant.tau_m"] == 5e-3
+    keys = [k for k in held_s[0] if k.startswith("plant.") and k not in data["rig"]
+            and k != "plant.noise_seed"]
+    assert not {tuple(s[k] for k in keys) for s in tune_s} & {tuple(s[k] for k in keys)
+                                                              for s in held_s}
+    for s in held_s:   # J_A drawn within 0.15*[0.7, 1.3] (the 0.8..1.2 table widened x1.5)
+        assert 0.15 * 0.7 - 1e-12 <= s["plant.J_A"] <= 0.15 * 1.3 + 1e-12
+    where = next(w for w in data["intervals"] if "held-out" in w)
+    iv = data["intervals"][where]["seso tuned"]
+    runs = [data["scores"][where][f"seso tuned on tiny_s seed {s}"]["M_e_runs"] for s in (1, 2)]
+    assert (iv["n_seeds"], iv["n_plants"]) == (2, 3)
+    assert iv["mean"] == pytest.approx(np.mean(runs), rel=1e-12)
+    assert iv["low"] <= iv["mean"] <= iv["high"]
+    md = (out / "fair.md").read_text()
+    assert "Ranking of the tuned controllers" in md and "95 %" in md
+    for f in ("tiny_s/seso_seed1.toml", "tiny_s/seso_seed2.toml", "tiny_s/seso.toml",
+              "convergence_tiny_s.png", "fair_M_e.png"):
+        assert (out / f).is_file(), f

@@ -13,8 +13,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+import numpy as np
+
 from .overlay import Overlay, overlay_parameters, read_overlay, write_overlay
 from .scenario import CONTROLLERS, Scenario, controller_mode, controller_name
+from .stats import Interval, bootstrap_mean, ranking
+from .study import SweepParameter, SweepSpec
+from .sweep import draw_samples
 from .tune import (Constraints, Objective, Score, TuneResult, TuneUsageError, evaluate,
                    parse_space, plant_samples, plot_convergence, tune)
 
@@ -29,6 +34,14 @@ OTHER_CASE = {"case1_slow": "case2_fast", "sweep_case1": "case2_fast",
               "case2_fast": "case1_slow", "sweep_case2": "case1_slow"}
 FAIR_OBJECTIVE = "M_e + 0.1*sigma_e + 1e-5*energy"
 HOLDOUT_SEED_OFFSET = 1000      # held-out sweep seed = the robust samples' seed + this
+
+# The rig-limiting effects of docs/model.md as the fair comparison's --rig switches them on, each
+# set by a rule stated in docs/fair-comparison.md before any result was seen: encoder noise of one
+# count (the paper's 5000-ppr encoder read x4: 2*pi/20000 rad) RMS, a servo motor whose speed loop
+# has a 32 Hz bandwidth (tau_m = 5 ms), and one sample of computation delay.
+RIG_EFFECTS: dict[str, Any] = {"plant.noise_std": 2.0 * math.pi / 20000.0,
+                               "plant.tau_m": 5e-3, "controller.command_delay": 1}
+RIG_NOISE_SEED_HOLDOUT = 1001   # held-out plant j gets noise_seed 1001 + j; tuning plant i, 1 + i
 
 
 def _constraints(args: argparse.Namespace) -> Constraints:
@@ -99,6 +112,17 @@ def add_fair_arguments(sp: argparse.ArgumentParser) -> None:
                     help="tuning scenarios (default sweep_case1,sweep_case2: case 1 and case 2"
                     " with their [sweep] tables)")
     sp.add_argument("--controllers", default="deso,seso,pid", metavar="LIST")
+    sp.add_argument("--seeds", type=int, default=1, metavar="N",
+                    help="CMA-ES seeds per controller and case: --seed, --seed + 1, ...; the"
+                    " statistics resample them (default 1)")
+    sp.add_argument("--rig", action="store_true",
+                    help="add the rig-limiting effects (encoder noise of one count, motor lag"
+                    " 5 ms, one sample of command delay) to every tuning and held-out plant")
+    sp.add_argument("--holdout-widen", type=float, default=1.0, metavar="F",
+                    help="draw the held-out plants from the [sweep] table with every range's"
+                    " half-width (a normal's std) times F around its centre (default 1)")
+    sp.add_argument("--bootstrap", type=int, default=10000, metavar="B",
+                    help="bootstrap resamples of the confidence intervals (default 10000)")
     _common_tuning(sp, budget=32, robust=3, objective=FAIR_OBJECTIVE)
 
 
@@ -267,6 +291,84 @@ def fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any]
         return 2
 
 
+def widened(spec: SweepSpec, factor: float) -> SweepSpec:
+    """The [sweep] table with every range's half-width (a normal's std) times ``factor``
+    around its centre: the wider distribution the held-out plants are drawn from."""
+    if not (factor >= 1.0 and math.isfinite(factor)):
+        raise TuneUsageError(f"--holdout-widen {factor}: expected a number >= 1")
+    out = []
+    for p in spec.parameters:
+        if p.kind == "normal":
+            out.append(SweepParameter(p.name, p.kind, p.a, p.b * factor, p.nominal))
+            continue
+        c, w = (p.a + p.b) / 2.0, (p.b - p.a) / 2.0
+        lo, hi = c - factor * w, c + factor * w
+        if p.kind == "scale" and lo <= 0.0:
+            raise TuneUsageError(f"--holdout-widen {factor}: {p.name}'s scale range [{p.a:g},"
+                                 f" {p.b:g}] widens to [{lo:g}, {hi:g}]; expected a factor > 0")
+        out.append(SweepParameter(p.name, p.kind, lo, hi, p.nominal))
+    return SweepSpec(spec.samples, spec.seed, tuple(out), spec.controllers)
+
+
+def _with_rig(samples: Sequence[Mapping[str, Any]], first_seed: int) -> list[dict[str, Any]]:
+    return [{**x, **RIG_EFFECTS, "plant.noise_seed": first_seed + i}
+            for i, x in enumerate(samples)]
+
+
+def holdout_samples(sc: Scenario, m: int, seed: int, factor: float, rig: bool,
+                    tuning: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """``m`` plants of the widened [sweep] table drawn with ``seed``; none of them may be one of
+    the ``tuning`` plants (checked on the sampled parameters)."""
+    spec = widened(sc.sweep, factor)
+    names = [p.name for p in spec.parameters]
+    rows = [dict(zip(names, (float(v) for v in r))) for r in draw_samples(spec, m, seed)]
+    seen = {tuple(t.get(n) for n in names) for t in tuning}
+    for j, r in enumerate(rows):
+        if tuple(r[n] for n in names) in seen:
+            raise TuneUsageError(f"held-out plant {j} (seed {seed}) is a tuning plant; expected"
+                                 " another --holdout seed")
+    return _with_rig(rows, RIG_NOISE_SEED_HOLDOUT) if rig else rows
+
+
+@dataclass(frozen=True)
+class SetLabel:
+    """What a scored parameter set is: a controller's defaults, or its gains tuned on a case
+    with one CMA-ES seed."""
+
+    controller: str
+    case: str | None = None
+    seed: int | None = None
+
+    @property
+    def key(self) -> str:
+        return (f"{self.controller} default" if self.case is None
+                else f"{self.controller} tuned on {self.case} seed {self.seed}")
+
+    @property
+    def title(self) -> str:
+        name = CONTROLLERS[self.controller][1]
+        return (f"{name} default" if self.case is None
+                else f"{name} tuned on {self.case} (seed {self.seed})")
+
+
+def best_so_far(res: TuneResult) -> list[float]:
+    run, out = (res.start.objective if res.start.admissible else math.inf), []
+    for e in res.history:
+        if e.admissible and e.objective < run:
+            run = e.objective
+        out.append(run)
+    return out
+
+
+def convergence(res: TuneResult) -> float:
+    """Relative improvement of the best objective over the second half of the budget."""
+    b = best_so_far(res)
+    if not b or not math.isfinite(b[-1]):
+        return math.nan
+    half = b[len(b) // 2 - 1] if len(b) >= 2 else b[0]
+    return (half - b[-1]) / b[-1] if math.isfinite(half) else math.inf
+
+
 def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any],
                   results: Path) -> int:
     _check_counts(args)
@@ -280,44 +382,68 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
     if args.robust < 1:
         raise TuneUsageError(f"--robust {args.robust}: the fair comparison tunes over plant"
                              " samples; expected >= 1")
+    if args.seeds < 1:
+        raise TuneUsageError(f"--seeds {args.seeds}: expected an integer >= 1")
+    if args.bootstrap < 100:
+        raise TuneUsageError(f"--bootstrap {args.bootstrap}: expected an integer >= 100")
+    seeds = [args.seed + i for i in range(args.seeds)]
     out = Path(args.out_dir) if args.out_dir else results / "fair"
     cases = [load(c) for c in _names(args.cases, "cases")]
     for sc in cases:
         if sc.sweep is None:
             raise TuneUsageError(f"--cases: {sc.path} has no [sweep] table")
+    tuning = {sc.name: plant_samples(sc, args.robust) for sc in cases}
+    held_samples = {sc.name: holdout_samples(sc, args.holdout_samples,
+                                             sc.sweep.seed + HOLDOUT_SEED_OFFSET,
+                                             args.holdout_widen, args.rig, tuning[sc.name])
+                    for sc in cases} if args.holdout_samples else {}
+    if args.rig:
+        tuning = {k: _with_rig(v, 1) for k, v in tuning.items()}
     # scored on the nominal plant of each case (a case without a known nominal scenario: itself)
     nominal = {NOMINAL.get(sc.name, sc.name): load(NOMINAL[sc.name]) if sc.name in NOMINAL
                else sc for sc in cases}
-    tuned: dict[str, dict[str, TuneResult]] = {}
+    tuned: dict[str, dict[str, dict[int, TuneResult]]] = {}
     for sc in cases:
-        tuned[sc.name] = {}
+        tuned[sc.name] = {c: {} for c in controllers}
         for c in controllers:
-            res = tune(sc, c, space=parse_space(c), objective=objective, robust=args.robust,
-                       robust_stat=args.robust_stat, budget=args.budget, seed=args.seed,
-                       workers=args.workers, scheduler=args.scheduler, coupling=args.coupling,
-                       constraints=constraints, base_parameters=_base(args, c, sets),
-                       progress=args.progress)
-            tuned[sc.name][c] = res
-            write_overlay(out / sc.name / f"{c}.toml", res.overlay(), tuned_for=c,
-                          comments=res.comments())
-            print(f"{sc.name} {c}: {_f(res.start.objective)} -> {_f(res.best.objective)}"
-                  f" ({res.runs} runs, {res.rejected_runs} rejected, {res.wall_time:.0f} s)",
-                  file=sys.stderr)
-            if res.interrupted:
-                print("vsphs: interrupted; wrote the overlays tuned so far", file=sys.stderr)
-                return 130
-        plot_convergence(list(tuned[sc.name].values()), out / f"convergence_{sc.name}.png",
-                         title=f"{sc.name}: {objective.text}, {args.robust_stat} over"
-                         f" {args.robust} plant samples, budget {args.budget}")
-    # the sets to score: each controller's defaults and its tuned values per case
+            for seed in seeds:
+                res = tune(sc, c, space=parse_space(c), objective=objective, robust=args.robust,
+                           robust_stat=args.robust_stat, budget=args.budget, seed=seed,
+                           workers=args.workers, scheduler=args.scheduler,
+                           coupling=args.coupling, constraints=constraints,
+                           base_parameters=_base(args, c, sets), progress=args.progress,
+                           samples=tuning[sc.name])
+                tuned[sc.name][c][seed] = res
+                write_overlay(out / sc.name / f"{c}_seed{seed}.toml", res.overlay(),
+                              tuned_for=c, comments=res.comments())
+                print(f"{sc.name} {c} seed {seed}: {_f(res.start.objective)} ->"
+                      f" {_f(res.best.objective)} ({res.runs} runs, {res.rejected_runs}"
+                      f" rejected, {res.wall_time:.0f} s)", file=sys.stderr)
+                if res.interrupted:
+                    print("vsphs: interrupted; wrote the overlays tuned so far", file=sys.stderr)
+                    return 130
+            # the overlay a user would take: the seed with the lowest tuning objective
+            pick = min(tuned[sc.name][c].values(), key=lambda r: (
+                r.best.objective if math.isfinite(r.best.objective) else math.inf, r.seed))
+            write_overlay(out / sc.name / f"{c}.toml", pick.overlay(), tuned_for=c,
+                          comments=pick.comments())
+        _plot_convergence_seeds(out / f"convergence_{sc.name}.png", tuned[sc.name],
+                                title=f"{sc.name}: {objective.text}, {args.robust_stat} over"
+                                f" {args.robust} plants{' with rig effects' if args.rig else ''},"
+                                f" budget {args.budget}")
     mode = {c: controller_mode(c) for c in controllers}
+    labels: dict[str, SetLabel] = {}
     sets_: dict[str, dict[str, Any]] = {}
     for c in controllers:
-        sets_[f"{c} default"] = {**_base(args, c, sets), "controller.mode": mode[c]}
+        lab = SetLabel(c)
+        labels[lab.key] = lab
+        sets_[lab.key] = {**_base(args, c, sets), "controller.mode": mode[c]}
         for sc in cases:
-            sets_[f"{c} tuned on {sc.name}"] = {**_base(args, c, sets),
-                                                **tuned[sc.name][c].overlay(),
-                                                "controller.mode": mode[c]}
+            for seed in seeds:
+                lab = SetLabel(c, sc.name, seed)
+                labels[lab.key] = lab
+                sets_[lab.key] = {**_base(args, c, sets), **tuned[sc.name][c][seed].overlay(),
+                                  "controller.mode": mode[c]}
     scores: dict[str, dict[str, Score]] = {}
     for name, sc in nominal.items():
         print(f"scoring on {name}", file=sys.stderr)
@@ -325,30 +451,39 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
                                 workers=args.workers, scheduler=args.scheduler,
                                 coupling=args.coupling)
     held: dict[str, str] = {}
-    if args.holdout_samples:
-        for sc in cases:
-            seed = sc.sweep.seed + HOLDOUT_SEED_OFFSET
-            label = f"{sc.name} held-out sweep ({args.holdout_samples} samples, seed {seed})"
-            held[sc.name] = label
-            sub = {k: v for k, v in sets_.items()
-                   if k.endswith(" default") or k.endswith(f" tuned on {sc.name}")}
-            print(f"scoring on {label}", file=sys.stderr)
-            scores[label] = evaluate(sc, sub, objective=objective, constraints=constraints,
-                                     samples=plant_samples(sc, args.holdout_samples, seed),
-                                     workers=args.workers, scheduler=args.scheduler,
-                                     coupling=args.coupling)
-    text = _fair_markdown(args, sets, cases, controllers, tuned, scores, held, nominal)
+    for sc in cases:
+        if sc.name not in held_samples:
+            continue
+        label = (f"{sc.name} held-out ({args.holdout_samples} plants, seed"
+                 f" {sc.sweep.seed + HOLDOUT_SEED_OFFSET}, ranges x{args.holdout_widen:g}"
+                 f"{', rig effects' if args.rig else ''})")
+        held[sc.name] = label
+        sub = {k: v for k, v in sets_.items()
+               if labels[k].case is None or labels[k].case == sc.name}
+        print(f"scoring on {label}", file=sys.stderr)
+        scores[label] = evaluate(sc, sub, objective=objective, constraints=constraints,
+                                 samples=held_samples[sc.name], workers=args.workers,
+                                 scheduler=args.scheduler, coupling=args.coupling)
+    intervals = _intervals(cases, controllers, seeds, labels, scores, held, nominal,
+                           args.bootstrap)
+    text = _fair_markdown(args, sets, cases, controllers, seeds, tuned, labels, scores, held,
+                          nominal, intervals)
     out.mkdir(parents=True, exist_ok=True)
     (out / "fair.md").write_text(text, encoding="utf-8")
     payload = {"objective": objective.text, "budget": args.budget, "robust": args.robust,
-               "robust_stat": args.robust_stat, "seed": args.seed,
-               "constraints": asdict(constraints), "set": dict(sets),
-               "tunes": {k: {c: r.to_json() for c, r in v.items()} for k, v in tuned.items()},
-               "scores": {w: {k: asdict(s) for k, s in by.items()} for w, by in scores.items()}}
+               "robust_stat": args.robust_stat, "seeds": seeds,
+               "rig": RIG_EFFECTS if args.rig else {}, "holdout_widen": args.holdout_widen,
+               "bootstrap": args.bootstrap, "constraints": asdict(constraints), "set": dict(sets),
+               "tuning_samples": tuning, "holdout_samples": held_samples,
+               "tunes": {k: {c: {str(sd): r.to_json() for sd, r in by.items()}
+                             for c, by in v.items()} for k, v in tuned.items()},
+               "scores": {w: {k: asdict(sc) for k, sc in by.items()} for w, by in scores.items()},
+               "intervals": {w: {k: asdict(iv) if isinstance(iv, Interval) else iv
+                                 for k, iv in by.items()} for w, by in intervals.items()}}
     (out / "fair.json").write_text(json.dumps(payload, indent=2), encoding="utf-8")
-    _plot_fair(out / "fair_M_e.png", controllers, cases, scores, held, nominal)
+    _plot_intervals(out / "fair_M_e.png", controllers, intervals)
     if args.json:
-        print(json.dumps(payload["scores"], indent=2))
+        print(json.dumps(payload["intervals"], indent=2))
     else:
         print(text)
         print(f"wrote {out / 'fair.md'}, {out / 'fair.json'}, {out / 'fair_M_e.png'} and the"
@@ -356,19 +491,57 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
     return 0
 
 
+def _intervals(cases: Sequence[Scenario], controllers: Sequence[str], seeds: Sequence[int],
+               labels: Mapping[str, SetLabel], scores: Mapping[str, Mapping[str, Score]],
+               held: Mapping[str, str], nominal: Mapping[str, Scenario], resamples: int
+               ) -> dict[str, dict[str, Interval | str]]:
+    """Per place scored and controller ("deso tuned" / "deso default", and "... sigma_e"):
+    the bootstrap interval of the mean over seeds x plants, or why there is none. On a nominal
+    scenario the tuned sets are those tuned on its own case, resampled over seeds only."""
+    own = {NOMINAL.get(sc.name, sc.name): sc.name for sc in cases}
+    own.update({label: case for case, label in held.items()})
+    out: dict[str, dict[str, Interval | str]] = {}
+    for w, case in own.items():
+        by = scores.get(w, {})
+        res: dict[str, Interval | str] = {}
+        for c in controllers:
+            for metric, attr in (("M_e", "M_e_runs"), ("sigma_e", "sigma_e_runs")):
+                for kind, keys in (("tuned", [SetLabel(c, case, s).key for s in seeds]),
+                                   ("default", [SetLabel(c).key])):
+                    rows = [getattr(by[k], attr) for k in keys if k in by]
+                    if len(rows) != len(keys):
+                        continue
+                    name = f"{c} {kind}" + ("" if metric == "M_e" else " sigma_e")
+                    try:
+                        res[name] = bootstrap_mean(np.array(rows), resamples=resamples,
+                                                   seed=len(out) * 100 + len(res))
+                    except ValueError as exc:
+                        res[name] = f"no interval: {exc}"
+        out[w] = res
+    return out
+
+
 def _fair_markdown(args: argparse.Namespace, sets: Mapping[str, Any], cases: Sequence[Scenario],
-                   controllers: Sequence[str], tuned: Mapping[str, Mapping[str, TuneResult]],
-                   scores: Mapping[str, Mapping[str, Score]], held: Mapping[str, str],
-                   nominal: Mapping[str, Scenario]) -> str:
-    runs = sum(r.runs for v in tuned.values() for r in v.values())
-    wall = sum(r.wall_time for v in tuned.values() for r in v.values())
+                   controllers: Sequence[str], seeds: Sequence[int],
+                   tuned: Mapping[str, Mapping[str, Mapping[int, TuneResult]]],
+                   labels: Mapping[str, SetLabel], scores: Mapping[str, Mapping[str, Score]],
+                   held: Mapping[str, str], nominal: Mapping[str, Scenario],
+                   intervals: Mapping[str, Mapping[str, Interval | str]]) -> str:
+    every = [r for v in tuned.values() for by in v.values() for r in by.values()]
+    runs = sum(r.runs for r in every)
+    wall = sum(r.wall_time for r in every)
+    rig = (", ".join(f"{k} = {v:g}" for k, v in RIG_EFFECTS.items()) if args.rig else "none")
     lines = ["# Fair comparison: every controller tuned the same way", "",
              f"Generated by `vsphs fair` (`make fair`). Objective `{args.objective}`,"
              f" {args.robust_stat} over the first {args.robust} plant samples of each case's"
-             f" [sweep] table; CMA-ES, budget {args.budget} evaluations per controller and case,"
-             f" seed {args.seed}; constraints: no failed run, |u| = u_max at most"
-             f" {args.max_saturation:g} of the run, observer chatter index <="
-             f" {args.max_chatter:g}. {runs} tuning runs in {wall:.0f} s."
+             f" [sweep] table; CMA-ES, budget {args.budget} evaluations per controller, case and"
+             f" seed, seeds {', '.join(map(str, seeds))}; constraints: no failed run,"
+             f" |u| = u_max at most {args.max_saturation:g} of the run, observer chatter index"
+             f" <= {args.max_chatter:g}. Rig-limiting effects on the tuning and held-out plants:"
+             f" {rig}. Held-out plants: {args.holdout_samples} per case from the [sweep] table"
+             f" with every range widened x{args.holdout_widen:g}, another seed. {runs} tuning"
+             f" runs in {wall:.0f} s. 95 % intervals: percentile bootstrap over seeds x plants,"
+             f" {args.bootstrap} resamples."
              + (f" Set for every run: {', '.join(f'{k} = {v}' for k, v in sets.items())}."
                 if sets else ""), ""]
     ctrl = cases[0].fmus["controller"]
@@ -377,81 +550,127 @@ def _fair_markdown(args: argparse.Namespace, sets: Mapping[str, Any], cases: Seq
     if setting:
         lines += [f"Controller observer setting: {', '.join(setting)} (FMU {ctrl.path.name},"
                   f" GUID {ctrl.model.guid}).", ""]
-    where = list(nominal) + [held[sc.name] for sc in cases if sc.name in held]
-    lines.append("M_e / sigma_e [deg], pump energy [J] (held-out sweeps: means over the samples,"
-                 " and the 95th percentile of M_e)")
-    lines.append("")
-    lines.append("| controller | gains | " + " | ".join(where) + " |")
-    lines.append("|---|---|" + "---|" * len(where))
-    for c in controllers:
-        labels = [f"{c} default"] + [f"{c} tuned on {sc.name}" for sc in cases]
-        for label in labels:
-            if label.endswith("default"):
-                gains = "default"
-            else:
-                case = label.rsplit(" ", 1)[1]
-                r = tuned[case][c]
-                gains = ", ".join(f"{k} {v:.4g}" for k, v in r.best.values.items())
-            cells = []
-            for w in where:
-                s = scores.get(w, {}).get(label)
-                if s is None:
-                    cells.append("")
-                    continue
-                cell = f"{_f(s.M_e)} / {_f(s.sigma_e)}, {_f(s.energy, 5)}"
-                if s.runs > 1:
-                    cell += f" (p95 M_e {_f(s.M_e_p95)})"
-                if s.rejected:
-                    cell += f" [{s.rejected} rejected]"
-                cells.append(cell)
-            name = CONTROLLERS[c][1] + (" default" if label.endswith("default") else
-                                        f" tuned on {label.rsplit(' ', 1)[1]}")
-            lines.append(f"| {name} | {gains} | " + " | ".join(cells) + " |")
-    lines += ["", "Tuning:", ""]
+    # the statistics first: they carry the verdict
+    lines += ["## Means with 95 % confidence intervals (M_e, sigma_e [deg])", ""]
+    for w, by in intervals.items():
+        lines += [f"### {w}", "", "| controller | M_e tuned | sigma_e tuned | M_e default |"
+                  " rejected runs (tuned) |", "|---|---|---|---|---|"]
+        for c in controllers:
+            def cell(name: str) -> str:
+                iv = by.get(name)
+                return iv.text() if isinstance(iv, Interval) else (iv or "")
+            rej = sum(scores[w][SetLabel(c, labels_case(w, cases, held), s).key].rejected
+                      for s in seeds if SetLabel(c, labels_case(w, cases, held), s).key
+                      in scores[w])
+            lines.append(f"| {CONTROLLERS[c][1]} | {cell(f'{c} tuned')} |"
+                         f" {cell(f'{c} tuned sigma_e')} | {cell(f'{c} default')} | {rej} |")
+        tuned_iv = {CONTROLLERS[c][1]: by[f"{c} tuned"] for c in controllers
+                    if isinstance(by.get(f"{c} tuned"), Interval)}
+        if len(tuned_iv) > 1:
+            lines += ["", "Ranking of the tuned controllers by M_e (`<`: the intervals separate;"
+                      " `~`: they overlap, no ranking claimed): "
+                      + "; ".join(ranking(tuned_iv)) + "."]
+        lines.append("")
+    lines += ["## Tuning and convergence", "",
+              "| case | controller | seed | default | tuned | improvement over the last half"
+              " of the budget | evaluations | rejected runs |", "|---|---|---|---|---|---|---|---|"]
     for case, by in tuned.items():
-        for c, r in by.items():
-            lines.append(f"- {case}, {CONTROLLERS[c][1]}: objective {_f(r.start.objective)}"
-                         f" -> {_f(r.best.objective)}, {len(r.history)} evaluations, {r.runs}"
-                         f" runs, {r.rejected_runs} rejected runs")
-    lines += ["", "Ranking by M_e of the tuned controllers (lowest first), per scenario scored:"
-              " tuned on that case, and tuned on the other case (held out)", ""]
-    own = {NOMINAL.get(sc.name, sc.name): sc.name for sc in cases}
-    own.update({label: case for case, label in held.items()})
-    for w in where:
-        for kind, picks in (("tuned on it", [own.get(w)]),
-                            ("tuned on the other case",
-                             [sc.name for sc in cases if sc.name != own.get(w)])):
-            ranks = sorted((s.M_e if math.isfinite(s.M_e) else math.inf, c, s.rejected)
-                           for c in controllers for case in picks
-                           if (s := scores.get(w, {}).get(f"{c} tuned on {case}")) is not None)
-            if ranks:
-                lines.append(f"- {w}, {kind}: " + ", ".join(
-                    f"{CONTROLLERS[c][1]} {_f(m)}" + (f" ({r} rejected runs)" if r else "")
-                    for m, c, r in ranks))
+        for c, per in by.items():
+            for seed, r in per.items():
+                lines.append(f"| {case} | {CONTROLLERS[c][1]} | {seed} | {_f(r.start.objective)}"
+                             f" | {_f(r.best.objective)} | {100 * convergence(r):.2f} % |"
+                             f" {len(r.history)} | {r.rejected_runs} |")
+            finals = [r.best.objective for r in per.values() if math.isfinite(r.best.objective)]
+            if len(finals) > 1:
+                lines.append(f"| {case} | {CONTROLLERS[c][1]} | spread of the seeds |"
+                             f" {_f(min(finals))} .. {_f(max(finals))} |"
+                             f" {100 * (max(finals) - min(finals)) / min(finals):.1f} % | | | |")
+    where = list(nominal) + [held[sc.name] for sc in cases if sc.name in held]
+    lines += ["", "## Every set scored", "",
+              "M_e / sigma_e [deg], pump energy [J] (held-out: means over the plants, and the"
+              " 95th percentile of M_e; [n rejected]: plants on which the set violated a"
+              " constraint, still in the mean)", "",
+              "| controller | gains | " + " | ".join(where) + " |",
+              "|---|---|" + "---|" * len(where)]
+    for key, lab in labels.items():
+        if lab.case is None:
+            gains = "default"
+        else:
+            gains = ", ".join(f"{k} {v:.4g}" for k, v in
+                              tuned[lab.case][lab.controller][lab.seed].best.values.items())
+        cells = []
+        for w in where:
+            sc_ = scores.get(w, {}).get(key)
+            if sc_ is None:
+                cells.append("")
+                continue
+            cell = f"{_f(sc_.M_e)} / {_f(sc_.sigma_e)}, {_f(sc_.energy, 5)}"
+            if sc_.runs > 1:
+                cell += f" (p95 M_e {_f(sc_.M_e_p95)})"
+            if sc_.rejected:
+                cell += f" [{sc_.rejected} rejected]"
+            cells.append(cell)
+        lines.append(f"| {lab.title} | {gains} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def _plot_fair(path: Path, controllers: Sequence[str], cases: Sequence[Scenario],
-               scores: Mapping[str, Mapping[str, Score]], held: Mapping[str, str],
-               nominal: Mapping[str, Scenario]) -> Path:
-    """Bars of M_e, default and tuned, per controller, one panel per scenario scored."""
-    import numpy as np
+def labels_case(w: str, cases: Sequence[Scenario], held: Mapping[str, str]) -> str | None:
+    """The case whose tuned gains a place scored is judged by (its own)."""
+    for sc in cases:
+        if w == NOMINAL.get(sc.name, sc.name) or w == held.get(sc.name):
+            return sc.name
+    return None
+
+
+def _plot_convergence_seeds(path: Path, by: Mapping[str, Mapping[int, TuneResult]],
+                            title: str) -> Path:
+    """Per controller: every evaluation's objective (dots) and the best so far of each seed."""
     from matplotlib.figure import Figure
-    where = list(nominal) + [held[sc.name] for sc in cases if sc.name in held]
-    fig = Figure(figsize=(4.0 * len(where), 3.6))
-    kinds = ["default"] + [f"tuned on {sc.name}" for sc in cases]
-    width = 0.8 / len(kinds)
-    for i, w in enumerate(where):
-        ax = fig.add_subplot(1, len(where), i + 1)
-        x = np.arange(len(controllers))
-        for j, kind in enumerate(kinds):
-            vals = [scores[w].get(f"{c} {kind}").M_e if scores[w].get(f"{c} {kind}") else np.nan
-                    for c in controllers]
-            ax.bar(x + (j - (len(kinds) - 1) / 2) * width, vals, width, label=kind)
-        ax.set_xticks(x, [CONTROLLERS[c][1] for c in controllers], fontsize=8)
+    fig = Figure(figsize=(4.2 * len(by), 3.4))
+    for i, (c, per) in enumerate(by.items()):
+        ax = fig.add_subplot(1, len(by), i + 1)
+        for seed, r in per.items():
+            idx = np.array([e.index for e in r.history])
+            obj = np.array([e.objective for e in r.history])
+            ok = np.isfinite(obj)
+            ax.plot(idx[ok], obj[ok], ".", ms=2, alpha=0.35)
+            ax.plot(idx, best_so_far(r), "-", label=f"seed {seed}")
+        start = next(iter(per.values())).start
+        if start.admissible:
+            ax.axhline(start.objective, color="k", ls=":", lw=1, label="default")
         ax.set_yscale("log")
-        ax.set(ylabel="M_e [deg]", title=w)
-        ax.title.set_fontsize(8)
+        ax.set(xlabel="evaluation", ylabel="objective", title=CONTROLLERS[c][1])
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _plot_intervals(path: Path, controllers: Sequence[str],
+                    intervals: Mapping[str, Mapping[str, Interval | str]]) -> Path:
+    """M_e means with their 95 % intervals, tuned and default, one panel per place scored."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(4.0 * max(len(intervals), 1), 3.6))
+    for i, (w, by) in enumerate(intervals.items()):
+        ax = fig.add_subplot(1, max(len(intervals), 1), i + 1)
+        for j, kind in enumerate(("tuned", "default")):
+            for k, c in enumerate(controllers):
+                iv = by.get(f"{c} {kind}")
+                if not isinstance(iv, Interval):
+                    continue
+                x = k + (j - 0.5) * 0.3
+                ax.errorbar([x], [iv.mean], yerr=[[iv.mean - iv.low], [iv.high - iv.mean]],
+                            fmt="o" if kind == "tuned" else "s", capsize=3,
+                            color="tab:blue" if kind == "tuned" else "0.5",
+                            label=kind if k == 0 else None)
+        ax.set_xticks(range(len(controllers)), [CONTROLLERS[c][1] for c in controllers],
+                      fontsize=8)
+        ax.set_yscale("log")
+        ax.set(ylabel="M_e [deg], mean and 95 % interval", title=w)
+        ax.title.set_fontsize(7)
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7)
     fig.tight_layout()

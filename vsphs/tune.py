@@ -610,12 +610,15 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
          coupling: str | None = None, constraints: Constraints = Constraints(),
          base_parameters: Mapping[str, Any] | None = None, popsize: int | None = None,
          progress: bool | None = None,
-         on_generation: Callable[[TuneResult], None] | None = None) -> TuneResult:
+         on_generation: Callable[[TuneResult], None] | None = None,
+         samples: Sequence[Mapping[str, Any]] | None = None) -> TuneResult:
     """Tune ``controller``'s parameters on ``scenario`` with CMA-ES (module docstring).
 
     ``base_parameters`` ({"controller.k3": 40.0, ...}, e.g. an overlay) apply to every run; the
     tuned values start from them (else from the scenario's). ``budget`` counts candidate
     evaluations (each ``max(robust, 1)`` runs), beside the one evaluation of the start.
+    ``samples`` (parameter dicts, one per run of a candidate) replaces the first ``robust``
+    samples of the [sweep] table, e.g. with the rig-limiting effects added to each.
     KeyboardInterrupt stops the search; the result so far is returned with ``interrupted``."""
     import cma
 
@@ -631,7 +634,13 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
     if "controller" not in scenario.fmus:
         raise TuneUsageError(f"{scenario.path}: no FMU instance named 'controller' to tune")
     base = dict(base_parameters or {})
-    samples = plant_samples(scenario, robust, robust_seed)
+    if samples is not None:
+        if len(samples) != max(robust, 1):
+            raise TuneUsageError(f"{len(samples)} samples given for --robust {robust}: expected"
+                                 f" {max(robust, 1)}")
+        samples = [dict(x) for x in samples]
+    else:
+        samples = plant_samples(scenario, robust, robust_seed)
     r_seed = None if robust == 0 else (scenario.sweep.seed if robust_seed is None
                                        else robust_seed)
     mode = controller_mode(controller)
@@ -719,6 +728,9 @@ class Score:
     M_e_p95: float
     runs: int
     rejected: int
+    M_e_runs: list[float] = field(default_factory=list)       # per plant sample, in order
+    sigma_e_runs: list[float] = field(default_factory=list)
+    rejected_runs: list[int] = field(default_factory=list)    # indices of rejected samples
 
 
 def evaluate(scenario: Scenario, sets: Mapping[str, Mapping[str, Any]], *,
@@ -747,7 +759,11 @@ def evaluate(scenario: Scenario, sets: Mapping[str, Mapping[str, Any]], *,
         out[label] = Score(M_e=mean("M_e"), sigma_e=mean("sigma_e"), energy=mean("energy"),
                            objective=o if not rej else math.nan,
                            M_e_p95=float(np.percentile(m_e, 95)) if len(ok) == len(part)
-                           else math.nan, runs=len(part), rejected=len(rej))
+                           else math.nan, runs=len(part), rejected=len(rej),
+                           M_e_runs=[float(r["M_e"]) for r in part],
+                           sigma_e_runs=[float(r["sigma_e"]) for r in part],
+                           rejected_runs=[j for j, r in enumerate(part)
+                                          if violation(r, constraints)[1]])
     return out
 
 

@@ -497,9 +497,9 @@ def _intervals(cases: Sequence[Scenario], controllers: Sequence[str], seeds: Seq
                ) -> dict[str, dict[str, Interval | str]]:
     """Per place scored and controller ("deso tuned" / "deso default", and "... sigma_e"):
     the bootstrap interval of the mean over seeds x plants, or why there is none. On a nominal
-    scenario the tuned sets are those tuned on its own case, resampled over seeds only."""
-    own = {NOMINAL.get(sc.name, sc.name): sc.name for sc in cases}
-    own.update({label: case for case, label in held.items()})
+    Held-out places only: a nominal scenario has one plant, and an interval over three seeds
+    alone would be no 95 % interval (the markdown gives the seeds' range there)."""
+    own = {label: case for case, label in held.items()}
     out: dict[str, dict[str, Interval | str]] = {}
     for w, case in own.items():
         by = scores.get(w, {})
@@ -570,6 +570,20 @@ def _fair_markdown(args: argparse.Namespace, sets: Mapping[str, Any], cases: Seq
             lines += ["", "Ranking of the tuned controllers by M_e (`<`: the intervals separate;"
                       " `~`: they overlap, no ranking claimed): "
                       + "; ".join(ranking(tuned_iv)) + "."]
+        lines.append("")
+    for w in nominal:
+        case = labels_case(w, cases, held)
+        if case is None:
+            continue
+        lines += [f"### {w} (nominal plant, no rig effects): mean and range over the seeds",
+                  "", "| controller | M_e tuned | sigma_e tuned | M_e default |", "|---|---|---|---|"]
+        for c in controllers:
+            got = [scores[w][SetLabel(c, case, s).key] for s in seeds]
+            me, sg = [g.M_e for g in got], [g.sigma_e for g in got]
+            d = scores[w][SetLabel(c).key]
+            lines.append(f"| {CONTROLLERS[c][1]} | {_f(float(np.mean(me)))} ({_f(min(me))} .."
+                         f" {_f(max(me))}) | {_f(float(np.mean(sg)))} ({_f(min(sg))} .."
+                         f" {_f(max(sg))}) | {_f(d.M_e)} |")
         lines.append("")
     lines += ["## Tuning and convergence", "",
               "| case | controller | seed | default | tuned | improvement over the last half"

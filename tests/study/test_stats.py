@@ -1,4 +1,4 @@
-"""The statistics of the fair comparison (vsphs/stats.py): the bootstrap interval covers a known
+"""The statistics of the fair comparison (vsphs/study/stats.py): the bootstrap interval covers a known
 mean at about its nominal rate, carries the spread of seeds as well as of plants, and a ranking
 is stated only where two intervals separate."""
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from vsphs.stats import Interval, bootstrap_mean, ranking, separated
+from vsphs.study.stats import Interval, bootstrap_mean, ranking, separated
 
 
 @pytest.mark.parametrize("draw", ["normal", "lognormal"])

@@ -17,7 +17,8 @@ from typing import Any, Sequence
 from ..engine.errors import UsageError
 from ..engine.description import DescriptionError
 from ..engine.fmu import LEVELS
-from ..study.master import SimulationError, System
+from ..engine.execution import SimulationError
+from ..study.master import System
 from ..study.metrics import has_metrics, metrics_of
 from ..study.report import (CASES_HEADER, compare_results, format_markdown, format_messages,
                      format_text, run_json, run_summary, to_json)

@@ -16,6 +16,8 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from vsphs.study.enumerations import ControllerMode
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -46,7 +48,7 @@ def main() -> None:
             fmu.setupExperiment(startTime=0.0)
             fmu.enterInitializationMode()
             fmu.exitInitializationMode()
-            per = 1 if mode == 3 else sub
+            per = 1 if mode == ControllerMode.VF_PID else sub
             h = work / per * 1e-3  # Ts = 1 ms
             t = time.process_time()
             fmu.doStep(0.0, h)

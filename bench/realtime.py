@@ -34,11 +34,12 @@ REPO = BENCH.parent
 sys.path.insert(0, str(REPO / "tests"))
 
 import c_driver  # noqa: E402
+from vsphs.study.enumerations import ControllerMode, ObserverDiscretization  # noqa: E402
 
 SETTINGS = [
-    ("vsphs_controller", {"mode": 1, "discretization": 3, "observer_substeps": 1}),
-    ("vsphs_controller", {"mode": 1, "discretization": 3, "observer_substeps": 8}),
-    ("vsphs_controller", {"mode": 3, "discretization": 3, "observer_substeps": 1}),
+    ("vsphs_controller", {"mode": ControllerMode.DESO_OFRBC, "discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "observer_substeps": 1}),
+    ("vsphs_controller", {"mode": ControllerMode.DESO_OFRBC, "discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "observer_substeps": 8}),
+    ("vsphs_controller", {"mode": ControllerMode.VF_PID, "discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "observer_substeps": 1}),
     ("vsphs_reference", {"shape": 1}),
 ]
 

@@ -53,6 +53,7 @@ from fmpy import extract  # noqa: E402
 from vsphs.study.master import System  # noqa: E402
 from vsphs.study.paper import CONTROLLERS  # noqa: E402
 from vsphs.study.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
+from vsphs.study.enumerations import ControllerMode  # noqa: E402
 
 TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 REFERENCE_RTOL = 1e-11
@@ -168,7 +169,7 @@ def closed_loop(sc: Scenario, repeat: int, work: Path) -> dict[str, Any]:
     loop = build_loop(work)
     fmus = fmu_binaries(sc, work)
     params = explicit_parameters(sc)
-    mode = int(sc.fmus["controller"].parameters.get("mode", 1))
+    mode = int(sc.fmus["controller"].parameters.get("mode", ControllerMode.DESO_OFRBC))
     observed = [q for q in sc.record if sc.variable(q).type in ("Real", "Integer")]
     times: dict[str, list[float]] = {k: [] for k in (
         "native", "fmus_from_c", "master_gs", "master_jacobi", "python_gs", "python_jacobi",

@@ -9,7 +9,7 @@
 #define ENUM_TYPE(name, desc)
 #endif
 #ifndef ENUM_ITEM
-#define ENUM_ITEM(etype, value, name, desc)
+#define ENUM_ITEM(etype, value, id, name, desc)
 #endif
 #define VAR(type, name, vr, caus, vari, init, start, min, max, nom, unit, desc) \
     VARX(type, name, vr, caus, vari, init, start, min, max, nom, unit, NoEnum, desc)

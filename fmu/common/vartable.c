@@ -17,7 +17,7 @@ const EnumTypeInfo ENUM_TYPES[N_ENUM_TYPES + 1] = {
 };
 
 const EnumItemInfo ENUM_ITEMS[N_ENUM_ITEMS + 1] = {
-#define ENUM_ITEM(etype, value, name, desc) {ET_##etype, value, name, desc},
+#define ENUM_ITEM(etype, value, id, name, desc) {ET_##etype, value, name, desc},
 #include "vardef.h"
     {ET_NoEnum, 0, NULL, NULL}
 };

@@ -4,7 +4,7 @@
  *   VAR(type, name, vr, causality, variability, initial, start, min, max, nominal, unit, description)
  *   EVAR(name, vr, causality, variability, start, enumeration type, description)
  *   ENUM_TYPE(name, description)
- *   ENUM_ITEM(enumeration type, value, "item name", description)
+ *   ENUM_ITEM(enumeration type, value, C_NAME, "item name", description)
  *
  *   type         Real | Integer | Boolean (VAR); EVAR declares an Enumeration variable, whose
  *                values are the items of its type (initial = exact)
@@ -74,9 +74,17 @@ enum {
 
 /* Enumeration items, in the order of variables.def. */
 enum {
-#define ENUM_ITEM(etype, value, name, desc) EI_##etype##_##value,
+#define ENUM_ITEM(etype, value, id, name, desc) EI_##etype##_##value,
 #include "vardef.h"
     N_ENUM_ITEMS
+};
+
+/* The items' values as named constants, <type>_<C_NAME> (ControllerMode_DESO_OFRBC = 1):
+ * code names an item by these, never by its number. */
+enum {
+#define ENUM_ITEM(etype, value, id, name, desc) etype##_##id = value,
+#include "vardef.h"
+    ENUM_CONSTANTS_END_
 };
 
 typedef enum { VT_Real, VT_Integer, VT_Boolean, VT_Enumeration } VarType;

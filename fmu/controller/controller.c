@@ -14,7 +14,7 @@ void controller_reset(ControllerState *s) {
 /* A forward-Euler filter needs tau >= Ts (docs/controller.md); the exact zero-order-hold filter
  * of discretization 3 any tau > 0. */
 static int check_filter(const char *name, double tau, double Ts, int disc, char *msg, size_t len) {
-    if (disc == DISC_IMPLICIT)
+    if (disc == ObserverDiscretization_LINEARLY_IMPLICIT)
         return tau > 0.0 ? 0
                          : check_report(msg, len, "%s = %.16g: expected a number > 0", name, tau);
     return tau >= Ts ? 0
@@ -37,7 +37,7 @@ static int check_euler(const char *name, double w, double Ts, double w_Ts_max, c
 /* Forward Euler needs w*Ts/observer_substeps below the bound of each observer; the linearly
  * implicit step is stable at any w*Ts. */
 static int check_observer_steps(const Vars *v, char *msg, size_t len) {
-    if (v->discretization == DISC_IMPLICIT) return 0;
+    if (v->discretization == ObserverDiscretization_LINEARLY_IMPLICIT) return 0;
     const double dt = v->Ts / v->observer_substeps;
     return check_euler("omega1", v->omega1, dt, ESO_EULER_W_TS_MAX, "ESO", msg, len)
            || check_euler("omega2", v->omega2, dt, DOB_EULER_W_TS_MAX, "disturbance observer",
@@ -45,7 +45,7 @@ static int check_observer_steps(const Vars *v, char *msg, size_t len) {
 }
 
 int controller_check_params(const Vars *v, char *msg, size_t len) {
-    if (v->discretization == DISC_EULER && v->observer_substeps != 1)
+    if (v->discretization == ObserverDiscretization_REFERENCE_EULER && v->observer_substeps != 1)
         return check_report(msg, len, "observer_substeps = %d: expected 1 with discretization = 1 "
                             "(the reference single forward-Euler step); sub-steps need "
                             "discretization 2 or 3", v->observer_substeps);
@@ -78,7 +78,7 @@ static int advance_observers(ControllerState *s, const NominalModel *nom, const 
     const double dt = v->Ts / v->observer_substeps;
     for (int i = 0; i < v->observer_substeps; i++) {
         const Eso before = s->eso;
-        if (v->discretization == DISC_IMPLICIT) {
+        if (v->discretization == ObserverDiscretization_LINEARLY_IMPLICIT) {
             double dx[4];
             if (eso_advance_implicit(&s->eso, nom, v->omega1, dt, y, s->u_prev, dx)) return 1;
             if (deso)
@@ -104,7 +104,7 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
                y, -nom.V01 / nom.D_A, nom.V02 / nom.D_A);
         return CONTROLLER_OUTSIDE_TRAVEL;
     }
-    const int deso = v->mode == 1;
+    const int deso = v->mode == ControllerMode_DESO_OFRBC;
     if (first) s->eso.x1h = y;
     if (advance_observers(s, &nom, v, deso, y)) {
         check_report(msg, len, "the linearly implicit observer step met a singular matrix "
@@ -138,13 +138,14 @@ ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, 
     const int first = n.n_samples == 0;
     double u = 0.0;
     n.out = (ControllerOutputs){0};
-    if (v->mode == 1 || v->mode == 2) {
+    if (v->mode == ControllerMode_DESO_OFRBC || v->mode == ControllerMode_SESO_OFRBC) {
         const ControllerStatus status = sample_ofrbc(&n, v, first, y, x1d, dx1d, &u, msg, len);
         if (status != CONTROLLER_OK) return status;
-    } else if (v->mode == 3) {
+    } else if (v->mode == ControllerMode_VF_PID) {
         u = pid_law(&n.pid, v, first, y, x1d, dx1d);
     } else {
-        check_report(msg, len, "mode = %d: expected 1, 2 or 3", v->mode);
+        check_report(msg, len, "mode = %d: expected %d, %d or %d", v->mode, ControllerMode_DESO_OFRBC,
+                     ControllerMode_SESO_OFRBC, ControllerMode_VF_PID);
         return CONTROLLER_BAD_INPUT;
     }
     if (isnan(u) || !outputs_finite(&n.out)) {

@@ -13,13 +13,6 @@
 #include "pid.h"
 #include "vartable.h"
 
-/* The values of the parameter discretization (variables.def). */
-enum {
-    DISC_EULER = 1,          /* docs/controller.md: one forward-Euler step of Ts, the reference algorithm */
-    DISC_EULER_SUBSTEPS = 2, /* forward Euler, observer_substeps sub-steps of the observers */
-    DISC_IMPLICIT = 3        /* linearly implicit observer step, exact ZOH filters */
-};
-
 typedef enum ControllerStatus {
     CONTROLLER_OK = 0,
     CONTROLLER_BAD_INPUT,       /* an input outside its declared range, or mode not an item */

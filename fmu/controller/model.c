@@ -26,7 +26,7 @@ static void set_outputs(const ModelState *s, Vars *v) {
  * friction curve, slope (B + A_f/v_s)/J at x2 = 0: beyond 2 the observer chatters near zero
  * velocity.  The linearly implicit step (3) is stable there: no warning. */
 static ModelStatus warn_friction_stiffness(const Vars *v, char *msg, size_t len) {
-    if (v->mode == 3 || v->discretization == DISC_IMPLICIT) return MODEL_OK;
+    if (v->mode == ControllerMode_VF_PID || v->discretization == ObserverDiscretization_LINEARLY_IMPLICIT) return MODEL_OK;
     double dt = v->Ts / v->observer_substeps;
     double slope = (v->nom_B + v->nom_A_f / v->v_s) / v->nom_J_A;
     if (dt * slope < 2.0) return MODEL_OK;
@@ -162,7 +162,7 @@ ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, si
         return MODEL_ERROR;
     }
     const double due = count - (double)s->c.n_samples;
-    const double per_sample = v->mode == 3 ? 1.0 : (double)v->observer_substeps;
+    const double per_sample = v->mode == ControllerMode_VF_PID ? 1.0 : (double)v->observer_substeps;
     if (due * per_sample > CONTROLLER_MAX_WORK) {
         snprintf(msg, len, "communicationStepSize = %.16g would need %.0f samples of Ts = %.16g "
                  "x %.0f observer sub-steps = %.3g; expected at most %.0f per call (split the "

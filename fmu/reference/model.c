@@ -60,8 +60,11 @@ ModelStatus model_me_event(ModelState *s, Vars *v, double t, double *next_event_
                            size_t len) {
     (void)s, (void)msg, (void)len;
     double corners[2] = {INFINITY, INFINITY};
-    if (v->shape == 3 || v->shape == 4 || v->shape == 5) corners[0] = v->t_start;
-    if (v->shape == 3 || v->shape == 5) corners[1] = v->t_start + v->duration;
+    if (v->shape == TrajectoryShape_RAMP || v->shape == TrajectoryShape_SINE
+        || v->shape == TrajectoryShape_CHIRP)
+        corners[0] = v->t_start;
+    if (v->shape == TrajectoryShape_RAMP || v->shape == TrajectoryShape_CHIRP)
+        corners[1] = v->t_start + v->duration;
     *next_event_time = INFINITY;
     for (int i = 0; i < 2; i++)
         if (corners[i] > t && corners[i] < *next_event_time) *next_event_time = corners[i];

@@ -53,20 +53,20 @@ static double unit_interval(double x) {
 void trajectory_eval(const Vars *v, double t, double out[3]) {
     const double tau = t - v->t_start;
     switch (v->shape) {
-    case 1:
+    case TrajectoryShape_PAPER:
         if (t >= 0.0) paper(v, t, out);
         else set(out, v->offset, 0.0, 0.0);
         break;
-    case 2: smooth_step(v, unit_interval(tau / v->duration), out); break;
-    case 3:
+    case TrajectoryShape_SMOOTH_STEP: smooth_step(v, unit_interval(tau / v->duration), out); break;
+    case TrajectoryShape_RAMP:
         if (tau >= 0.0) ramp(v, unit_interval(tau / v->duration), out);
         else set(out, v->offset, 0.0, 0.0);
         break;
-    case 4:
+    case TrajectoryShape_SINE:
         if (tau >= 0.0) sine(v, tau, out);
         else set(out, v->offset, 0.0, 0.0);
         break;
-    case 5:
+    case TrajectoryShape_CHIRP:
         if (tau >= 0.0) chirp(v, tau, out);
         else set(out, v->offset, 0.0, 0.0);
         break;

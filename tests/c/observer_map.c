@@ -8,7 +8,7 @@ int observer_map(int discretization, int substeps, double v_s, double omega, dou
                  const double x[6], double y, double u, double out[6]) {
     Vars v;
     vars_set_defaults(&v);
-    v.mode = 1;
+    v.mode = ControllerMode_DESO_OFRBC;
     v.discretization = discretization;
     v.observer_substeps = substeps;
     v.v_s = v_s;

@@ -47,17 +47,17 @@ static void test_params(void) {
     vars_set_defaults(&d);
     char msg[256] = "";
     expect(check_all(&d, msg, sizeof msg) == 0, "defaults accepted");
-    Vars v = d; v.mode = 4; expect_rejected("mode = 4", v);
+    Vars v = d; v.mode = ControllerMode_VF_PID + 1; expect_rejected("mode = 4", v);
     v = d; v.Ts = 0.0; expect_rejected("Ts = 0", v);
-    v = d; v.discretization = 1; v.tau1 = 5e-4; expect_rejected("tau1 < Ts (forward Euler)", v);
+    v = d; v.discretization = ObserverDiscretization_REFERENCE_EULER; v.tau1 = 5e-4; expect_rejected("tau1 < Ts (forward Euler)", v);
     v = d; v.tau1 = 0.0; expect_rejected("tau1 = 0 (ZOH filter)", v);
     v = d; v.tau1 = 5e-4;
     expect(controller_check_params(&v, msg, sizeof msg) == 0, "tau1 < Ts accepted by the ZOH filter");
     v = d; v.k2 = NAN; expect_rejected("k2 = NaN", v);
-    v = d; v.discretization = 1; v.omega1 = 2000.0; expect_rejected("omega1*Ts = 2 (forward Euler)", v);
-    v = d; v.discretization = 2; v.omega2 = 2500.0; expect_rejected("omega2*Ts = 2.5 (forward Euler)", v);
-    v = d; v.discretization = 0; expect_rejected("discretization = 0", v);
-    v = d; v.discretization = 1; v.observer_substeps = 2; expect_rejected("substeps with discretization 1", v);
+    v = d; v.discretization = ObserverDiscretization_REFERENCE_EULER; v.omega1 = 2000.0; expect_rejected("omega1*Ts = 2 (forward Euler)", v);
+    v = d; v.discretization = ObserverDiscretization_EULER_SUBSTEPS; v.omega2 = 2500.0; expect_rejected("omega2*Ts = 2.5 (forward Euler)", v);
+    v = d; v.discretization = ObserverDiscretization_REFERENCE_EULER - 1; expect_rejected("discretization = 0", v);
+    v = d; v.discretization = ObserverDiscretization_REFERENCE_EULER; v.observer_substeps = 2; expect_rejected("substeps with discretization 1", v);
     v = d; v.nom_D_P = 0.0; expect_rejected("nom_D_P = 0", v);
     v = d; v.nom_C_t = -1e-12; expect_rejected("nom_C_t < 0", v);
     v = d; v.omega1 = 1999.0; v.omega2 = 1999.0;
@@ -232,23 +232,23 @@ static void test_closed_loop(void) {
     const double d1 = -30.0, d2 = 1e4; /* rad/s^2, rad/s^3 */
     const char *names[4] = {"", "DESO", "SESO", "VF-PID"};
     char label[96];
-    for (int mode = 1; mode <= 3; mode++) {
+    for (int mode = ControllerMode_DESO_OFRBC; mode <= ControllerMode_VF_PID; mode++) {
         snprintf(label, sizeof label, "%s, v_s=0.01, case 1, 10..40 s:", names[mode]);
         const LoopStats m = closed_loop(mode, 1, 0.01, d1, d2, 40.0, 10.0);
-        print_stats(label, m, mode < 3);
-        expect(m.e1 < (mode == 3 ? 0.1 : 0.035), "tracks the case-1 trajectory (defaults)");
+        print_stats(label, m, mode != ControllerMode_VF_PID);
+        expect(m.e1 < (mode == ControllerMode_VF_PID ? 0.1 : 0.035), "tracks the case-1 trajectory (defaults)");
     }
-    for (int mode = 1; mode <= 2; mode++) {
+    for (int mode = ControllerMode_DESO_OFRBC; mode <= ControllerMode_SESO_OFRBC; mode++) {
         snprintf(label, sizeof label, "%s, v_s=0.01, step, hold 4..5 s:", names[mode]);
         print_stats(label, closed_loop(mode, 2, 0.01, d1, d2, 5.0, 4.0), 1);
     }
-    for (int mode = 1; mode <= 2; mode++) {
+    for (int mode = ControllerMode_DESO_OFRBC; mode <= ControllerMode_SESO_OFRBC; mode++) {
         snprintf(label, sizeof label, "%s, v_s=0.5, case 1, 10..40 s:", names[mode]);
         const LoopStats m = closed_loop(mode, 1, 0.5, d1, d2, 40.0, 10.0);
         print_stats(label, m, 1);
         expect(m.e1 < 2e-3 && m.x2 < 0.02 && m.x3 < 20.0, "x2_hat, x3_hat track x2, x3 + d1");
     }
-    for (int mode = 1; mode <= 2; mode++) {
+    for (int mode = ControllerMode_DESO_OFRBC; mode <= ControllerMode_SESO_OFRBC; mode++) {
         const LoopStats m = closed_loop(mode, 2, 0.5, d1, d2, 150.0, 1e9);
         printf("      %s, v_s=0.5, step, at t = 150 s: |x2h-x2| %.2e  |x3h-(x3+d1)| %.2e  "
                "|xe1h-(d2+G*Ct*d1)| %.2e (target %.4g)  |xe2h| %.2e\n",
@@ -277,7 +277,7 @@ static void test_timing(void) {
         y[i] = x1d[i] + 1e-3 * sin(37.0 * t);
     }
     const long n = 4000000;
-    for (int mode = 1; mode <= 3; mode++) {
+    for (int mode = ControllerMode_DESO_OFRBC; mode <= ControllerMode_VF_PID; mode++) {
         Vars v;
         vars_set_defaults(&v);
         v.mode = mode;

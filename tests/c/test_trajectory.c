@@ -78,7 +78,7 @@ int main(void) {
     expect(jump(&v, 0.0, 0) < 1e-12 && jump(&v, 0.0, 1) < 1e-12 && jump(&v, 0.0, 2) < 1e-8,
            "shape 1 is C2 at t = 0");
 
-    v = d; v.shape = 2; v.t_start = 0.5; v.duration = 2.0;
+    v = d; v.shape = TrajectoryShape_SMOOTH_STEP; v.t_start = 0.5; v.duration = 2.0;
     const double c2[] = {0.5, 2.5};
     e = fd_mismatch(&v, 0.0, 3.0, c2, 2);
     printf("      shape 2 FD mismatch %.2e\n", e);
@@ -87,18 +87,18 @@ int main(void) {
                && jump(&v, 2.5, 2) < 1e-6,
            "shape 2 is C2 at both ends");
 
-    v = d; v.shape = 3; v.t_start = 0.5; v.duration = 2.0;
+    v = d; v.shape = TrajectoryShape_RAMP; v.t_start = 0.5; v.duration = 2.0;
     e = fd_mismatch(&v, 0.0, 3.0, c2, 2);
     printf("      shape 3 FD mismatch %.2e\n", e);
     expect(e < 1e-6, "shape 3 derivatives match finite differences between the corners");
     expect(jump(&v, 0.5, 0) < 1e-8 && jump(&v, 2.5, 0) < 1e-8, "shape 3 is C0");
 
-    v = d; v.shape = 4; v.t_start = 0.5; v.omega = 3.0;
+    v = d; v.shape = TrajectoryShape_SINE; v.t_start = 0.5; v.omega = 3.0;
     e = fd_mismatch(&v, 0.0, 5.0, c2, 1);
     printf("      shape 4 FD mismatch %.2e\n", e);
     expect(e < 1e-6, "shape 4 derivatives match finite differences");
 
-    v = d; v.shape = 5; v.t_start = 0.5; v.duration = 4.0; v.omega = 1.0; v.omega_end = 20.0;
+    v = d; v.shape = TrajectoryShape_CHIRP; v.t_start = 0.5; v.duration = 4.0; v.omega = 1.0; v.omega_end = 20.0;
     const double c5[] = {0.5, 4.5};
     e = fd_mismatch(&v, 0.0, 6.0, c5, 2);
     printf("      shape 5 FD mismatch %.2e\n", e);
@@ -106,9 +106,9 @@ int main(void) {
     expect(jump(&v, 4.5, 0) < 1e-7 && jump(&v, 4.5, 1) < 1e-6,
            "shape 5 phase and frequency continuous at the end of the sweep");
 
-    v = d; v.shape = 6;
+    v = d; v.shape = TrajectoryShape_CHIRP + 1;
     expect(check_all(&v, msg, sizeof msg) != 0, msg);
-    v = d; v.shape = 2; v.duration = 0.0;
+    v = d; v.shape = TrajectoryShape_SMOOTH_STEP; v.duration = 0.0;
     expect(check_all(&v, msg, sizeof msg) != 0, msg);
     v = d; v.t_rise = -1.0;
     expect(check_all(&v, msg, sizeof msg) != 0, msg);

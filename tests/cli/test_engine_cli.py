@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO, SCENARIOS, shortened
-from vsphs.engine.results import read_result
+from vsphs.engine.results import ResultFileError, read_result
 from vsphs.study.scenario import load_scenario
 from vsphs.engine.results import Result, meta_path
 
@@ -167,7 +167,7 @@ def test_reader_refuses_a_csv_whose_rows_do_not_match_its_meta(tmp_path):
     _result(50).write(csv)
     lines = csv.read_text().splitlines()
     csv.write_text("\n".join(lines[:20]) + "\n")     # cut at a line boundary
-    with pytest.raises(ValueError, match="19 rows but its r.meta.json says 50"):
+    with pytest.raises(ResultFileError, match="19 rows, but r.meta.json records 50"):
         read_result(csv)
     p = vsphs("plot", str(csv), "--out-dir", str(tmp_path / "plots"))
     assert p.returncode == 2 and "rows" in p.stderr

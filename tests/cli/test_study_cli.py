@@ -115,13 +115,13 @@ def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, f
     """`cases` thins the stored CSVs (default every 10th point) but its metrics are those of the
     full-resolution run, as `run` reports them."""
     import json
-    from vsphs.engine.resultfile import load_result
+    from vsphs.engine.results import read_result
     sc = tmp_path / "short.toml"
     sc.write_text(SHORT, encoding="utf-8")
     assert main(["cases", str(sc), "--out-dir", str(tmp_path / "out"), "--json",
                  "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
     table = json.loads(capsys.readouterr().out)[0]
-    stored = load_result(tmp_path / "out" / "short_cases" / "deso.csv")
+    stored = read_result(tmp_path / "out" / "short_cases" / "deso.csv")
     assert len(stored.data) == 201                       # rows 0, 10, ..., 2000 of 2001
     assert np.allclose(np.diff(stored.time), 0.01)
     meta = json.loads((tmp_path / "out" / "short_cases" / "deso.meta.json").read_text())
@@ -135,4 +135,4 @@ def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, f
                                                          full["mu_e"])
     assert main(["cases", str(sc), "--out-dir", str(tmp_path / "all"), "--every", "1",
                  "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
-    assert len(load_result(tmp_path / "all" / "short_cases" / "deso.csv").data) == 2001
+    assert len(read_result(tmp_path / "all" / "short_cases" / "deso.csv").data) == 2001

@@ -17,6 +17,7 @@ from vsphs.study.master import System
 from vsphs.study.metrics import metrics_of
 from vsphs.study.scenario import load_scenario
 from vsphs.engine import Event
+from vsphs.study.enumerations import ControllerMode
 
 CONTROLLERS = ("deso", "seso", "pid")
 CASES = ("case1_slow", "case2_fast")
@@ -200,7 +201,7 @@ def test_rerun_after_reset_is_identical(short_case1, fmu_dir):
     sc = load_scenario(short_case1, controller="deso", fmu_dir=fmu_dir)
     with System(sc) as system:
         a = system.run(progress=False)
-        b = system.run(progress=False, parameters={"controller.mode": 3,
+        b = system.run(progress=False, parameters={"controller.mode": ControllerMode.VF_PID,
                                                    "plant.load_mass": 15.0})
         c = system.run(progress=False)
     assert b.controller == "pid" and b.parameter("plant.load_mass") == 15.0

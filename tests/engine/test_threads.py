@@ -10,6 +10,7 @@ import threading
 import numpy as np
 
 from fmi_harness import Instance
+from vsphs.study.enumerations import ControllerMode
 
 N_THREADS = 8
 T_END, H = 1.0, 1e-3
@@ -20,7 +21,7 @@ def closed_loop(k: int) -> np.ndarray:
     with its own load, controller mode and trajectory, so that runs differ from each other."""
     ref = Instance("vsphs_reference", instance_name=f"ref{k}").init(
         amplitude=0.3 + 0.02 * k, omega=0.6 + 0.1 * k)
-    ctl = Instance("vsphs_controller", instance_name=f"ctl{k}").init(mode=1 + k % 3)
+    ctl = Instance("vsphs_controller", instance_name=f"ctl{k}").init(mode=ControllerMode.DESO_OFRBC + k % 3)
     plant = Instance("vsphs_plant", instance_name=f"plant{k}").init(load_mass=8.0 + k)
     rows = []
     for i in range(int(round(T_END / H))):

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from fmi_harness import FMICallException, Instance
+from vsphs.study.enumerations import ControllerMode, ObserverDiscretization
 
 pytestmark = pytest.mark.usefixtures("fmu_dir")  # skipped, with the reason, if not built
 
@@ -23,7 +24,7 @@ OUTPUTS = ("pump_speed_cmd", "x2_hat", "x3_hat", "xe1_hat", "xe2_hat", "e1")
 # This module checks docs/controller.md's per-sample algorithm (forward Euler, the reference algorithm),
 # which the FMU runs with discretization = 1 and the reference filters; the default discretization
 # (3) has its tests in test_discretization.py.  Every instance here starts from these.
-REFERENCE_ALGORITHM = {"discretization": 1, "tau1": 2e-3, "tau2": 2e-3}
+REFERENCE_ALGORITHM = {"discretization": ObserverDiscretization.REFERENCE_EULER, "tau1": 2e-3, "tau2": 2e-3}
 
 
 def defaults() -> dict:
@@ -347,7 +348,7 @@ def test_error_dynamics_premises(rest_mode):
 def run_rest(T):
     d1, d2 = REST["d1"], REST["d2"]
     x1d = REST["x1"]
-    p, t, X, Y = closed_loop({"mode": 1, "v_s": REST["v_s"]}, d1, d2, x1d, T,
+    p, t, X, Y = closed_loop({"mode": ControllerMode.DESO_OFRBC, "v_s": REST["v_s"]}, d1, d2, x1d, T,
                              ref=lambda _t: (x1d, 0.0))
     return p, t, estimate_errors(p, d1, d2, X, Y), X, Y
 
@@ -437,7 +438,7 @@ def test_observers_track_mismatched_disturbance_in_constant_velocity_motion():
               for x1 in np.linspace(x10, x10 + vel * 20, 9))
     assert -1.0 < lam < -0.5
     T = 1.0 + 8.0 / abs(lam)
-    _p, t, X, Y = closed_loop({"mode": 1, "v_s": 1.0, "nom_C_t": 0.0}, d1, d2, x10, T,
+    _p, t, X, Y = closed_loop({"mode": ControllerMode.DESO_OFRBC, "v_s": 1.0, "nom_C_t": 0.0}, d1, d2, x10, T,
                               ref=lambda tt: (x10 + vel * tt, vel))
     x2, x3 = X[-1, 1], X[-1, 2]
     J = p["nom_J_A"]
@@ -476,7 +477,7 @@ def test_vf_pid_equals_the_formula_at_every_sample():
     x1d = 0.5 + np.cumsum(rng.normal(0.0, 2e-3, n))
     dx1d = rng.normal(0.0, 0.3, n)
     y = x1d + 0.02 * np.sin(np.arange(n) * 0.03) + rng.normal(0.0, 1e-4, n)
-    p_set = {"mode": 3, "u_max": 1000.0}
+    p_set = {"mode": ControllerMode.VF_PID, "u_max": 1000.0}
     p = {**DEFAULTS, **p_set}
     F = fmu_run(p_set, y, x1d, dx1d)
     P, M = spec_run(p, y, x1d, dx1d)
@@ -490,9 +491,9 @@ def test_vf_pid_equals_the_formula_at_every_sample():
 
 
 ALGORITHM_CASES = {
-    "deso": {"mode": 1, "v_s": 1.0, "u_max": 1000.0},
-    "seso": {"mode": 2, "v_s": 1.0, "u_max": 1000.0},
-    "deso_substeps": {"mode": 1, "discretization": 2, "observer_substeps": 20, "u_max": 1000.0},
+    "deso": {"mode": ControllerMode.DESO_OFRBC, "v_s": 1.0, "u_max": 1000.0},
+    "seso": {"mode": ControllerMode.SESO_OFRBC, "v_s": 1.0, "u_max": 1000.0},
+    "deso_substeps": {"mode": ControllerMode.DESO_OFRBC, "discretization": ObserverDiscretization.EULER_SUBSTEPS, "observer_substeps": 20, "u_max": 1000.0},
 }
 
 
@@ -588,9 +589,9 @@ def test_sample_times_survive_the_rounding_of_master_time():
     t0 >= ~9e4 s.  9000 samples of VF-PID (the cheapest mode; scheduling is mode-independent)."""
     n = 9000
     y, x1d, dx1d = seeded_inputs(n, seed=7)
-    ref = fmu_run({"mode": 3}, y, x1d, dx1d)
-    assert np.array_equal(fmu_run({"mode": 3}, y, x1d, dx1d, accumulate=True), ref)
-    assert np.array_equal(fmu_run({"mode": 3}, y[:300], x1d[:300], dx1d[:300], start=1e5),
+    ref = fmu_run({"mode": ControllerMode.VF_PID}, y, x1d, dx1d)
+    assert np.array_equal(fmu_run({"mode": ControllerMode.VF_PID}, y, x1d, dx1d, accumulate=True), ref)
+    assert np.array_equal(fmu_run({"mode": ControllerMode.VF_PID}, y[:300], x1d[:300], dx1d[:300], start=1e5),
                           ref[:300])
 
 
@@ -609,7 +610,7 @@ def test_output_is_zero_before_the_first_sample_and_the_first_step_samples_at_st
         inst = Instance("vsphs_controller")
         inst.slave.setupExperiment(startTime=start)
         inst.slave.enterInitializationMode()
-        inst.set(mode=1, angle_meas=y, angle_ref=x1d, angle_ref_der=dx1d)
+        inst.set(mode=ControllerMode.DESO_OFRBC, angle_meas=y, angle_ref=x1d, angle_ref_der=dx1d)
         assert inst.get_reals(OUTPUTS) == [0.0] * len(OUTPUTS)
         inst.slave.exitInitializationMode()
         assert inst.get_reals(OUTPUTS) == [0.0] * len(OUTPUTS)
@@ -638,17 +639,17 @@ BAD_PARAMETERS = [
     # also start with "<first parameter> = <its value, %.16g>:"
     ({"Ts": 0.0}, ["expected a value in [1e-06, 1] (its declared min and max)"]),
     ({"Ts": -1e-3}, ["expected a value in [1e-06, 1]"]),
-    ({"tau1": 5e-4, "discretization": 1}, ["expected a number >= Ts = 0.001"]),
-    ({"tau2": 9.99e-4, "discretization": 2}, ["expected a number >= Ts = 0.001"]),
+    ({"tau1": 5e-4, "discretization": ObserverDiscretization.REFERENCE_EULER}, ["expected a number >= Ts = 0.001"]),
+    ({"tau2": 9.99e-4, "discretization": ObserverDiscretization.EULER_SUBSTEPS}, ["expected a number >= Ts = 0.001"]),
     ({"tau1": 0.0}, ["expected a number > 0"]),  # the ZOH filter (default): any tau > 0
-    ({"observer_substeps": 2, "discretization": 1}, ["expected 1 with discretization = 1"]),
+    ({"observer_substeps": 2, "discretization": ObserverDiscretization.REFERENCE_EULER}, ["expected 1 with discretization = 1"]),
     # mode, discretization and observer_substeps outside their items or range are refused by
     # fmi2SetInteger already (tests/fmu/test_interface_table.py)
-    ({"omega1": 2000.0, "discretization": 1}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",
+    ({"omega1": 2000.0, "discretization": ObserverDiscretization.REFERENCE_EULER}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",
                                               "forward-Euler ESO stability at Ts = 0.001"]),
-    ({"omega2": 2500.0, "discretization": 1}, ["expected omega2*Ts < 2, i.e. omega2 < 2000",
+    ({"omega2": 2500.0, "discretization": ObserverDiscretization.REFERENCE_EULER}, ["expected omega2*Ts < 2, i.e. omega2 < 2000",
                                               "disturbance observer"]),
-    ({"omega1": 4000.0, "observer_substeps": 2, "discretization": 2},
+    ({"omega1": 4000.0, "observer_substeps": 2, "discretization": ObserverDiscretization.EULER_SUBSTEPS},
      ["i.e. omega1 < 4000", "at Ts = 0.0005"]),
     ({"nom_J_A": 0.0}, ["expected a value in [1e-09, 1000000]"]),
     ({"nom_D_P": 0.0}, ["expected a value in [1e-15, 0.01]"]),
@@ -661,7 +662,7 @@ BAD_PARAMETERS = [
 def recovers(inst: Instance) -> None:
     """After an error the instance still resets, initializes with good values, steps, frees."""
     inst.slave.reset()
-    inst.init(mode=1)
+    inst.init(mode=ControllerMode.DESO_OFRBC)
     inst.set(angle_meas=0.1, angle_ref=0.1)
     inst.slave.doStep(0.0, 1e-3)
     assert math.isfinite(inst.get("pump_speed_cmd"))
@@ -694,7 +695,7 @@ def test_limits_of_the_checked_ranges_are_accepted():
     """The boundaries just inside each range of test_bad_parameter_is_refused_at_exit_
     initialization are accepted: tau1 = tau2 = Ts (a forward-Euler filter needs tau >= Ts),
     omega1 = omega2 just below 2/Ts, observer_substeps = 1000, nom_B = nom_A_f = nom_C_t = 0."""
-    inst = Instance("vsphs_controller").init(discretization=1, tau1=1e-3, tau2=1e-3,
+    inst = Instance("vsphs_controller").init(discretization=ObserverDiscretization.REFERENCE_EULER, tau1=1e-3, tau2=1e-3,
                                              omega1=1999.0, omega2=1999.0)
     inst.free()
     # the default discretization (linearly implicit, ZOH filters) has no such bounds
@@ -750,15 +751,15 @@ def test_warns_when_the_euler_observer_is_unstable():
     in mode 3 (no observer) or with the default linearly implicit step it does not."""
     p = DEFAULTS
     slope = p["Ts"] * (p["nom_B"] + p["nom_A_f"] / p["v_s"]) / p["nom_J_A"]
-    for params, warns in (({"discretization": 1}, True), ({"discretization": 1, "v_s": 1.0}, False),
-                          ({"discretization": 2, "observer_substeps": 16}, False),
-                          ({"discretization": 2, "observer_substeps": 15}, True),
-                          ({"discretization": 1, "mode": 3}, False), ({}, False),
+    for params, warns in (({"discretization": ObserverDiscretization.REFERENCE_EULER}, True), ({"discretization": ObserverDiscretization.REFERENCE_EULER, "v_s": 1.0}, False),
+                          ({"discretization": ObserverDiscretization.EULER_SUBSTEPS, "observer_substeps": 16}, False),
+                          ({"discretization": ObserverDiscretization.EULER_SUBSTEPS, "observer_substeps": 15}, True),
+                          ({"discretization": ObserverDiscretization.REFERENCE_EULER, "mode": ControllerMode.VF_PID}, False), ({}, False),
                           ({"v_s": 1e-9}, False)):
         inst = Instance("vsphs_controller").init(**{"tau1": 2e-3, "tau2": 2e-3, **params})
         warnings = [m for s, _c, m in inst.messages if s == 1]
         assert bool(warnings) == warns, (params, warnings)
-        if params == {"discretization": 1}:
+        if params == {"discretization": ObserverDiscretization.REFERENCE_EULER}:
             assert f"= {slope:.3g} >= 2" in warnings[0]
             assert "2 with observer_substeps >= 16, avoids it" in warnings[0]
         inst.free()

@@ -20,11 +20,12 @@ from vsphs.study.master import System
 from vsphs.ci.references import decimate
 from vsphs.study.paper import CONTROLLERS, controller_mode
 from vsphs.study.scenario import load_scenario
+from vsphs.study.enumerations import ObserverDiscretization
 
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
 SPEC_EULER = REPO / "tests" / "references_spec_euler"
 # docs/controller.md's reference algorithm and the first revision's plant: what the old references used
-SPEC_SETTINGS = {"controller.discretization": 1, "controller.observer_substeps": 1,
+SPEC_SETTINGS = {"controller.discretization": ObserverDiscretization.REFERENCE_EULER, "controller.observer_substeps": 1,
                  "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 
 
@@ -271,6 +272,6 @@ def test_every_shipped_scenario_runs_with_status_ok_only(fmu_dir, scenario, ctrl
 def test_strict_importer_fails_on_a_warning(fmu_dir):
     """The counter-check: the reference Euler at the defaults warns, and the strict loop refuses it."""
     sc = load_scenario(REPO / "scenarios" / "case2_fast.toml", fmu_dir=fmu_dir)
-    sc.fmus["controller"].parameters.update({"discretization": 1, "tau1": 2e-3, "tau2": 2e-3})
+    sc.fmus["controller"].parameters.update({"discretization": ObserverDiscretization.REFERENCE_EULER, "tau1": 2e-3, "tau2": 2e-3})
     with pytest.raises(AssertionError, match="status 1"):
         strict_run(sc, 1)

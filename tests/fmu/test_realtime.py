@@ -34,6 +34,7 @@ import pytest
 
 import c_driver
 from c_driver import C_CODE, REPO
+from vsphs.study.enumerations import ControllerMode, ObserverDiscretization
 
 SOURCE = REPO / "tests" / "c" / "realtime.c"
 TS = 1e-3
@@ -45,9 +46,9 @@ SETTINGS = [(1, 3, 1), (1, 3, 8), (2, 3, 1), (3, 3, 1), (1, 1, 1), (1, 2, 20)]
 
 
 def substeps(mode: int, discretization: int, observer_substeps: int) -> int:
-    if mode == 3:
+    if mode == ControllerMode.VF_PID:
         return 0
-    return 1 if discretization == 1 else observer_substeps
+    return 1 if discretization == ObserverDiscretization.REFERENCE_EULER else observer_substeps
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import REPO
 
-PYTHON_TREES = ("vsphs", "tests", "bench", "docs/scripts", "docs/examples")
+PYTHON_TREES = ("vsphs", "tests", "bench", "docs/scripts", "docs/examples", "fmu/scripts")
 
 #: a repository path: a top-level folder of the repository, then at least one component
 PATH = re.compile(r"(?<![\w./-])((?:vsphs|tests|docs|fmu|bench|kernel|scenarios|cmake)"

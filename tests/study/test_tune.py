@@ -23,8 +23,10 @@ from conftest import REPO, SCENARIOS
 from vsphs.cli.main import main
 from vsphs.study.overlay import check_overlay, overlay_parameters, read_overlay, write_overlay
 from vsphs.study.scenario import ScenarioError, load_scenario
-from vsphs.study.tune import (Constraints, Objective, TuneUsageError, chatter_index, parse_space,
-                        tune, violation)
+from vsphs.study.enumerations import ControllerMode
+from vsphs.engine.errors import UsageError
+from vsphs.study.tune import (Constraints, Objective, chatter_index, parse_space,
+                              tune, violation)
 
 
 def short_case2(tmp_path: Path, name: str = "short_case2", stop: float = 3.0) -> Path:
@@ -73,7 +75,7 @@ def test_default_spaces_are_log_where_gains_span_decades():
     (None, ["k1=10:1"], "LOW < HIGH"),
 ])
 def test_bad_params_and_bounds_are_refused(params, bounds, fragment):
-    with pytest.raises(TuneUsageError, match=re.escape(fragment)):
+    with pytest.raises(UsageError, match=re.escape(fragment)):
         parse_space("deso", params, bounds)
 
 
@@ -82,7 +84,7 @@ def test_objective_expressions():
     assert Objective("M_e + 0.1*sigma_e + 1e-5*energy")(row) == 2.0 + 0.05 + 0.01
     assert Objective("abs(mu_e) + sigma_e**2")(row) == 0.25 + 0.25
     for bad in ("M_e + x", "__import__('os')", "M_e if 1 else 2", "max(M_e, 1)", "M_e +"):
-        with pytest.raises(TuneUsageError, match="--objective"):
+        with pytest.raises(UsageError, match="--objective"):
             Objective(bad)
 
 
@@ -139,7 +141,7 @@ def test_bad_overlays_are_refused(tmp_path, text, fragment):
 def test_overlay_keys_must_be_parameters_of_the_scenario(tmp_path, fake_fmu_dir):
     sc = load_scenario(SCENARIOS / "case2_fast.toml", fmu_dir=fake_fmu_dir)
     for values, fragment in (({"controller.k9": 1.0}, "controller.k9: expected a parameter"),
-                             ({"controller.mode": 1}, "tuned_for or --controller")):
+                             ({"controller.mode": ControllerMode.DESO_OFRBC}, "tuned_for or --controller")):
         o = read_overlay(write_overlay(tmp_path / "o.toml", values))
         with pytest.raises(ScenarioError, match=re.escape(fragment)):
             check_overlay(sc, o)

@@ -65,8 +65,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     from ..study.compare import (compare_arrays, format_comparison, format_parameter_differences,
                           junit_xml, parameter_differences, parse_tolerance, rename_columns)
     from .references import REFERENCE_DIR, reference_path
-    from ..engine.resultfile import load_result
-    result = load_result(args.result)
+    from ..engine.results import read_result
+    result = read_result(args.result)
     ref_arg = Path(args.reference) if args.reference else None
     if ref_arg is not None and ref_arg.is_dir():
         ref_path = reference_for(ref_arg, result)
@@ -84,7 +84,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         if result.coupling != "gauss-seidel":
             print(f"note: {args.result} is a {result.coupling} run; the shipped references are"
                   " Gauss-Seidel runs", file=sys.stderr)
-    reference = load_result(ref_path)
+    reference = read_result(ref_path)
     ref_names = [n for n in reference.data.dtype.names if n != "time"]
     try:
         data = rename_columns(result.data, prefix=args.prefix or "",

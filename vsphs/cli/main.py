@@ -25,7 +25,7 @@ from ..study.report import (CASES_HEADER, compare_results, format_markdown, form
 from ..engine.results import Result
 from ..study.overlay import Overlay, check_overlay, overlay_parameters, read_overlay, scoped_controllers
 from ..study.scenario import Scenario, load_scenario
-from ..study.paper import (CONTROLLERS, PAPER_CASES, StudyError, controller_mode, controller_name,
+from ..study.paper import (CONTROLLER_CHOICES, CONTROLLERS, PAPER_CASES, StudyError, controller_mode, controller_name,
                     needs_controller, parse_controller_list)
 
 PACKAGE = Path(__file__).resolve().parents[1]
@@ -47,10 +47,6 @@ def _results_dir() -> Path:
 SCENARIO_DIR = _scenario_dir()
 
 
-class _UsageError(Exception):
-    pass
-
-
 def _scenario_path(arg: str) -> Path:
     """A path, or the name of a shipped scenario ("case1_slow"). A name that is neither is a
     usage error listing the shipped scenarios, the nearest first."""
@@ -64,7 +60,7 @@ def _scenario_path(arg: str) -> Path:
     names = sorted(f.stem for f in _scenario_dir().glob("*.toml"))
     near = difflib.get_close_matches(p.stem, names, n=3, cutoff=0.5)
     hint = f"; did you mean {' or '.join(near)}?" if near else ""
-    raise _UsageError(f"{arg}: no such scenario file nor shipped scenario{hint} (shipped:"
+    raise UsageError(f"{arg}: no such scenario file nor shipped scenario{hint} (shipped:"
                       f" {', '.join(names)})")
 
 
@@ -72,12 +68,12 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or ():
         if "=" not in item:
-            raise _UsageError(f"--set {item!r}: expected fmu.variable=value")
+            raise UsageError(f"--set {item!r}: expected fmu.variable=value")
         key, raw = item.split("=", 1)
         try:
             out[key.strip()] = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise _UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number, true/false)")
+            raise UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number, true/false)")
     return out
 
 
@@ -169,10 +165,10 @@ def _check_output_file(path: str | Path, scenario: Scenario | None, what: str = 
         inputs = _inputs_of(scenario)
         for candidate in (path, meta_path(path)):
             if candidate.resolve() in inputs:
-                raise _UsageError(f"{what} {path}: that is one of the run's inputs"
+                raise UsageError(f"{what} {path}: that is one of the run's inputs"
                                   f" ({candidate}); choose another output file")
     if path.is_dir():
-        raise _UsageError(f"{what} {path}: is a folder; expected a CSV file name")
+        raise UsageError(f"{what} {path}: is a folder; expected a CSV file name")
     _check_output_dir(path.parent if str(path.parent) else Path("."), what, path)
     return path
 
@@ -184,16 +180,16 @@ def _check_output_dir(folder: str | Path, what: str = "--out-dir",
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise _UsageError(f"{what} {shown}: cannot create the folder {folder}:"
+        raise UsageError(f"{what} {shown}: cannot create the folder {folder}:"
                           f" {exc.strerror or exc}")
     if not folder.is_dir():
-        raise _UsageError(f"{what} {shown}: {folder} is not a folder")
+        raise UsageError(f"{what} {shown}: {folder} is not a folder")
     import tempfile
     try:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".vsphs-write-test-"):
             pass
     except OSError as exc:
-        raise _UsageError(f"{what} {shown}: the folder {folder} is not writable:"
+        raise UsageError(f"{what} {shown}: the folder {folder} is not writable:"
                           f" {exc.strerror or exc}")
     return folder
 
@@ -236,10 +232,10 @@ def _run_controller(args: argparse.Namespace) -> str | None:
     scoped = scoped_controllers(_overlays(args))
     ctrl = controller_name(controller_mode(args.controller)) if args.controller else None
     if ctrl is None and len(scoped) > 1:
-        raise _UsageError(f"--params-file: overlays tuned for {', '.join(scoped)}; choose one"
+        raise UsageError(f"--params-file: overlays tuned for {', '.join(scoped)}; choose one"
                           " with --controller")
     if ctrl is not None and scoped and ctrl not in scoped:
-        raise _UsageError(f"--params-file: the overlays are tuned for {', '.join(scoped)},"
+        raise UsageError(f"--params-file: the overlays are tuned for {', '.join(scoped)},"
                           f" not for --controller {ctrl}")
     return ctrl or (scoped[0] if scoped else None)
 
@@ -292,17 +288,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from ..study.plots import plot_results
-    from ..engine.resultfile import load_result
-    results = [load_result(p) for p in args.results]
+    from ..engine.results import read_result
+    results = [read_result(p) for p in args.results]
     if args.label and len(args.label) != len(results):
-        raise _UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
+        raise UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
     events = []
     if args.scenario:
         events = _plot_events(load_scenario(_scenario_path(args.scenario), fmu_dir=args.fmu_dir))
     files = plot_results(results, args.out_dir, prefix=args.prefix, labels=args.label,
                          names=[Path(p).stem for p in args.results], events=events)
     if not files:
-        raise _UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
+        raise UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
                           " besides time")
     for f in files:
         print(f)
@@ -360,21 +356,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         try:
             controllers = parse_controller_list(args.controllers)
         except ValueError as exc:
-            raise _UsageError(str(exc))
+            raise UsageError(str(exc))
     if args.samples is not None and args.samples < 1:
-        raise _UsageError(f"--samples {args.samples}: expected an integer >= 1")
+        raise UsageError(f"--samples {args.samples}: expected an integer >= 1")
     if args.seed is not None and args.seed < 0:
-        raise _UsageError(f"--seed {args.seed}: expected an integer >= 0")
+        raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
     if args.workers is not None and args.workers < 0:
-        raise _UsageError(f"--workers {args.workers}: expected an integer >= 0")
+        raise UsageError(f"--workers {args.workers}: expected an integer >= 0")
     if args.scheduler is not None:
         try:
             scheduler_address(args.scheduler)
         except ValueError as exc:
-            raise _UsageError(f"--scheduler {exc}")
+            raise UsageError(f"--scheduler {exc}")
     scenario = _load(args, args.scenario)
     if scenario.sweep is None:
-        raise _UsageError(f"{scenario.path}: no [sweep] table (see scenarios/README.md)")
+        raise UsageError(f"{scenario.path}: no [sweep] table (see scenarios/README.md)")
     needs_controller(scenario, "sweep")
     out = Path(args.out_dir) if args.out_dir else _results_dir() / "sweep" / scenario.name
     _check_output_dir(out)
@@ -403,7 +399,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"vsphs: sweep interrupted: {exc}", file=sys.stderr)
         return 130
     except ValueError as exc:
-        raise _UsageError(str(exc))
+        raise UsageError(str(exc))
     except RuntimeError as exc:
         print(f"vsphs: sweep: {exc}", file=sys.stderr)
         return 1
@@ -456,13 +452,15 @@ def cmd_export(args: argparse.Namespace) -> int:
                 print(f"wrote {exported.events} (libcosim scenario with the timed events)")
         else:
             if fmt == "ssp" and out.suffix.lower() != ".ssp":
-                raise _UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
+                raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
             if fmt == "ssd" and out.suffix.lower() == ".ssp":
-                raise _UsageError(f"--out {out}: --format ssd writes a folder; use --format ssp")
+                raise UsageError(f"--out {out}: --format ssd writes a folder; use --format ssp")
             path = export_ssp(scenario, out)
             print(f"wrote {path if fmt == 'ssp' else path / 'SystemStructure.ssd'}")
+    except UsageError:
+        raise
     except ValueError as exc:
-        raise _UsageError(f"{scenario.path}: {exc}")
+        raise UsageError(f"{scenario.path}: {exc}")
     from ..export.structures import not_carried
     for note in not_carried(scenario, fmt):
         print(f"not carried: {note}", file=sys.stderr)
@@ -556,7 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("run", help="run one scenario with one controller",
                         description="Run one scenario and print its tracking metrics.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"),
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES,
                     help="controller: deso = 1, seso = 2, pid = 3 (default: the scenario's)")
     sp.add_argument("--out", metavar="CSV", help="write the result as CSV (+ .meta.json)")
     sp.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -659,7 +657,7 @@ def build_parser() -> argparse.ArgumentParser:
                         " connections, events, metrics, [sweep] table and every FMU's parameter"
                         " values, each marked --set, scenario or FMU default.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES)
     sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                     help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     common(sp, runs=False)
@@ -689,7 +687,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--format", choices=("osp", "ssp", "ssd"), default="osp")
     sp.add_argument("--out", metavar="PATH", help="folder (osp, ssd) or .ssp file (default:"
                     " <scenario>_osp, <scenario>.ssp, <scenario>_ssd)")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES)
     sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                     help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     sp.add_argument("--no-copy", action="store_true", help="osp: refer to the FMUs where they"
@@ -703,7 +701,7 @@ def build_parser() -> argparse.ArgumentParser:
                         " the master with coupling = jacobi and exits 1 if a signal differs by"
                         " more than --rtol of its largest magnitude.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES)
     sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                     help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     sp.add_argument("--via", choices=("osp", "ssp"), default="osp",
@@ -734,7 +732,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StudyError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
-    except (_UsageError, UsageError) as exc:
+    except UsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:

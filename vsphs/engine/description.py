@@ -18,6 +18,8 @@ from typing import Any, Mapping, Sequence
 
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+from .errors import DescriptionError
+
 __all__ = ["Connection", "Event", "FmuSpec", "SystemDescription", "Value", "KIND",
            "check_value", "declared_range", "enumeration_items", "is_supported", "kind_of",
            "parse_start", "settable_phase"]
@@ -280,8 +282,3 @@ def default_record(fmus: Mapping[str, FmuSpec]) -> list[str]:
 
 def connected_inputs(connections: Sequence[Connection]) -> set[str]:
     return {c.dst for c in connections}
-
-
-class DescriptionError(Exception):
-    """A system description (or a run's parameter values) that cannot be used; the message
-    names the file or the key and what was expected."""

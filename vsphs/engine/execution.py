@@ -34,6 +34,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import fmpy
 
+from .errors import VsphsError
 from .results import Result
 from .algorithms import ALGORITHMS, Algorithm
 from .description import DescriptionError, SystemDescription, Value, check_value, is_supported
@@ -49,7 +50,7 @@ __all__ = ["COUPLINGS", "Execution", "Grid", "Plan", "SimulationError", "Simulat
 COUPLINGS = tuple(ALGORITHMS)
 
 
-class SimulationError(Exception):
+class SimulationError(VsphsError):
     """An FMU failed during a run. ``result`` holds the rows recorded before the failure."""
 
     def __init__(self, fmu: str, time: float, status: str, function: str,

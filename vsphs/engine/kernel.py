@@ -33,6 +33,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .errors import VsphsError
+
 __all__ = ["ABI_VERSION", "FMI3_FUNCTIONS", "FUNCTIONS", "KernelDisabled", "KernelError", "KernelFmu",
            "KernelPort", "KernelRecord", "LIBRARY_NAME", "Outcome", "Stepper", "disabled",
            "find_library", "function_addresses", "function_names", "load_library"]
@@ -58,7 +60,7 @@ _SUFFIX = {"win32": ".dll", "darwin": ".dylib"}.get(sys.platform, ".so")
 LIBRARY_NAME = "vsphs_stepper" + _SUFFIX
 
 
-class KernelError(RuntimeError):
+class KernelError(VsphsError, RuntimeError):
     """The kernel library is missing, stale (another ABI) or was handed inconsistent arrays."""
 
 

@@ -7,11 +7,19 @@ Writing is atomic: both files are written to temporary files in the same folder,
 over the old ones, CSV first, meta second, with SIGINT held back between the two renames; an
 interruption before that leaves the previous files untouched. The meta records the CSV's row
 count and :func:`read_result` refuses a pair whose rows differ (a CSV cut short, or a CSV
-and a meta of two different runs)."""
+and a meta of two different runs).
+
+Reading: :func:`read_result` reads a CSV and its ``.meta.json`` when there is one, and raises
+:class:`ResultFileError` (one line, naming the file and what is wrong) when the CSV cannot be
+parsed or its first column is not time, the metadata is not a JSON object, a metadata field
+has the wrong type (for example ``metric_window = 5``), or the CSV's row count differs from
+the ``rows`` its metadata records. A CSV without metadata, such as fmpy's own, is read as it
+is."""
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import threading
@@ -22,7 +30,13 @@ from typing import Any
 import numpy as np
 from fmpy.util import read_csv, write_csv
 
-__all__ = ["Result", "read_result", "meta_path"]
+from .errors import UsageError
+
+__all__ = ["Result", "ResultFileError", "meta_path", "read_meta", "read_result"]
+
+
+class ResultFileError(UsageError):
+    """A result file that cannot be used, with a message naming the file."""
 
 
 @dataclass
@@ -120,29 +134,81 @@ def meta_path(csv_path: str | Path) -> Path:
     return csv_path.with_name(csv_path.stem + ".meta.json")
 
 
-def read_result(csv_path: str | Path) -> Result:
-    """Read a CSV written by :meth:`Result.write` (or any fmpy-style CSV; then with little
-    metadata)."""
-    csv_path = Path(csv_path)
-    data = read_csv(csv_path)
-    mp = meta_path(csv_path)
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _pair(meta: dict, key: str, path: Path, numbers: bool) -> tuple | None:
+    v = meta.get(key)
+    if v is None:
+        return None
+    ok = isinstance(v, list) and len(v) == 2 and all(
+        _is_number(x) if numbers else isinstance(x, str) for x in v)
+    if not ok:
+        what = "two numbers [start, stop]" if numbers else "two signal names"
+        raise ResultFileError(f"{path}: {key} = {json.dumps(v)}: expected {what} or null")
+    return tuple(v)
+
+
+_FIELDS: dict[str, tuple[type | tuple[type, ...], str]] = {
+    "scenario": (str, "a string"), "controller": ((str, type(None)), "a string or null"),
+    "coupling": (str, "a string"), "step": ((int, float), "a number"),
+    "start_time": ((int, float), "a number"), "stop_time": ((int, float), "a number"),
+    "description": (str, "a string"), "metric_energy": ((str, type(None)), "a string or null"),
+    "paper_case": ((int, type(None)), "an integer or null"),
+    "parameters": (dict, "an object {fmu: {name: value}}"), "completed": (bool, "true or false"),
+    "error": ((str, type(None)), "a string or null"), "wall_time": ((int, float), "a number"),
+    "rows": (int, "an integer"),
+}
+
+
+def read_meta(path: str | Path) -> dict[str, Any] | None:
+    """The checked metadata beside a result CSV, or None when it has none."""
+    mp = meta_path(path)
     if not mp.is_file():
-        return Result(scenario=csv_path.stem, data=data,
-                      start_time=float(data["time"][0]), stop_time=float(data["time"][-1]))
+        return None
     try:
         meta = json.loads(mp.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{mp}: not valid JSON: {exc}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ResultFileError(f"{mp}: not readable JSON: {exc}") from None
     if not isinstance(meta, dict):
-        raise ValueError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
+        raise ResultFileError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
+    for key, (types, what) in _FIELDS.items():
+        if key in meta and (not isinstance(meta[key], types)
+                            or (types is int and isinstance(meta[key], bool))):
+            raise ResultFileError(f"{mp}: {key} = {json.dumps(meta[key])}: expected {what}")
+    for fmu, values in meta.get("parameters", {}).items():
+        if not isinstance(values, dict):
+            raise ResultFileError(f"{mp}: parameters.{fmu}: expected an object {{name: value}}")
+    meta["metric_window"] = _pair(meta, "metric_window", mp, numbers=True)
+    meta["metric_error"] = _pair(meta, "metric_error", mp, numbers=False)
+    return meta
+
+
+def read_result(path: str | Path) -> Result:
+    """Read a result CSV (fmpy's format) and its ``.meta.json`` when there is one (see the
+    module docstring), raising :class:`ResultFileError` when either cannot be used."""
+    path = Path(path)
+    try:
+        data = read_csv(str(path))
+    except OSError as exc:
+        raise ResultFileError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except Exception as exc:   # fmpy/numpy parse errors come as several types
+        raise ResultFileError(f"{path} is not a result CSV: {exc}") from None
+    names = data.dtype.names or ()
+    if not names or names[0] != "time":
+        raise ResultFileError(f"{path}: expected a CSV whose first column is time, got"
+                              f" {', '.join(names[:3]) or 'no columns'}")
+    if len(data) == 0:
+        raise ResultFileError(f"{path}: no rows")
+    meta = read_meta(path)
+    if meta is None:
+        return Result(scenario=path.stem, data=data, controller=None,
+                      start_time=float(data["time"][0]), stop_time=float(data["time"][-1]))
     rows = meta.pop("rows", None)
-    if isinstance(rows, int) and rows != len(data):
-        raise ValueError(f"{csv_path} has {len(data)} rows but its {mp.name} says {rows}: a"
-                         " partial file or a CSV and a meta of different runs")
-    for key in ("metric_window", "metric_error"):
-        if meta.get(key) is not None:
-            if not (isinstance(meta[key], list) and len(meta[key]) == 2):
-                raise ValueError(f"{mp}: {key}: expected a pair, got {meta[key]!r}")
-            meta[key] = tuple(meta[key])
+    if rows is not None and rows != len(data):
+        raise ResultFileError(f"{path}: {len(data)} rows, but {meta_path(path).name} records"
+                              f" {rows}: the CSV is incomplete or does not belong to it")
     known = set(Result.__dataclass_fields__) - {"data"}
+    meta.setdefault("scenario", path.stem)
     return Result(data=data, **{k: v for k, v in meta.items() if k in known})

@@ -34,6 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from .structures import export_osp, export_ssp, step_in_ns
+from ..engine.errors import VsphsError
 from ..engine.results import Result
 from ..study.paper import controller_name
 from ..study.scenario import Scenario
@@ -41,7 +42,7 @@ from ..study.scenario import Scenario
 __all__ = ["LibcosimError", "run_libcosim"]
 
 
-class LibcosimError(RuntimeError):
+class LibcosimError(VsphsError, RuntimeError):
     """libcosim refused the structure or a step failed; the message carries its last error."""
 
 

@@ -15,12 +15,13 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ..engine.errors import UsageError
 from .overlay import Overlay, overlay_parameters, read_overlay, write_overlay
-from .paper import CONTROLLERS, SweepParameter, SweepSpec, controller_mode, controller_name
+from .paper import CONTROLLER_CHOICES, CONTROLLERS, SweepParameter, SweepSpec, controller_mode, controller_name
 from .scenario import Scenario
 from .stats import Interval, bootstrap_mean, ranking
 from .sweep import draw_samples
-from .tune import (Constraints, Objective, Score, TuneResult, TuneUsageError, evaluate,
+from .tune import (Constraints, Objective, Score, TuneResult, evaluate,
                    parse_space, plant_samples, plot_convergence, tune)
 
 __all__ = ["FAIR_OBJECTIVE", "OTHER_CASE", "add_fair_arguments", "add_tune_arguments",
@@ -46,9 +47,9 @@ RIG_NOISE_SEED_HOLDOUT = 1001   # held-out plant j gets noise_seed 1001 + j; tun
 
 def _constraints(args: argparse.Namespace) -> Constraints:
     if not 0.0 <= args.max_saturation <= 1.0:
-        raise TuneUsageError(f"--max-saturation {args.max_saturation}: expected 0 to 1")
+        raise UsageError(f"--max-saturation {args.max_saturation}: expected 0 to 1")
     if not args.max_chatter > 0.0:
-        raise TuneUsageError(f"--max-chatter {args.max_chatter}: expected a number > 0")
+        raise UsageError(f"--max-chatter {args.max_chatter}: expected a number > 0")
     return Constraints(max_saturation=args.max_saturation, max_chatter=args.max_chatter)
 
 
@@ -86,7 +87,7 @@ def _common_tuning(sp: argparse.ArgumentParser, budget: int, robust: int, object
 def add_tune_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("scenario", help="scenario TOML file or shipped name; with --robust it needs"
                     " a [sweep] table (sweep_case1, sweep_case2)")
-    sp.add_argument("--controller", required=True, choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", required=True, choices=CONTROLLER_CHOICES)
     sp.add_argument("--params", metavar="LIST", help="comma-separated parameters to tune"
                     " (default deso: k1,k2,k3,omega1,omega2; seso: k1,k2,k3,omega1;"
                     " pid: KP,KI,KD,KV; tau1, tau2 may be added for deso and seso)")
@@ -189,9 +190,9 @@ def tune_table(res: TuneResult, scores: Mapping[str, Mapping[str, Score]]) -> st
 
 def _check_counts(args: argparse.Namespace) -> None:
     if args.workers is not None and args.workers < 0:
-        raise TuneUsageError(f"--workers {args.workers}: expected an integer >= 0")
+        raise UsageError(f"--workers {args.workers}: expected an integer >= 0")
     if args.holdout_samples < 0:
-        raise TuneUsageError(f"--holdout-samples {args.holdout_samples}: expected >= 0")
+        raise UsageError(f"--holdout-samples {args.holdout_samples}: expected >= 0")
 
 
 def _overlays(args: argparse.Namespace) -> list[Overlay]:
@@ -208,7 +209,7 @@ def _base(args: argparse.Namespace, controller: str, sets: Mapping[str, Any]) ->
 def tune_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any]) -> int:
     try:
         return _tune_command(args, load, sets)
-    except TuneUsageError as exc:
+    except UsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
 
@@ -221,7 +222,7 @@ def _tune_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
     constraints = _constraints(args)
     out = Path(args.out)
     if out.suffix.lower() != ".toml":
-        raise TuneUsageError(f"--out {out}: expected a .toml file name")
+        raise UsageError(f"--out {out}: expected a .toml file name")
     scenario = load(args.scenario)
     holdouts = [load(h) for h in (args.holdout if args.holdout is not None else
                                   [OTHER_CASE[scenario.name]] if scenario.name in OTHER_CASE
@@ -277,7 +278,7 @@ def _tune_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
 def _names(text: str, what: str) -> list[str]:
     out = [x.strip() for x in text.split(",") if x.strip()]
     if not out:
-        raise TuneUsageError(f"--{what}: expected a comma-separated list")
+        raise UsageError(f"--{what}: expected a comma-separated list")
     return out
 
 
@@ -286,7 +287,7 @@ def fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any]
     """``results``: the default output folder's parent (<repo>/results in a checkout)."""
     try:
         return _fair_command(args, load, sets, results)
-    except TuneUsageError as exc:
+    except UsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
 
@@ -295,7 +296,7 @@ def widened(spec: SweepSpec, factor: float) -> SweepSpec:
     """The [sweep] table with every range's half-width (a normal's std) times ``factor``
     around its centre: the wider distribution the held-out plants are drawn from."""
     if not (factor >= 1.0 and math.isfinite(factor)):
-        raise TuneUsageError(f"--holdout-widen {factor}: expected a number >= 1")
+        raise UsageError(f"--holdout-widen {factor}: expected a number >= 1")
     out = []
     for p in spec.parameters:
         if p.kind == "normal":
@@ -304,7 +305,7 @@ def widened(spec: SweepSpec, factor: float) -> SweepSpec:
         c, w = (p.a + p.b) / 2.0, (p.b - p.a) / 2.0
         lo, hi = c - factor * w, c + factor * w
         if p.kind == "scale" and lo <= 0.0:
-            raise TuneUsageError(f"--holdout-widen {factor}: {p.name}'s scale range [{p.a:g},"
+            raise UsageError(f"--holdout-widen {factor}: {p.name}'s scale range [{p.a:g},"
                                  f" {p.b:g}] widens to [{lo:g}, {hi:g}]; expected a factor > 0")
         out.append(SweepParameter(p.name, p.kind, lo, hi, p.nominal))
     return SweepSpec(spec.samples, spec.seed, tuple(out), spec.controllers)
@@ -325,7 +326,7 @@ def holdout_samples(sc: Scenario, m: int, seed: int, factor: float, rig: bool,
     seen = {tuple(t.get(n) for n in names) for t in tuning}
     for j, r in enumerate(rows):
         if tuple(r[n] for n in names) in seen:
-            raise TuneUsageError(f"held-out plant {j} (seed {seed}) is a tuning plant; expected"
+            raise UsageError(f"held-out plant {j} (seed {seed}) is a tuning plant; expected"
                                  " another --holdout seed")
     return _with_rig(rows, RIG_NOISE_SEED_HOLDOUT) if rig else rows
 
@@ -376,22 +377,22 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
         controllers = [controller_name(controller_mode(c))
                        for c in _names(args.controllers, "controllers")]
     except ValueError as exc:
-        raise TuneUsageError(f"--controllers: {exc}") from None
+        raise UsageError(f"--controllers: {exc}") from None
     objective = Objective(args.objective)
     constraints = _constraints(args)
     if args.robust < 1:
-        raise TuneUsageError(f"--robust {args.robust}: the fair comparison tunes over plant"
+        raise UsageError(f"--robust {args.robust}: the fair comparison tunes over plant"
                              " samples; expected >= 1")
     if args.seeds < 1:
-        raise TuneUsageError(f"--seeds {args.seeds}: expected an integer >= 1")
+        raise UsageError(f"--seeds {args.seeds}: expected an integer >= 1")
     if args.bootstrap < 100:
-        raise TuneUsageError(f"--bootstrap {args.bootstrap}: expected an integer >= 100")
+        raise UsageError(f"--bootstrap {args.bootstrap}: expected an integer >= 100")
     seeds = [args.seed + i for i in range(args.seeds)]
     out = Path(args.out_dir) if args.out_dir else results / "fair"
     cases = [load(c) for c in _names(args.cases, "cases")]
     for sc in cases:
         if sc.sweep is None:
-            raise TuneUsageError(f"--cases: {sc.path} has no [sweep] table")
+            raise UsageError(f"--cases: {sc.path} has no [sweep] table")
     tuning = {sc.name: plant_samples(sc, args.robust) for sc in cases}
     held_samples = {sc.name: holdout_samples(sc, args.holdout_samples,
                                              sc.sweep.seed + HOLDOUT_SEED_OFFSET,

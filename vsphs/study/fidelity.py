@@ -30,6 +30,7 @@ from matplotlib.figure import Figure
 from .master import System
 from .metrics import metrics_of
 from ..engine.results import Result
+from .enumerations import ObserverDiscretization
 from .paper import controller_mode
 from .scenario import load_scenario
 
@@ -47,10 +48,10 @@ C_T = 4.267e-12         # Table 1 internal leakage [m^3/(s*Pa)]
 _DEG = 180.0 / math.pi
 
 # docs/controller.md's reference algorithm on a plant without external leakage ("old" in the tables)
-OLD = {"controller.discretization": 1, "controller.observer_substeps": 1,
+OLD = {"controller.discretization": ObserverDiscretization.REFERENCE_EULER, "controller.observer_substeps": 1,
        "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 # The defaults chosen by this study (variables.def): written out so that the study states them
-NEW = {"controller.discretization": 3, "controller.observer_substeps": 1,
+NEW = {"controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "controller.observer_substeps": 1,
        "controller.tau1": 3e-3, "controller.tau2": 1e-3, "plant.C_e": 0.1 * C_T}
 # The largest per-sample command change a pump motor can follow (tests/fmu/test_discretization.py,
 # MAX_JUMP): about 1e5 rad/s^2 of peak acceleration times Ts = 1 ms
@@ -357,12 +358,12 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         for title, base in (("the reference filters (tau1 = tau2 = 2 ms), C_e = 0", OLD),
                             ("the new defaults' filters and leakage (tau1 = 3 ms, tau2 = 1 ms, C_e = 0.1*C_t)", NEW)):
             log(f"discretizations, {title}")
-            vs = [Variant("1 reference Euler", {**base, "controller.discretization": 1,
+            vs = [Variant("1 reference Euler", {**base, "controller.discretization": ObserverDiscretization.REFERENCE_EULER,
                                            "controller.observer_substeps": 1})]
             for n in (4, 16, 32):
-                vs.append(Variant(f"2 Euler x{n}", {**base, "controller.discretization": 2,
+                vs.append(Variant(f"2 Euler x{n}", {**base, "controller.discretization": ObserverDiscretization.EULER_SUBSTEPS,
                                                     "controller.observer_substeps": n}))
-            vs.append(Variant("3 lin. implicit", {**base, "controller.discretization": 3,
+            vs.append(Variant("3 lin. implicit", {**base, "controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT,
                                                   "controller.observer_substeps": 1}))
             for v in vs:
                 study.evaluate(v)
@@ -415,7 +416,7 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         # 4. signals at the reversals
         log("figures")
         sig = [Variant("reference Euler, tau 2 ms, C_e 0 (old default)", OLD),
-               Variant("lin. implicit, tau 2 ms, C_e 0", {**OLD, "controller.discretization": 3}),
+               Variant("lin. implicit, tau 2 ms, C_e 0", {**OLD, "controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT}),
                Variant("lin. implicit, tau1 3 ms, tau2 1 ms, C_e 0.1 C_t (new default)", NEW)]
         figure_reversal(study, "case2_fast", 9.9, 10.7, sig, out_dir / "case2_reversal.png")
         figure_reversal(study, "case1_slow", 19.5, 21.5, sig, out_dir / "case1_reversal.png")

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from ..engine.errors import VsphsError
+
 from ..engine.results import Result
 from .paper import DEFAULT_ENERGY, DEFAULT_ERROR
 
@@ -53,7 +55,7 @@ def compute_metrics(time: np.ndarray, error_deg: np.ndarray, window: tuple[float
                    window=(float(a), float(b)), energy=energy, completed=completed)
 
 
-class NoMetrics(KeyError):
+class NoMetrics(VsphsError, KeyError):
     """The result lacks the signals the paper's metrics need."""
 
     def __str__(self) -> str:

@@ -22,9 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
+from ..engine.errors import UsageError
 from ..engine.systemfile import default_experiment_step
+from .enumerations import ControllerMode
 
-__all__ = ["CONTROLLERS", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERGY",
+__all__ = ["CONTROLLERS", "CONTROLLER_CHOICES", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERGY",
            "MetricsSpec", "PAPER_CASES", "StudyError", "SweepParameter", "SweepSpec",
            "controller_mode", "controller_name", "default_fmu_dir", "default_step", "needs_controller"]
 
@@ -34,6 +36,8 @@ __all__ = ["CONTROLLERS", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERG
 _CONTROLLER_SHORT_NAMES: dict[str, str] = {"deso": "DESO-OFRBC", "seso": "SESO-OFRBC",
                                            "pid": "VF-PID"}
 _CONTROLLER_ENUMERATION = "ControllerMode"
+#: what --controller accepts: the short names and the modes
+CONTROLLER_CHOICES = (*_CONTROLLER_SHORT_NAMES, *(str(m) for m in ControllerMode.ITEMS))
 
 
 def _has_fmus(folder: Path) -> bool:
@@ -99,13 +103,14 @@ DEFAULT_ENERGY = "plant.pump_energy"
 STEP_PARAMETER = "Ts"
 
 
-class StudyError(ValueError):
+class StudyError(UsageError):
     """A study feature asked of a scenario that lacks what it needs."""
 
 
 def controller_mode(choice: str | int) -> int:
     """Map "deso"/"seso"/"pid" (or 1/2/3, or the long names) to the controller's `mode`."""
-    expected = "controller must be one of deso, seso, pid or 1, 2, 3"
+    expected = (f"controller must be one of {', '.join(_CONTROLLER_SHORT_NAMES)} or"
+                f" {', '.join(map(str, ControllerMode.ITEMS))}")
     if isinstance(choice, bool):
         raise ValueError(f"{expected}, not {choice!r}")
     if isinstance(choice, int):

@@ -57,6 +57,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import numpy as np
 
 from . import sweep as _sweep
+from ..engine.errors import UsageError
 from ..engine.execution import SimulationError
 from .metrics import metrics_of
 from ..engine.results import Result
@@ -64,14 +65,10 @@ from .paper import CONTROLLERS, controller_mode, controller_name
 from .scenario import Scenario
 
 __all__ = ["Constraints", "DEFAULT_SPACES", "Objective", "Param", "RunPool", "TuneResult",
-           "TuneUsageError", "evaluate", "parse_bounds", "parse_space", "plot_convergence",
+           "evaluate", "parse_bounds", "parse_space", "plot_convergence",
            "tune"]
 
 PENALTY = 1e6               # every rejected candidate is worse than any admissible one
-
-
-class TuneUsageError(ValueError):
-    """A bad --params, --bounds, --objective or --robust; the CLI exits 2."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -130,24 +127,24 @@ def _bare(name: str) -> str:
 
 
 def parse_bounds(items: Sequence[str] | None, controller: str) -> dict[str, tuple[float, float]]:
-    """``["k1=10:500", ...]`` -> {"k1": (10.0, 500.0)}; TuneUsageError on a bad item."""
+    """``["k1=10:500", ...]`` -> {"k1": (10.0, 500.0)}; UsageError on a bad item."""
     out: dict[str, tuple[float, float]] = {}
     allowed = TUNABLE[controller]
     for item in items or ():
         name, sep, rng = item.partition("=")
         lo_s, sep2, hi_s = rng.partition(":")
         if not sep or not sep2:
-            raise TuneUsageError(f"--bounds {item!r}: expected NAME=LOW:HIGH, e.g. k1=10:500")
+            raise UsageError(f"--bounds {item!r}: expected NAME=LOW:HIGH, e.g. k1=10:500")
         name = _bare(name)
         if name not in allowed:
-            raise TuneUsageError(f"--bounds {item!r}: {name!r} is not a tunable parameter of"
+            raise UsageError(f"--bounds {item!r}: {name!r} is not a tunable parameter of"
                                  f" {controller}; expected one of {', '.join(allowed)}")
         try:
             lo, hi = float(lo_s), float(hi_s)
         except ValueError:
-            raise TuneUsageError(f"--bounds {item!r}: LOW and HIGH must be numbers") from None
+            raise UsageError(f"--bounds {item!r}: LOW and HIGH must be numbers") from None
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise TuneUsageError(f"--bounds {item!r}: expected finite LOW < HIGH")
+            raise UsageError(f"--bounds {item!r}: expected finite LOW < HIGH")
         out[name] = (lo, hi)
     return out
 
@@ -155,7 +152,7 @@ def parse_bounds(items: Sequence[str] | None, controller: str) -> dict[str, tupl
 def parse_space(controller: str, params: str | Sequence[str] | None = None,
                 bounds: Sequence[str] | None = None) -> tuple[Param, ...]:
     """The tuned parameters: ``params`` ("k1,k2,k3" or a list; default the controller's set)
-    with ``bounds`` ("NAME=LO:HI") replacing the default bounds. TuneUsageError on a name that
+    with ``bounds`` ("NAME=LO:HI") replacing the default bounds. UsageError on a name that
     is not tunable for the controller or bounds for a parameter that is not tuned."""
     controller = controller_name(controller_mode(controller))
     defaults = {p.name: p for p in DEFAULT_SPACES[controller]}
@@ -165,18 +162,18 @@ def parse_space(controller: str, params: str | Sequence[str] | None = None,
         raw = params.split(",") if isinstance(params, str) else list(params)
         names = [_bare(n) for n in raw if n.strip()]
         if not names:
-            raise TuneUsageError("--params: expected at least one parameter name")
+            raise UsageError("--params: expected at least one parameter name")
         for n in names:
             if n not in TUNABLE[controller]:
-                raise TuneUsageError(f"--params: {n!r} is not a tunable parameter of"
+                raise UsageError(f"--params: {n!r} is not a tunable parameter of"
                                      f" {controller}; expected some of"
                                      f" {', '.join(TUNABLE[controller])}")
         if len(set(names)) != len(names):
-            raise TuneUsageError(f"--params {','.join(names)}: a parameter is named twice")
+            raise UsageError(f"--params {','.join(names)}: a parameter is named twice")
     given = parse_bounds(bounds, controller)
     for n in given:
         if n not in names:
-            raise TuneUsageError(f"--bounds {n}: not among the tuned parameters"
+            raise UsageError(f"--bounds {n}: not among the tuned parameters"
                                  f" ({', '.join(names)})")
     out = []
     for n in names:
@@ -210,7 +207,7 @@ class Objective:
         try:
             tree = ast.parse(self.text, mode="eval")
         except SyntaxError as exc:
-            raise TuneUsageError(f"--objective {self.text!r}: not an expression ({exc.msg})"
+            raise UsageError(f"--objective {self.text!r}: not an expression ({exc.msg})"
                                  ) from None
         self._check(tree.body)
 
@@ -229,7 +226,7 @@ class Objective:
                 and node.func.id == "abs" and len(node.args) == 1 and not node.keywords:
             self._check(node.args[0])
         else:
-            raise TuneUsageError(f"--objective {self.text!r}: {ast.unparse(node)!r} is not"
+            raise UsageError(f"--objective {self.text!r}: {ast.unparse(node)!r} is not"
                                  f" allowed; use numbers, + - * / **, abs() and"
                                  f" {', '.join(_NAMES)}")
 
@@ -567,7 +564,7 @@ def plant_samples(scenario: Scenario, n: int, seed: int | None = None
         return [{}]
     spec = scenario.sweep
     if spec is None:
-        raise TuneUsageError(f"--robust {n}: {scenario.path} has no [sweep] table to draw plant"
+        raise UsageError(f"--robust {n}: {scenario.path} has no [sweep] table to draw plant"
                              " samples from (use sweep_case1 or sweep_case2, or add one)")
     values = _sweep.draw_samples(spec, n, seed)
     names = [p.name for p in spec.parameters]
@@ -627,17 +624,17 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
     space = tuple(space) if space is not None else parse_space(controller)
     obj = objective if isinstance(objective, Objective) else Objective(objective)
     if robust < 0:
-        raise TuneUsageError(f"--robust {robust}: expected an integer >= 0")
+        raise UsageError(f"--robust {robust}: expected an integer >= 0")
     if robust_stat not in ("mean", "max"):
-        raise TuneUsageError(f"--robust-stat {robust_stat!r}: expected mean or max")
+        raise UsageError(f"--robust-stat {robust_stat!r}: expected mean or max")
     if budget < 1:
-        raise TuneUsageError(f"--budget {budget}: expected an integer >= 1")
+        raise UsageError(f"--budget {budget}: expected an integer >= 1")
     if "controller" not in scenario.fmus:
-        raise TuneUsageError(f"{scenario.path}: no FMU instance named 'controller' to tune")
+        raise UsageError(f"{scenario.path}: no FMU instance named 'controller' to tune")
     base = dict(base_parameters or {})
     if samples is not None:
         if len(samples) != max(robust, 1):
-            raise TuneUsageError(f"{len(samples)} samples given for --robust {robust}: expected"
+            raise UsageError(f"{len(samples)} samples given for --robust {robust}: expected"
                                  f" {max(robust, 1)}")
         samples = [dict(x) for x in samples]
     else:
@@ -739,7 +736,7 @@ def evaluate(scenario: Scenario, sets: Mapping[str, Mapping[str, Any]], *,
              stat: str = "mean", constraints: Constraints = Constraints(),
              workers: int | None = None, scheduler: str | None = None,
              coupling: str | None = None) -> dict[str, Score]:
-    """Run each parameter set ({"controller.mode": 1, "controller.k1": ...}) on every plant
+    """Run each parameter set ({"controller.mode": ControllerMode.DESO_OFRBC, "controller.k1": ...}) on every plant
     sample of ``scenario``; the scores by set label."""
     obj = objective if isinstance(objective, Objective) else Objective(objective)
     labels = list(sets)

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..engine.errors import UsageError
 from .overlay import Overlay, overlay_parameters, read_overlay, write_overlay
-from .paper import CONTROLLER_CHOICES, CONTROLLERS, SweepParameter, SweepSpec, controller_mode, controller_name
+from .paper import (CONTROLLER_CHOICES, CONTROLLERS, SweepParameter, SweepSpec, controller_mode,
+                    controller_name)
 from .scenario import Scenario
 from .stats import Interval, bootstrap_mean, ranking
 from .sweep import draw_samples

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fmpy.model_description import ModelDescription, ScalarVariable
 
@@ -267,18 +267,3 @@ def settable_phase(var: ScalarVariable) -> str | None:
     if var.causality in ("parameter", "structuralParameter"):
         return "instantiated" if var.initial in (None, "exact", "approx") else None
     return None
-
-
-def split_name(qualified: Any) -> tuple[str, str]:
-    if not isinstance(qualified, str) or "." not in qualified:
-        raise ValueError(f"expected \"fmu.variable\", got {qualified!r}")
-    a, b = qualified.split(".", 1)
-    return a, b
-
-
-def default_record(fmus: Mapping[str, FmuSpec]) -> list[str]:
-    return [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
-
-
-def connected_inputs(connections: Sequence[Connection]) -> set[str]:
-    return {c.dst for c in connections}

@@ -347,7 +347,7 @@ class Simulator:
 
         with Simulator(description) as sim:
             result = sim.run()
-            other = sim.run(parameters={"plant.load_mass": 15.0})
+            other = sim.run(parameters={"m.mu": 1.5})
 
     ``logging_on`` passes loggingOn to the FMUs (their debug categories), ``echo_log`` prints
     every FMU message as it arrives, ``trace`` (a callable taking a line, e.g. ``print``) logs
@@ -426,7 +426,7 @@ class Simulator:
             check_finite: bool = True, kernel: bool | None = None) -> Result:
         """One run from start_time to stop_time.
 
-        ``parameters`` ({"plant.load_mass": 12.0}) override the system's for this run only;
+        ``parameters`` ({"m.mu": 1.5}) override the system's for this run only;
         ``coupling`` overrides the system's; ``progress`` None = a bar on long runs in a
         terminal; ``csv`` writes the result (also a partial one on failure); ``check_finite``
         stops the run when a real variable read from an FMU is NaN or infinite; ``kernel``

@@ -36,7 +36,6 @@ import numpy as np
 from .structures import export_osp, export_ssp, step_in_ns
 from ..engine.errors import VsphsError
 from ..engine.results import Result
-from ..study.paper import controller_name
 from ..study.scenario import Scenario
 
 __all__ = ["LibcosimError", "run_libcosim"]
@@ -163,10 +162,8 @@ def _run(scenario: Scenario, via: str, work_dir, record, log_level: str) -> Resu
     finally:
         if tmp is not None:
             tmp.cleanup()
-    mode = sc.fmus["controller"].start_value("mode") if "controller" in sc.fmus and \
-        "mode" in sc.fmus["controller"].variables else None
     return Result(scenario=sc.name, data=data, description=f"{sc.description} (libcosim, {via})",
-                  controller=controller_name(int(mode)) if mode is not None else None,
+                  controller=sc.controller,
                   coupling="jacobi", step=sc.step, start_time=sc.start_time,
                   stop_time=sc.stop_time, metric_window=sc.metrics.window,
                   metric_error=sc.metrics.error, metric_energy=sc.metrics.energy,

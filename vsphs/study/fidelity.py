@@ -31,10 +31,10 @@ from .master import System
 from .metrics import metrics_of
 from ..engine.results import Result
 from .enumerations import ObserverDiscretization
-from .paper import controller_mode
+from .paper import PAPER_RIG, controller_mode
 from .scenario import load_scenario
 
-__all__ = ["RIG", "Variant", "criterion", "main", "run_study"]
+__all__ = ["Variant", "criterion", "main", "run_study"]
 
 REPO = Path(__file__).resolve().parents[2]
 CASES = (("case1_slow", 1), ("case2_fast", 2))
@@ -42,8 +42,6 @@ CTRLS = ("pid", "seso", "deso")
 OFRBC = ("seso", "deso")
 NAMES = {"pid": "VF-PID", "seso": "SESO-OFRBC", "deso": "DESO-OFRBC"}
 # docs/metrics.md: the rig's M_e, sigma_e [deg]
-RIG = {1: {"pid": (1.0033, 0.1329), "seso": (0.9717, 0.1615), "deso": (0.8354, 0.0960)},
-       2: {"pid": (1.2260, 0.1971), "seso": (1.1438, 0.2079), "deso": (1.0134, 0.1726)}}
 C_T = 4.267e-12         # Table 1 internal leakage [m^3/(s*Pa)]
 _DEG = 180.0 / math.pi
 
@@ -86,7 +84,7 @@ def criterion(metrics: Mapping[str, Mapping[str, Mapping[str, float]]]) -> tuple
     for case, n in CASES:
         m = metrics[case]
         for c in OFRBC:
-            rel.append(abs(m[c]["M_e"] / RIG[n][c][0] - 1.0))
+            rel.append(abs(m[c]["M_e"] / PAPER_RIG[n][c][0] - 1.0))
         order = order and m["deso"]["M_e"] < m["seso"]["M_e"]
     return float(np.mean(rel)), order
 
@@ -174,8 +172,8 @@ def table_full(variants: Sequence[Variant]) -> list[str]:
                 m = v.metrics[case][c]
                 lines.append(
                     f"| {v.label} | {'yes' if euler_warns(v.settings) and c != 'pid' else 'no'} "
-                    f"| {n} | {NAMES[c]} | {_fmt(m['M_e'])} | {RIG[n][c][0]} | "
-                    f"{_fmt(m['sigma_e'])} | {RIG[n][c][1]} | {_fmt(m['mu_e'])} | "
+                    f"| {n} | {NAMES[c]} | {_fmt(m['M_e'])} | {PAPER_RIG[n][c][0]} | "
+                    f"{_fmt(m['sigma_e'])} | {PAPER_RIG[n][c][1]} | {_fmt(m['mu_e'])} | "
                     f"{m['max_jump']:.0f} | {_fmt(m['peak_delay_s'], 2)} | "
                     f"{_fmt(m['p_max_at_peak_MPa'], 1)} |")
     return lines
@@ -195,8 +193,8 @@ def table_criterion(variants: Sequence[Variant]) -> list[str]:
                      + f" | {100 * mrd:.1f} % | {'yes' if order else 'no'} | "
                      + " / ".join(f"{j:.0f}" for j in jumps)
                      + (" (beyond the motor)" if max(jumps) >= MAX_JUMP else "") + " |")
-    lines.append(f"| rig (docs/metrics.md) | | {RIG[1]['deso'][0]} | {RIG[1]['seso'][0]} | "
-                 f"{RIG[2]['deso'][0]} | {RIG[2]['seso'][0]} | | yes | |")
+    lines.append(f"| rig (docs/metrics.md) | | {PAPER_RIG[1]['deso'][0]} | {PAPER_RIG[1]['seso'][0]} | "
+                 f"{PAPER_RIG[2]['deso'][0]} | {PAPER_RIG[2]['seso'][0]} | | yes | |")
     return lines
 
 
@@ -331,7 +329,7 @@ def figure_sweep(rows: Sequence[tuple[str, Sequence[tuple[float, Variant]]]], pa
             for c, style in (("deso", "-o"), ("seso", "--s")):
                 ax.plot(xs, [v.metrics[case][c]["M_e"] for _, v in pts], style, ms=3,
                         label=f"case {n} {NAMES[c]}")
-                ax.axhline(RIG[n][c][0], color="gray", lw=0.5, ls=":" if c == "seso" else "-")
+                ax.axhline(PAPER_RIG[n][c][0], color="gray", lw=0.5, ls=":" if c == "seso" else "-")
         ax.set_xscale("log")
         ax.set_xlabel(name)
         ax.set_ylabel("M_e [deg]")

@@ -27,7 +27,7 @@ from ..engine.systemfile import default_experiment_step
 from .enumerations import ControllerMode
 
 __all__ = ["CONTROLLERS", "CONTROLLER_CHOICES", "CONTROLLER_INSTANCE", "DEFAULT_ERROR", "DEFAULT_ENERGY",
-           "MetricsSpec", "PAPER_CASES", "StudyError", "SweepParameter", "SweepSpec",
+           "MetricsSpec", "PAPER_CASES", "PAPER_RIG", "StudyError", "SweepParameter", "SweepSpec",
            "controller_mode", "controller_name", "default_fmu_dir", "default_step", "needs_controller"]
 
 # The command line's short names for the items of the controller FMU's enumeration type
@@ -36,6 +36,11 @@ __all__ = ["CONTROLLERS", "CONTROLLER_CHOICES", "CONTROLLER_INSTANCE", "DEFAULT_
 _CONTROLLER_SHORT_NAMES: dict[str, str] = {"deso": "DESO-OFRBC", "seso": "SESO-OFRBC",
                                            "pid": "VF-PID"}
 _CONTROLLER_ENUMERATION = "ControllerMode"
+#: paper_case -> controller -> (M_e, sigma_e) in degrees, measured on the rig (docs/metrics.md)
+PAPER_RIG: dict[int, dict[str, tuple[float, float]]] = {
+    1: {"pid": (1.0033, 0.1329), "seso": (0.9717, 0.1615), "deso": (0.8354, 0.0960)},
+    2: {"pid": (1.2260, 0.1971), "seso": (1.1438, 0.2079), "deso": (1.0134, 0.1726)},
+}
 #: what --controller accepts: the short names and the modes
 CONTROLLER_CHOICES = (*_CONTROLLER_SHORT_NAMES, *(str(m) for m in ControllerMode.ITEMS))
 

@@ -8,16 +8,11 @@ from typing import Any, Sequence
 
 from .metrics import Metrics, metrics_of
 from ..engine.results import Result
-from .paper import CONTROLLERS, controller_name
+from .paper import CONTROLLERS, PAPER_RIG, controller_name
 
-__all__ = ["PAPER_RIG", "Comparison", "Row", "compare_results", "format_text",
+__all__ = ["Comparison", "Row", "compare_results", "format_text",
            "format_markdown", "to_json"]
 
-#: paper_case -> controller -> (M_e, sigma_e) in degrees, measured on the rig (docs/metrics.md)
-PAPER_RIG: dict[int, dict[str, tuple[float, float]]] = {
-    1: {"pid": (1.0033, 0.1329), "seso": (0.9717, 0.1615), "deso": (0.8354, 0.0960)},
-    2: {"pid": (1.2260, 0.1971), "seso": (1.1438, 0.2079), "deso": (1.0134, 0.1726)},
-}
 _ROW_ORDER = ("pid", "seso", "deso")   # the paper's table order
 
 

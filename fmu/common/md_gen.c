@@ -493,10 +493,10 @@ static int write_build_description(const char *path, int nsources, char **source
 #endif
 
 int main(int argc, char **argv) {
-    const char *usage = VSPHS_FMI_VERSION == 3 ? "OUTPUT.xml -b buildDescription.xml SOURCE.c..."
-                                               : "OUTPUT.xml SOURCE.c...";
+    const char *usage = VSPHS_FMI_VERSION == 3 ? "OUTPUT.xml -b buildDescription.xml [SOURCE.c...]"
+                                               : "OUTPUT.xml [SOURCE.c...]";
     const int first_source = VSPHS_FMI_VERSION == 3 ? 4 : 2;
-    if (argc < first_source + 1 || (VSPHS_FMI_VERSION == 3 && strcmp(argv[2], "-b"))) {
+    if (argc < first_source || (VSPHS_FMI_VERSION == 3 && strcmp(argv[2], "-b"))) {
         fprintf(stderr, "usage: %s %s\n", argv[0], usage);
         return 2;
     }

@@ -1,4 +1,4 @@
-"""The fidelity study of docs/fidelity.md (issue 13): how the controller's discretization, the
+"""The fidelity study of docs/fidelity.md: how the controller's discretization, the
 parameters the paper does not give and the plant's external leakage move the simulated case
 studies against the rig figures of docs/metrics.md.
 
@@ -22,7 +22,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -30,7 +30,9 @@ from matplotlib.figure import Figure
 from .master import System
 from .metrics import metrics_of
 from ..engine.results import Result
-from .scenario import controller_mode, load_scenario
+from .enumerations import ObserverDiscretization
+from .paper import controller_mode
+from .scenario import load_scenario
 
 __all__ = ["RIG", "Variant", "criterion", "main", "run_study"]
 
@@ -45,11 +47,11 @@ RIG = {1: {"pid": (1.0033, 0.1329), "seso": (0.9717, 0.1615), "deso": (0.8354, 0
 C_T = 4.267e-12         # Table 1 internal leakage [m^3/(s*Pa)]
 _DEG = 180.0 / math.pi
 
-# The settings before issue 13 (docs/controller.md's reference algorithm and the first revision's plant)
-OLD = {"controller.discretization": 1, "controller.observer_substeps": 1,
+# docs/controller.md's reference algorithm on a plant without external leakage ("old" in the tables)
+OLD = {"controller.discretization": ObserverDiscretization.REFERENCE_EULER, "controller.observer_substeps": 1,
        "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 # The defaults chosen by this study (variables.def): written out so that the study states them
-NEW = {"controller.discretization": 3, "controller.observer_substeps": 1,
+NEW = {"controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "controller.observer_substeps": 1,
        "controller.tau1": 3e-3, "controller.tau2": 1e-3, "plant.C_e": 0.1 * C_T}
 # The largest per-sample command change a pump motor can follow (tests/fmu/test_discretization.py,
 # MAX_JUMP): about 1e5 rad/s^2 of peak acceleration times Ts = 1 ms
@@ -356,12 +358,12 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         for title, base in (("the reference filters (tau1 = tau2 = 2 ms), C_e = 0", OLD),
                             ("the new defaults' filters and leakage (tau1 = 3 ms, tau2 = 1 ms, C_e = 0.1*C_t)", NEW)):
             log(f"discretizations, {title}")
-            vs = [Variant("1 reference Euler", {**base, "controller.discretization": 1,
+            vs = [Variant("1 reference Euler", {**base, "controller.discretization": ObserverDiscretization.REFERENCE_EULER,
                                            "controller.observer_substeps": 1})]
             for n in (4, 16, 32):
-                vs.append(Variant(f"2 Euler x{n}", {**base, "controller.discretization": 2,
+                vs.append(Variant(f"2 Euler x{n}", {**base, "controller.discretization": ObserverDiscretization.EULER_SUBSTEPS,
                                                     "controller.observer_substeps": n}))
-            vs.append(Variant("3 lin. implicit", {**base, "controller.discretization": 3,
+            vs.append(Variant("3 lin. implicit", {**base, "controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT,
                                                   "controller.observer_substeps": 1}))
             for v in vs:
                 study.evaluate(v)
@@ -414,7 +416,7 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         # 4. signals at the reversals
         log("figures")
         sig = [Variant("reference Euler, tau 2 ms, C_e 0 (old default)", OLD),
-               Variant("lin. implicit, tau 2 ms, C_e 0", {**OLD, "controller.discretization": 3}),
+               Variant("lin. implicit, tau 2 ms, C_e 0", {**OLD, "controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT}),
                Variant("lin. implicit, tau1 3 ms, tau2 1 ms, C_e 0.1 C_t (new default)", NEW)]
         figure_reversal(study, "case2_fast", 9.9, 10.7, sig, out_dir / "case2_reversal.png")
         figure_reversal(study, "case1_slow", 19.5, 21.5, sig, out_dir / "case1_reversal.png")

@@ -25,7 +25,7 @@ Where the runs execute:
   Each worker writes the FMUs to a local temporary folder and keeps one
   :class:`~vsphs.study.master.System` per worker thread until the sweep ends.
 
-Failed runs (:class:`~vsphs.study.master.SimulationError`) do not stop the sweep: they are rows with
+Failed runs (:class:`~vsphs.engine.execution.SimulationError`) do not stop the sweep: they are rows with
 ``completed = False``, NaN metrics and the error message.
 
 Results on disk: with ``out_csv`` (samples.csv), every finished run is appended to
@@ -58,7 +58,8 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from .master import SimulationError, System
+from ..engine.execution import SimulationError
+from .master import System
 from .metrics import metrics_of
 from .scenario import Scenario
 from .paper import CONTROLLERS, SweepParameter, SweepSpec, controller_mode

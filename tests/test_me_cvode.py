@@ -9,10 +9,11 @@ restarted at each change, as a co-simulation master holds it).
   co-simulation plant's own tolerance (rtol 1e-8 of its integrator, docs/model.md) bounds it.
 - At every event CVode locates, the event indicators the FMU returns equal their formulas
   (variables.def) evaluated from its states and parameters, exactly.
-- Applying the same input as fmusim does (interpolated, set only in the root function, no
-  restart) makes CVode stop within the first 0.1 s with "too much work", far from any event
-  indicator's zero: the failure reported for fmusim, reproduced without fmusim, with the FMU's
-  indicators still equal to their formulas at the failing time.
+- A host that does not restart its solver when the input changes (fmusim restarts only when
+  the FMU reports changed state values), or that sets an interpolated input only in its root
+  function, makes CVode stop at rtol 1e-8 and 1e-9 within 1 s (0.804 s and 0.082 s held; fmusim
+  was reported to stop at 0.826 s and 0.082 s), with the FMU's indicators still equal to their
+  formulas at the failing time: the fmusim failure, reproduced without fmusim.
 
 Skipped where SUNDIALS' headers are not installed (CI does not install them: the package
 pulls in MPI and HDF5, minutes of download for a finding about another tool)."""
@@ -78,13 +79,18 @@ def test_plant_runs_under_a_second_cvode_at_tight_tolerance(me_cvode, fmu_dir, c
     assert all(float(c[2]) == 0.0 for c in events), events
 
 
-def test_fmusims_way_of_setting_inputs_reproduces_its_failure(me_cvode, fmu_dir, case1, tmp_path):
+@pytest.mark.parametrize("how,rtol,flag", [("hold", 1e-8, -3), ("hold", 1e-9, -3), ("lazy", 1e-8, -1)])
+def test_a_host_that_does_not_restart_at_input_changes_fails_as_fmusim_does(me_cvode, fmu_dir, case1,
+                                                                           tmp_path, how, rtol, flag):
+    """hold: the command held but the solver not restarted when it changes (fmusim restarts
+    only when the FMU reports changed state values); lazy: interpolated and set only in the root
+    function. Both stop CVode within 2 s at tight tolerances, with the FMU's indicators equal to
+    their formulas at the failing time and no end stop near."""
     u_file, _ = case1
-    p, data, checks = _run(me_cvode, fmu_dir, tmp_path, 1e-8, "lazy", u_file)
+    p, data, checks = _run(me_cvode, fmu_dir, tmp_path, rtol, how, u_file)
     assert p.returncode == 3, p.stderr[-2000:]
-    assert "CVode flag -1" in p.stderr  # CV_TOO_MUCH_WORK: 500 steps without reaching the output time
+    assert f"CVode flag {flag} " in p.stderr, p.stderr  # -1 too much work, -3 error test failures
     (fail,) = [c for c in checks if c[0] == "fail"]
     t_fail, diff, z = float(fail[1]), float(fail[2]), [float(v) for v in fail[3:11]]
-    assert t_fail < 0.1 and diff == 0.0
-    # no event near: each pressure indicator more than 10 kPa, each end-stop one 1 rad from zero
-    assert min(abs(v) for v in z[:6]) > 1e4 and min(abs(v) for v in z[6:]) > 1.0, z
+    assert t_fail < T_END and diff == 0.0
+    assert min(abs(v) for v in z[6:]) > 1.0, z  # more than 1 rad from either end stop

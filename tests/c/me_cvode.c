@@ -8,9 +8,10 @@
  * or, with "lazy PATH", the file's values interpolated linearly in time (value k at t = k*H)
  * and set only where the root function is evaluated and at the output points, never in the
  * right-hand side and without restarts: how fmusim's CVode loop applies a continuous input
- * (its FMICVode.c sets inputs in the root function only).
+ * (its FMICVode.c sets inputs in the root function only); with "hold PATH" held as with "file"
+ * but without the restarts (a host that does not restart its solver at an input event).
  *
- *   me_cvode PLANT.so GUID T_END H RTOL MXSTEP (const U | file PATH | lazy PATH)
+ *   me_cvode PLANT.so GUID T_END H RTOL MXSTEP (const U | file PATH | hold PATH | lazy PATH)
  *
  * Value references are the plant's (fmu/plant/variables.def): pump_speed_cmd and the
  * parameters of the event indicators' formulas.  At every root found, and where CVODE fails,
@@ -146,7 +147,7 @@ static void event_iteration(Plant *p) {
 
 int main(int argc, char **argv) {
     if (argc != 9) {
-        fprintf(stderr, "usage: me_cvode PLANT.so GUID T_END H RTOL MXSTEP (const U | file PATH)\n");
+        fprintf(stderr, "usage: me_cvode PLANT.so GUID T_END H RTOL MXSTEP (const U | file PATH | hold PATH | lazy PATH)\n");
         return 2;
     }
     const double t_end = atof(argv[3]), h = atof(argv[4]), rtol = atof(argv[5]);
@@ -154,6 +155,10 @@ int main(int argc, char **argv) {
     const long n = lround(t_end / h);
     double *u = malloc((size_t)n * sizeof *u);
     if (!u) return 1;
+    if (strcmp(argv[7], "const") && strcmp(argv[7], "file") && strcmp(argv[7], "lazy") && strcmp(argv[7], "hold")) {
+        fprintf(stderr, "me_cvode: input mode %s: expected const, file, hold or lazy\n", argv[7]);
+        return 2;
+    }
     if (!strcmp(argv[7], "const")) {
         for (long k = 0; k < n; k++) u[k] = atof(argv[8]);
     } else {
@@ -170,7 +175,7 @@ int main(int argc, char **argv) {
         fclose(in);
     }
 
-    const int lazy = !strcmp(argv[7], "lazy");
+    const int lazy = !strcmp(argv[7], "lazy"), hold = !strcmp(argv[7], "hold");
     Plant p = {0};
     if (lazy) {
         p.u = u;
@@ -240,7 +245,7 @@ int main(int argc, char **argv) {
         if (!lazy && k > 0 && u[k] != u[k - 1]) { /* the command changes: a restart, as after an event */
             CHECK(p.set_real(p.c, &vr_u, 1, &u[k]));
             CHECK(p.get_x(p.c, NV_DATA_S(x), NX));
-            CVodeReInit(cv, t, x);
+            if (!hold) CVodeReInit(cv, t, x);
         }
         while (t < t_out) {
             const int flag = CVode(cv, t_out, x, &t, CV_NORMAL);

@@ -19,6 +19,7 @@ Skipped where SUNDIALS' headers are not installed (CI does not install them: the
 pulls in MPI and HDF5, minutes of download for a finding about another tool)."""
 from __future__ import annotations
 
+import os
 import subprocess
 from pathlib import Path
 
@@ -39,7 +40,9 @@ def me_cvode(tmp_path_factory) -> Path:
     if not Path("/usr/include/cvode/cvode.h").is_file():
         pytest.skip("SUNDIALS headers not installed (apt-get install libsundials-dev)")
     exe = tmp_path_factory.mktemp("me") / "me_cvode"
-    subprocess.run(["gcc", "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-isystem", str(C_CODE),
+    # `make test-sanitize`: the plant is sanitized, the driver carries the runtime (c_driver.py)
+    sanitize = [f"-fsanitize={os.environ['VSPHS_SANITIZE']}"] if os.environ.get("VSPHS_SANITIZE") else []
+    subprocess.run(["gcc", "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", *sanitize, "-isystem", str(C_CODE),
                     str(SOURCE), "-o", str(exe), "-lsundials_cvode", "-lsundials_nvecserial",
                     "-lsundials_sunmatrixdense", "-lsundials_sunlinsoldense", "-ldl", "-lm"], check=True)
     return exe

@@ -221,7 +221,8 @@ endfunction()
 add_fmu(vsphs_reference reference reference/model.c reference/trajectory.c)
 add_fmu(vsphs_controller controller controller/model.c controller/controller.c controller/nominal.c
         controller/eso.c controller/dob.c controller/dsc.c controller/pid.c)
-add_fmu(vsphs_plant plant plant/model.c plant/hydraulics.c common/rosenbrock.c)
+add_fmu(vsphs_plant plant plant/model.c plant/hydraulics.c plant/encoder.c
+        common/rosenbrock.c)
 
 # The stepping kernel of the master (kernel/stepper.c, loaded by vsphs/engine/kernel.py through ctypes):
 # a host library only, next to the FMUs (vsphs looks for it in $VSPHS_FMU_DIR, then build/),
@@ -232,7 +233,8 @@ if(NOT VSPHS_BINARIES_ONLY)
   set_target_properties(vsphs_stepper PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden
                         LIBRARY_OUTPUT_DIRECTORY "${FMU_OUTPUT_DIR}"
                         RUNTIME_OUTPUT_DIRECTORY "${FMU_OUTPUT_DIR}")
-  target_include_directories(vsphs_stepper PRIVATE ${KERNEL_DIR} ${FMI2_INCLUDE_DIR})
+  target_include_directories(vsphs_stepper PRIVATE ${KERNEL_DIR})
+  target_include_directories(vsphs_stepper SYSTEM PRIVATE ${FMI2_INCLUDE_DIR} ${FMI3_INCLUDE_DIR})
   target_compile_options(vsphs_stepper PRIVATE ${STRICT_FLAGS})
   if(VSPHS_SANITIZE)
     target_compile_options(vsphs_stepper PRIVATE -fsanitize=${VSPHS_SANITIZE} -fno-omit-frame-pointer)

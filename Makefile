@@ -19,9 +19,14 @@ JOBS ?= 2
 
 all: fmus
 
-$(VENV)/.installed: requirements.txt
+# vsphs itself is installed editable (its sources stay in vsphs/; the FMUs and the stepping
+# kernel are found in build/), without CMake and without build isolation: the build backend
+# is in requirements.txt
+$(VENV)/.installed: requirements.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+	  -C wheel.cmake=false -e .
 	touch $@
 
 venv: $(VENV)/.installed
@@ -69,7 +74,7 @@ test: fmus
 	$(PY) -m pytest
 
 # docs/interface.md from the FMUs' modelDescription.xml and the circuit schematic
-# (tests/test_docs.py fails when the interface page is stale)
+# (tests/project/test_docs.py fails when the interface page is stale)
 docs: fmus
 	$(PY) docs/scripts/interface.py
 	$(PY) docs/scripts/schematic.py
@@ -115,4 +120,4 @@ clean:
 
 # The fidelity study of docs/fidelity.md (issue 13): tables and figures into docs/fidelity/
 fidelity: fmus
-	nice $(PY) -m vsphs.fidelity --out-dir docs/fidelity
+	nice $(PY) -m vsphs.study.fidelity --out-dir docs/fidelity

@@ -1,8 +1,10 @@
 /* Plant model: docs/model.md, integrated over each communication step by hydraulics.c.  The
  * model API of fmu/common/model_api.h, without FMI. */
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
+
 
 #include "model_api.h"
 
@@ -32,20 +34,55 @@ static void set_locals(Vars *v, const double x[PLANT_NX]) {
     v->z_stop_high = v->phi_max - x[X_PHI];
 }
 
-static void set_outputs(const ModelState *s, Vars *v) {
+static void set_outputs(const ModelState *s, Vars *v, double t) {
     plant_outputs(v, s->x);
+    encoder_apply_noise(v, s->x[X_PHI], t - s->t0);
     v->integrator_steps = (int)fmin(s->integ.n_steps, 2147483647.0);
     v->motor_speed = s->x[X_WP];
     set_locals(v, s->x);
 }
 
+/* The fields of the state and what a computed one satisfies: the states finite (the chamber
+ * volumes positive, below), the integrator's step proposal finite and >= 0, its counters whole
+ * and exact, the clipping flag 0 or 1. */
+#define F(field, kind, lo, hi, unit) {#field, offsetof(ModelState, field), kind, lo, hi, unit}
+const StateField MODEL_STATE_FIELDS[] = {
+    F(x[X_PHI], SF_REAL, -INFINITY, INFINITY, "rad"),
+    F(x[X_W], SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(x[X_P1], SF_REAL, -INFINITY, INFINITY, "Pa"),
+    F(x[X_P2], SF_REAL, -INFINITY, INFINITY, "Pa"),
+    F(x[X_WP], SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(x[X_E], SF_REAL, -INFINITY, INFINITY, "J"),
+    F(integ.h_next, SF_REAL, 0.0, INFINITY, "s"),
+    F(integ.n_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
+    F(integ.n_rejected, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
+    F(integ.last_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
+    F(clipping, SF_FLAG, 0.0, 1.0, ""),
+};
+#undef F
+const size_t MODEL_N_STATE_FIELDS = sizeof MODEL_STATE_FIELDS / sizeof MODEL_STATE_FIELDS[0];
+
+int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
+                      char *msg, size_t len) {
+    (void)time, (void)start_time; /* autonomous */
+    const double V1 = v->V01 + v->D_A * s->x[X_PHI], V2 = v->V02 - v->D_A * s->x[X_PHI];
+    if (!(V1 > 0.0) || !(V2 > 0.0))
+        return check_report(msg, len, "x[X_PHI] = %.16g rad: expected an angle at which both "
+                            "chamber volumes are positive (V1 = %.6g m3, V2 = %.6g m3)",
+                            s->x[X_PHI], V1, V2);
+    if (s->integ.last_steps > s->integ.n_steps)
+        return check_report(msg, len, "integ.last_steps = %.16g: expected at most integ.n_steps "
+                            "= %.16g", s->integ.last_steps, s->integ.n_steps);
+    return 0;
+}
+
 ModelStatus model_init(ModelState *s, Vars *v, double t0, char *msg, size_t len) {
-    (void)t0; /* autonomous */
     (void)msg, (void)len;
     plant_initial_state(v, s->x);
     memset(&s->integ, 0, sizeof s->integ);
     s->clipping = 0;
-    set_outputs(s, v);
+    s->t0 = t0;
+    set_outputs(s, v, t0);
     return MODEL_OK;
 }
 
@@ -68,10 +105,10 @@ ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, si
     ModelStatus st = check_clipping(s, v, t, msg, len);
     if (plant_advance(v, s->x, h, &s->integ, why, sizeof why)) {
         snprintf(msg, len, "step from t = %.16g over h = %.16g: %s", t, h, why);
-        set_outputs(s, v);
+        set_outputs(s, v, t);
         return MODEL_ERROR;
     }
-    set_outputs(s, v);
+    set_outputs(s, v, t + h);
     return st;
 }
 
@@ -87,11 +124,12 @@ void model_me_set_states(ModelState *s, const double x[]) {
 }
 
 ModelStatus model_me_evaluate(const ModelState *s, Vars *v, double t, char *msg, size_t len) {
-    (void)t, (void)msg, (void)len; /* autonomous */
+    (void)msg, (void)len; /* autonomous but for the encoder noise grid */
     double x[PLANT_NX];
     for (int i = 0; i < PLANT_NX; i++) x[i] = s->x[i];
     if (!(v->tau_m > 0.0)) x[X_WP] = plant_motor_input(v);
     plant_outputs(v, x);
+    encoder_apply_noise(v, x[X_PHI], t - s->t0);
     v->integrator_steps = 0;
     v->motor_speed = s->x[X_WP];
     set_locals(v, x);

@@ -1,6 +1,6 @@
 /* Prints the math-library functions the FMUs call (cbrt, tanh, expm1, exp, sin, cos) at the
  * same pseudo-random arguments, as C99 hexadecimal floats, so that the results of two
- * platforms' math libraries can be compared bit for bit (tests/test_aarch64.py).
+ * platforms' math libraries can be compared bit for bit (tests/fmu/test_aarch64.py).
  *
  *   libm_values N     N arguments per function, over the ranges the FMUs use them in
  *

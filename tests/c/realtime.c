@@ -1,6 +1,6 @@
 /* Real-time properties of one controller or reference FMU binary, driven sample by sample as a
  * real-time target's master drives it (set inputs, fmiXDoStep of one sample period, get the
- * outputs), with inputs that cover the declared ranges (tests/test_realtime.py,
+ * outputs), with inputs that cover the declared ranges (tests/fmu/test_realtime.py,
  * bench/realtime.py):
  *
  *   realtime alloc FMI LIB TOKEN N H VR_OUT [VR_IN1 VR_IN2 VR_IN3] [-p i|e VR VALUE]...

@@ -15,7 +15,7 @@ up to 100 rad/s, saturation):
   tanh), the dynamic-surface law and filters once (two expm1), and nothing else loops on data
   (the sample clock's correction loops run at most twice). Counted by valgrind's callgrind per
   call (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
-  (measured: 6487 at the defaults, 15501 at 8 sub-steps; the spread between samples, 20 %, is
+  (measured: 6611 at the defaults, 15625 at 8 sub-steps; the spread between samples, 20 %, is
   the math library's argument-dependent paths and the saturation branch). A change that makes a
   sample loop on its inputs (an iteration to convergence), or costs more per sub-step, fails
   here; one that only moves the constants updates them and docs/realtime.md.

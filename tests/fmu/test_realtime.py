@@ -13,8 +13,8 @@ up to 100 rad/s, saturation):
   discretization 2 or 3, 1 with discretization 1, 0 for VF-PID, which has no observer). The
   structure behind it: a sample runs each observer sub-step once (fixed 4x4 linear algebra, one
   tanh), the dynamic-surface law and filters once (two expm1), and nothing else loops on data
-  (the sample clock's correction loops run at most four times each). Counted by valgrind's callgrind per
-  call (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
+  (the sample clock's correction loops run at most four times each). Counted by valgrind's
+  callgrind per call (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
   (measured: 6611 at the defaults, 15625 at 8 sub-steps; the spread between samples, 20 %, is
   the math library's argument-dependent paths and the saturation branch). A change that makes a
   sample loop on its inputs (an iteration to convergence), or costs more per sub-step, fails

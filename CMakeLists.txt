@@ -194,7 +194,7 @@ endfunction()
 
 add_fmu(vsphs_reference reference reference/model.c reference/trajectory.c)
 add_fmu(vsphs_controller controller controller/model.c controller/controller.c controller/nominal.c
-        controller/eso.c controller/dob.c controller/dsc.c controller/pid.c)
+        controller/eso.c controller/dob.c controller/observers.c controller/dsc.c controller/pid.c)
 add_fmu(vsphs_plant plant plant/model.c plant/hydraulics.c common/rosenbrock.c)
 
 # The stepping kernel of the master (kernel/stepper.c, loaded by vsphs/engine/kernel.py through ctypes):

@@ -29,9 +29,9 @@ DEFAULT_PARAMS: dict[str, float] = {
     # beyond the paper (README, "Modelling assumptions"): end stops and cavitation
     "phi_min": -1.6, "phi_max": 2.9, "K_stop": 1e6, "C_stop": 1e3, "stop_smooth": 1e-3,
     "p_cav": -1e5, "K_cav": 1e-6,
-    # docs/model.md (second revision): external leakage Q_e,i = C_e*(p_i - p_tank) to tank;
-    # the FMU default 0.1*C_t (docs/fidelity.md)
-    "C_e": 4.267e-13,
+    # docs/model.md: external leakage Q_e,i = C_e*(p_i - p_tank) to tank, part of the total
+    # C_t (internal leakage C_t - C_e/2); the drain rule's 0.011*C_t
+    "C_e": 4.69e-14,
 }
 
 Signal = Union[float, Sequence[float], np.ndarray, Callable[[float], float]]
@@ -83,6 +83,12 @@ class HydraulicPlant:
     @property
     def load_torque(self) -> float:
         return self.p["load_mass"] * self.p["g"] * self.p["drum_radius"] + self.tau_ext
+
+    @property
+    def C_i(self) -> float:
+        """The internal (cross-port) leakage: Table 1's total C_t less the external C_e/2
+        (docs/model.md)."""
+        return self.p["C_t"] - 0.5 * self.p["C_e"]
 
     @property
     def u_sat(self) -> float:
@@ -138,7 +144,7 @@ class HydraulicPlant:
         V1, V2 = self.volumes(phi)
         in1, in2, _, _ = self.valve_flows(p1, p2)
         tau_s, _, _ = self.stop_torque(phi, w)
-        q_p = P["D_P"] * wp - P["C_t"] * (p1 - p2)
+        q_p = P["D_P"] * wp - self.C_i * (p1 - p2)
         dw = (P["D_A"] * (p1 - p2) - P["B"] * w - P["A_f"] * np.tanh(w / P["v_s"])
               - self.load_torque + tau_s) / self.inertia
         dp1 = P["beta_e"] / V1 * (q_p + in1 - P["D_A"] * w)
@@ -151,7 +157,7 @@ class HydraulicPlant:
         phi, w, p1, p2, wp, _ = x
         V1, V2 = self.volumes(phi)
         in1, in2, d1, d2 = self.valve_flows(p1, p2)
-        q_p = P["D_P"] * wp - P["C_t"] * (p1 - p2)
+        q_p = P["D_P"] * wp - self.C_i * (p1 - p2)
         J = self.inertia
         b1, b2 = P["beta_e"] / V1, P["beta_e"] / V2
         sech2 = 1.0 - np.tanh(w / P["v_s"]) ** 2
@@ -164,13 +170,13 @@ class HydraulicPlant:
         # d(beta_e/V1)/dphi = -beta_e*D_A/V1^2, d(beta_e/V2)/dphi = +beta_e*D_A/V2^2
         out[2, 0] = -b1 * P["D_A"] / V1 * (q_p + in1 - P["D_A"] * w)
         out[2, 1] = -b1 * P["D_A"]
-        out[2, 2] = b1 * (-P["C_t"] + d1)
-        out[2, 3] = b1 * P["C_t"]
+        out[2, 2] = b1 * (-self.C_i + d1)
+        out[2, 3] = b1 * self.C_i
         out[2, 4] = b1 * P["D_P"]
         out[3, 0] = b2 * P["D_A"] / V2 * (-q_p + in2 + P["D_A"] * w)
         out[3, 1] = b2 * P["D_A"]
-        out[3, 2] = b2 * P["C_t"]
-        out[3, 3] = b2 * (-P["C_t"] + d2)
+        out[3, 2] = b2 * self.C_i
+        out[3, 3] = b2 * (-self.C_i + d2)
         out[3, 4] = -b2 * P["D_P"]
         out[4, 4] = -1.0 / P["tau_m"] if P["tau_m"] > 0.0 else 0.0
         out[5, 2], out[5, 3], out[5, 4] = wp * P["D_P"], -wp * P["D_P"], P["D_P"] * (p1 - p2)
@@ -243,7 +249,7 @@ def _results(P: Mapping[str, float], t: np.ndarray, X: np.ndarray) -> dict[str, 
     dp = X[:, 2] - X[:, 3]
     res.update({
         "angle": X[:, 0], "angle_meas": encoder(X[:, 0], int(P["encoder_ppr"])), "velocity": X[:, 1],
-        "pump_speed": X[:, 4], "q_pump": P["D_P"] * X[:, 4] - P["C_t"] * dp,
+        "pump_speed": X[:, 4], "q_pump": P["D_P"] * X[:, 4] - (P["C_t"] - 0.5 * P["C_e"]) * dp,
         "pump_power": X[:, 4] * P["D_P"] * dp, "pump_energy": X[:, 5],
     })
     return res

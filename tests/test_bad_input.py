@@ -216,10 +216,11 @@ def test_tunable_parameter_out_of_range_is_rolled_back():
 
 
 def test_controller_refuses_a_step_of_more_than_1e7_samples():
-    """A step that would take hours of samples is refused instead of holding the importer."""
+    """A step that would take hours of samples is refused instead of holding the importer
+    (the default's 32 automatic observer sub-steps per sample count)."""
     inst = Raw("vsphs_controller").initialize()
     assert inst.DoStep(0.0, 1e5, 1) == ERROR
-    assert "would need 100000000 samples of Ts = 0.001 x 1 observer sub-steps = 1e+08; " \
+    assert "would need 100000000 samples of Ts = 0.001 x 32 observer sub-steps = 3.2e+09; " \
            "expected at most 10000000 per call" in inst.last_error()
     inst.free()
 

@@ -20,7 +20,7 @@ FLAGS = ["-std=c11", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-g"]
 PROGRAMS = {
     "test_plant_core": ("plant", ["plant/model.c", "plant/hydraulics.c", "common/rosenbrock.c"]),
     "test_controller_core": ("controller", ["controller/model.c", "controller/nominal.c",
-                                            "controller/eso.c", "controller/dob.c",
+                                            "controller/eso.c", "controller/dob.c", "controller/observers.c",
                                             "controller/dsc.c", "controller/pid.c",
                                             "controller/controller.c"]),
     "test_trajectory": ("reference", ["reference/model.c", "reference/trajectory.c"]),

@@ -22,8 +22,8 @@ OUTPUTS = ("pump_speed_cmd", "x2_hat", "x3_hat", "xe1_hat", "xe2_hat", "e1")
 
 # This module checks docs/controller.md's per-sample algorithm (forward Euler, the reference algorithm),
 # which the FMU runs with discretization = 1 and the reference filters; the default discretization
-# (3) has its tests in test_discretization.py.  Every instance here starts from these.
-REFERENCE_ALGORITHM = {"discretization": 1, "tau1": 2e-3, "tau2": 2e-3}
+# (4) and option 3 have their tests in test_discretization.py and test_observer_oracle.py.  Every instance here starts from these.
+REFERENCE_ALGORITHM = {"discretization": 1, "observer_substeps": 1, "tau1": 2e-3, "tau2": 2e-3}
 
 
 def defaults() -> dict:
@@ -641,7 +641,7 @@ BAD_PARAMETERS = [
     ({"tau1": 5e-4, "discretization": 1}, ["expected a number >= Ts = 0.001"]),
     ({"tau2": 9.99e-4, "discretization": 2}, ["expected a number >= Ts = 0.001"]),
     ({"tau1": 0.0}, ["expected a number > 0"]),  # the ZOH filter (default): any tau > 0
-    ({"observer_substeps": 2, "discretization": 1}, ["expected 1 with discretization = 1"]),
+    ({"observer_substeps": 2, "discretization": 1}, ["expected 0 (automatic) or 1 with discretization = 1"]),
     # mode, discretization and observer_substeps outside their items or range are refused by
     # fmi2SetInteger already (tests/test_interface_table.py)
     ({"omega1": 2000.0, "discretization": 1}, ["expected omega1*Ts < 2, i.e. omega1 < 2000",

@@ -64,7 +64,7 @@ def observer_map(tmp_path_factory):
     """The real controller sources with tests/c/observer_map.c as a shared library."""
     out = tmp_path_factory.mktemp("observer_map") / "observer_map.so"
     ctl = REPO / "fmu" / "controller"
-    sources = [ctl / s for s in ("nominal.c", "eso.c", "dob.c", "dsc.c", "pid.c", "controller.c")]
+    sources = [ctl / s for s in ("nominal.c", "eso.c", "dob.c", "observers.c", "dsc.c", "pid.c", "controller.c")]
     flags = [f for f in FLAGS if f != "-g"]
     subprocess.run(["gcc", *flags, "-shared", "-fPIC", f"-I{REPO / 'fmu' / 'common'}", f"-I{ctl}",
                     f"-I{fmi2_headers()}", str(REPO / "tests" / "c" / "observer_map.c"),

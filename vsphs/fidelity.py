@@ -49,8 +49,8 @@ _DEG = 180.0 / math.pi
 OLD = {"controller.discretization": 1, "controller.observer_substeps": 1,
        "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 # The defaults chosen by this study (variables.def): written out so that the study states them
-NEW = {"controller.discretization": 3, "controller.observer_substeps": 1,
-       "controller.tau1": 3e-3, "controller.tau2": 1e-3, "plant.C_e": 0.1 * C_T}
+NEW = {"controller.discretization": 4, "controller.observer_substeps": 0,
+       "controller.tau1": 1.75e-3, "controller.tau2": 1.75e-3, "plant.C_e": 4.69e-14}
 # The largest per-sample command change a pump motor can follow (tests/test_discretization.py,
 # MAX_JUMP): about 1e5 rad/s^2 of peak acceleration times Ts = 1 ms
 MAX_JUMP = 100.0
@@ -71,10 +71,12 @@ def euler_warns(settings: Mapping[str, Any], nom_B: float = 50.0, nom_A_f: float
                 nom_J_A: float = 0.15, Ts: float = 1e-3) -> bool:
     """The controller's warning condition (fmu/controller/model.c): forward Euler with
     Ts/substeps*(nom_B + nom_A_f/v_s)/nom_J_A >= 2."""
-    if settings.get("controller.discretization", 3) == 3:
+    if settings.get("controller.discretization", 4) in (3, 4):
         return False
     v_s = settings.get("controller.v_s", 0.01)
-    n = settings.get("controller.observer_substeps", 1)
+    n = settings.get("controller.observer_substeps", 0)
+    if n == 0:  # automatic (fmu/controller/controller.c, controller_substeps)
+        n = 1 if settings.get("controller.discretization") == 1 else 32
     return Ts / n * (nom_B + nom_A_f / v_s) / nom_J_A >= 2.0
 
 

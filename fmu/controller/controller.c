@@ -9,12 +9,21 @@ void controller_reset(ControllerState *s) {
     *s = (ControllerState){0};
 }
 
+int controller_substeps(const Vars *v) {
+    if (v->observer_substeps > 0) return v->observer_substeps;
+    if (v->discretization == DISC_EULER) return 1;
+    const double slope = (v->nom_B + v->nom_A_f / v->v_s) / v->nom_J_A; /* [1/s] */
+    int n = 1;
+    while (n < CONTROLLER_AUTO_SUBSTEPS_MAX && v->Ts * slope > n) n *= 2;
+    return n;
+}
+
 /* ---- rules between parameters (each one's range: variables.def) ---- */
 
 /* A forward-Euler filter needs tau >= Ts (docs/controller.md); the exact zero-order-hold filter
  * of discretization 3 any tau > 0. */
 static int check_filter(const char *name, double tau, double Ts, int disc, char *msg, size_t len) {
-    if (disc == DISC_IMPLICIT)
+    if (DISC_IS_STIFF(disc))
         return tau > 0.0 ? 0
                          : check_report(msg, len, "%s = %.16g: expected a number > 0", name, tau);
     return tau >= Ts ? 0
@@ -37,18 +46,18 @@ static int check_euler(const char *name, double w, double Ts, double w_Ts_max, c
 /* Forward Euler needs w*Ts/observer_substeps below the bound of each observer; the linearly
  * implicit step is stable at any w*Ts. */
 static int check_observer_steps(const Vars *v, char *msg, size_t len) {
-    if (v->discretization == DISC_IMPLICIT) return 0;
-    const double dt = v->Ts / v->observer_substeps;
+    if (DISC_IS_STIFF(v->discretization)) return 0;
+    const double dt = v->Ts / controller_substeps(v);
     return check_euler("omega1", v->omega1, dt, ESO_EULER_W_TS_MAX, "ESO", msg, len)
            || check_euler("omega2", v->omega2, dt, DOB_EULER_W_TS_MAX, "disturbance observer",
                           msg, len);
 }
 
 int controller_check_params(const Vars *v, char *msg, size_t len) {
-    if (v->discretization == DISC_EULER && v->observer_substeps != 1)
-        return check_report(msg, len, "observer_substeps = %d: expected 1 with discretization = 1 "
-                            "(the reference single forward-Euler step); sub-steps need "
-                            "discretization 2 or 3", v->observer_substeps);
+    if (v->discretization == DISC_EULER && v->observer_substeps > 1)
+        return check_report(msg, len, "observer_substeps = %d: expected 0 (automatic) or 1 with "
+                            "discretization = 1 (the reference single forward-Euler step); "
+                            "sub-steps need discretization 2, 3 or 4", v->observer_substeps);
     return check_filter("tau1", v->tau1, v->Ts, v->discretization, msg, len)
            || check_filter("tau2", v->tau2, v->Ts, v->discretization, msg, len)
            || check_observer_steps(v, msg, len);
@@ -75,10 +84,14 @@ static double clip(double u, double u_max) {
  * 1 if a linear solve failed. */
 static int advance_observers(ControllerState *s, const NominalModel *nom, const Vars *v, int deso,
                              double y) {
-    const double dt = v->Ts / v->observer_substeps;
-    for (int i = 0; i < v->observer_substeps; i++) {
+    const int n = controller_substeps(v);
+    const double dt = v->Ts / n;
+    const ObsModel m = {nom, v->omega1, v->omega2, y, s->u_prev, deso ? 6 : 4};
+    for (int i = 0; i < n; i++) {
         const Eso before = s->eso;
-        if (v->discretization == DISC_IMPLICIT) {
+        if (v->discretization == DISC_ROS2) {
+            if (obs_advance_ros2(&s->eso, &s->dob, &m, dt)) return 1;
+        } else if (v->discretization == DISC_IMPLICIT) {
             double dx[4];
             if (eso_advance_implicit(&s->eso, nom, v->omega1, dt, y, s->u_prev, dx)) return 1;
             if (deso)

@@ -10,6 +10,7 @@
 #include "dob.h"
 #include "dsc.h"
 #include "eso.h"
+#include "observers.h"
 #include "pid.h"
 #include "vartable.h"
 
@@ -17,8 +18,12 @@
 enum {
     DISC_EULER = 1,          /* docs/controller.md: one forward-Euler step of Ts, the reference algorithm */
     DISC_EULER_SUBSTEPS = 2, /* forward Euler, observer_substeps sub-steps of the observers */
-    DISC_IMPLICIT = 3        /* linearly implicit observer step, exact ZOH filters */
+    DISC_IMPLICIT = 3,       /* linearly implicit observer step, exact ZOH filters */
+    DISC_ROS2 = 4            /* two-stage L-stable Rosenbrock observer step, exact ZOH filters */
 };
+
+/* Discretizations 3 and 4: A-stable observer steps and exact zero-order-hold filters. */
+#define DISC_IS_STIFF(d) ((d) == DISC_IMPLICIT || (d) == DISC_ROS2)
 
 typedef enum ControllerStatus {
     CONTROLLER_OK = 0,
@@ -48,6 +53,15 @@ typedef struct ControllerState {
     uint64_t n_samples;  /* samples taken since controller_reset */
     ControllerOutputs out;
 } ControllerState;
+
+/* The automatic number of observer sub-steps (observer_substeps = 0) is capped here. */
+#define CONTROLLER_AUTO_SUBSTEPS_MAX 1024
+
+/* The observer sub-steps per sample: observer_substeps if > 0; automatic (0): 1 with
+ * discretization 1, else the smallest power of two n with Ts/n*(nom_B + nom_A_f/v_s)/nom_J_A
+ * <= 1 (the nominal friction's steepest mode resolved; 32 at the defaults), at most
+ * CONTROLLER_AUTO_SUBSTEPS_MAX (docs/controller.md). */
+int controller_substeps(const Vars *v);
 
 /* Every state 0 (docs/controller.md: "Initial controller state"); the next sample is the first. */
 void controller_reset(ControllerState *s);

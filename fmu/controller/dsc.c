@@ -8,7 +8,7 @@
  * discretizations 1 and 2) or exact for the zero-order-held input (3), which is stable for
  * every tau > 0 (the factor 1 - exp(-Ts/tau) lies in (0, 1)). */
 static double filter_step(const Vars *v, double tau, double x, double xf, double dxf) {
-    if (v->discretization == DISC_IMPLICIT) return xf - expm1(-v->Ts / tau) * (x - xf);
+    if (DISC_IS_STIFF(v->discretization)) return xf - expm1(-v->Ts / tau) * (x - xf);
     return xf + v->Ts * dxf;
 }
 

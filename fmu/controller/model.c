@@ -24,14 +24,14 @@ static void set_outputs(const ModelState *s, Vars *v) {
  * friction curve, slope (B + A_f/v_s)/J at x2 = 0: beyond 2 the observer chatters near zero
  * velocity.  The linearly implicit step (3) is stable there: no warning. */
 static ModelStatus warn_friction_stiffness(const Vars *v, char *msg, size_t len) {
-    if (v->mode == 3 || v->discretization == DISC_IMPLICIT) return MODEL_OK;
-    double dt = v->Ts / v->observer_substeps;
+    if (v->mode == 3 || DISC_IS_STIFF(v->discretization)) return MODEL_OK;
+    double dt = v->Ts / controller_substeps(v);
     double slope = (v->nom_B + v->nom_A_f / v->v_s) / v->nom_J_A;
     if (dt * slope < 2.0) return MODEL_OK;
     snprintf(msg, len, "The observers' forward-Euler step is unstable on the nominal friction "
              "near zero velocity: Ts/observer_substeps*(nom_B + nom_A_f/v_s)/nom_J_A = %.3g >= "
              "2; expect chatter of x2_hat, x3_hat and the command while the actuator is slow "
-             "(discretization = 3, or 2 with observer_substeps >= %d, avoids it).", dt * slope,
+             "(discretization = 3 or 4, or 2 with observer_substeps >= %d, avoids it).", dt * slope,
              (int)ceil(v->Ts * slope / 2.0 + 1e-9));
     return MODEL_WARNING;
 }
@@ -78,7 +78,7 @@ ModelStatus model_step(ModelState *s, Vars *v, double t, double h, char *msg, si
     elo += s->elapsed_lo;
     two_sum(ehi, elo, &ehi, &elo);
     const double due = samples_due(s, v, ehi, elo);
-    const double per_sample = v->mode == 3 ? 1.0 : (double)v->observer_substeps;
+    const double per_sample = v->mode == 3 ? 1.0 : (double)controller_substeps(v);
     if (due * per_sample > CONTROLLER_MAX_WORK) {
         snprintf(msg, len, "communicationStepSize = %.16g would need %.0f samples of Ts = %.16g "
                  "x %.0f observer sub-steps = %.3g; expected at most %.0f per call (split the "

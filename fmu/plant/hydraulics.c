@@ -11,7 +11,7 @@ static const double PI = 3.14159265358979323846;
 typedef struct PlantCoeffs {
     double inv_J, tau_l;            /* 1/(J_A + m*r_d^2) [1/(kg*m^2)], m*g*r_d + tau_ext [N*m] */
     double D_A, B, A_f, inv_v_s;
-    double beta_e, C_t, V01, V02, D_P;
+    double beta_e, C_i, V01, V02, D_P; /* C_i = C_t - C_e/2: internal leakage [m^3/(s*Pa)] */
     double C_e, p_tank;             /* external leakage to tank [m^3/(s*Pa)], tank pressure [Pa] */
     double p_cv;                    /* p_tank - p_crack: the check valves open below it [Pa] */
     double p_relief, K_cv, K_rv, dp_smooth, inv_dp_smooth;
@@ -31,6 +31,13 @@ static double load_torque(const Vars *v) {
     return v->load_mass * v->g * v->drum_radius + v->tau_ext;
 }
 
+/* Table 1's C_t is the total leakage coefficient of the load-pressure equation, internal plus
+ * half the external one (the chambers' drains C_e*p1 and C_e*p2 change p1 - p2 by C_e/2 each
+ * per unit of it): the internal (cross-port) part is what remains, C_t - C_e/2 (docs/model.md). */
+static double internal_leakage(const Vars *v) {
+    return v->C_t - 0.5 * v->C_e;
+}
+
 static void coeffs_from_vars(const Vars *v, PlantCoeffs *c) {
     c->inv_J = 1.0 / (v->J_A + v->load_mass * v->drum_radius * v->drum_radius);
     c->tau_l = load_torque(v);
@@ -39,7 +46,7 @@ static void coeffs_from_vars(const Vars *v, PlantCoeffs *c) {
     c->A_f = v->A_f;
     c->inv_v_s = 1.0 / v->v_s;
     c->beta_e = v->beta_e;
-    c->C_t = v->C_t;
+    c->C_i = internal_leakage(v);
     c->V01 = v->V01;
     c->V02 = v->V02;
     c->D_P = v->D_P;
@@ -148,12 +155,12 @@ static void fill_jacobian(const PlantCoeffs *c, const double *x, const double *f
     jac[X_W * n + X_P2] = -c->inv_J * c->D_A;
     jac[X_P1 * n + X_PHI] = -f[X_P1] * c->D_A * l->iV1;
     jac[X_P1 * n + X_W] = -l->k1 * c->D_A;
-    jac[X_P1 * n + X_P1] = l->k1 * (l->g1 - c->C_t - c->C_e);
-    jac[X_P1 * n + X_P2] = l->k1 * c->C_t;
+    jac[X_P1 * n + X_P1] = l->k1 * (l->g1 - c->C_i - c->C_e);
+    jac[X_P1 * n + X_P2] = l->k1 * c->C_i;
     jac[X_P2 * n + X_PHI] = f[X_P2] * c->D_A * l->iV2;
     jac[X_P2 * n + X_W] = l->k2 * c->D_A;
-    jac[X_P2 * n + X_P1] = l->k2 * c->C_t;
-    jac[X_P2 * n + X_P2] = l->k2 * (l->g2 - c->C_t - c->C_e);
+    jac[X_P2 * n + X_P1] = l->k2 * c->C_i;
+    jac[X_P2 * n + X_P2] = l->k2 * (l->g2 - c->C_i - c->C_e);
     jac[iE * n + X_P1] = wp * c->D_P;
     jac[iE * n + X_P2] = -wp * c->D_P;
     if (n == PLANT_NX) {
@@ -188,7 +195,7 @@ static int plant_eval(const void *ctx, const double *x, double *f, double *jac) 
     l.g2 = -c->K_cv * s6 - c->K_rv * s4 - c->K_cav * sc2;
     double tau_s = stops(c, x[X_PHI], w, &l.ts_phi, &l.ts_w);
     double dp = p1 - p2;
-    double q_p = c->D_P * wp - c->C_t * dp;
+    double q_p = c->D_P * wp - c->C_i * dp;
     double Qe1 = c->C_e * (p1 - c->p_tank), Qe2 = c->C_e * (p2 - c->p_tank); /* docs/model.md */
     f[X_PHI] = w;
     f[X_W] = c->inv_J * (c->D_A * dp - c->B * w - c->A_f * l.th - c->tau_l + tau_s);
@@ -260,6 +267,12 @@ static int check_geometry(const Vars *v, char *msg, size_t len) {
 
 int plant_check_params(const Vars *v, char *msg, size_t len) {
     if (check_geometry(v, msg, len)) return 1;
+    if (!(v->C_e <= 2.0 * v->C_t)) {
+        char expected[128];
+        snprintf(expected, sizeof expected, "<= 2*C_t = %.9g (the internal leakage C_t - C_e/2 "
+                 "of the total C_t would be negative)", 2.0 * v->C_t);
+        return param_error(msg, len, "C_e", v->C_e, expected);
+    }
     if (msg && len) msg[0] = '\0';
     return 0;
 }
@@ -357,7 +370,7 @@ void plant_outputs(Vars *v, const double x[PLANT_NX]) {
     v->p1 = x[X_P1];
     v->p2 = x[X_P2];
     v->pump_speed = x[X_WP];
-    v->q_pump = v->D_P * x[X_WP] - v->C_t * dp;
+    v->q_pump = v->D_P * x[X_WP] - internal_leakage(v) * dp;
     v->pump_power = x[X_WP] * v->D_P * dp;
     v->pump_energy = x[X_E];
 }

@@ -1,0 +1,234 @@
+"""An independent oracle for the controller's observers: the paper's ESO (eq. 10) and
+disturbance observer (eq. 25) as written in docs/controller.md, integrated as ordinary
+differential equations with scipy between two samples (y and u held), then the dynamic-surface
+law and its filters of docs/controller.md.  Written from the documentation, not from the C
+code; the C code's one-sample update (tests/c/observer_map.c around controller_sample) is
+checked against it for the default (discretization 4, ROS2 with 32 sub-steps) and every option,
+with tau1 != tau2, and a shortened closed loop is checked in test_closed_loop_oracle below.
+
+How close each option must come is its own discretization error, which the test measures by
+Richardson's rule: a method of order p with n sub-steps has an error of about
+(x_n - x_2n)*2^p/(2^p - 1); the bounds below are stated next to each check."""
+from __future__ import annotations
+
+import math
+import subprocess
+from ctypes import CDLL, POINTER, c_double, c_int
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from fmi_harness import REPO
+from test_c_cores import FLAGS, fmi2_headers
+
+# docs/controller.md, "Defaults": gains, bandwidths, nominal parameters (Table 1), limits
+K1, K2, K3, W1, W2, U_MAX = 80.0, 15.0, 30.0, 50.0, 50.0, 1e4
+J, D_A, B, A_F, BETA, C_T, V01, V02, D_P = 0.15, 5.8442e-6, 50.0, 45.0, 1.5e9, 4.267e-12, \
+    1.25e-5, 2.27e-5, 0.1544e-7
+TS = 1e-3
+# filters deliberately unequal, so that exchanging them shows
+TAU1, TAU2 = 3e-3, 1.5e-3
+
+
+def f2(x2: float, v_s: float) -> float:
+    return -(B / J) * x2 - (A_F / J) * math.tanh(x2 / v_s)
+
+
+def G(x1: float) -> float:
+    return BETA / (V01 + D_A * x1) + BETA / (V02 - D_A * x1)
+
+
+def f3(x1: float, x2: float, x3: float) -> float:
+    return -G(x1) * (C_T * x3 + (D_A ** 2 / J) * x2)
+
+
+def g3(x1: float) -> float:
+    return G(x1) * D_A * D_P / J
+
+
+def observer_rhs(X: np.ndarray, y: float, u: float, deso: bool, v_s: float) -> np.ndarray:
+    """docs/controller.md: ESO (x1h, x2h, x3h, xe1h) and, for DESO, DOB (z2, xe2h)."""
+    x1h, x2h, x3h, xe1h = X[:4]
+    e_o = y - x1h
+    d = [x2h + 4 * W1 * e_o,
+         x3h + f2(x2h, v_s) + 6 * W1 ** 2 * e_o,
+         g3(y) * u + f3(y, x2h, x3h) + xe1h + 4 * W1 ** 3 * e_o,
+         W1 ** 4 * e_o]
+    if deso:
+        z2, xe2h = X[4:6]
+        d += [x3h + f2(x2h, v_s) + xe2h + 2 * W2 * (x2h - z2), W2 ** 2 * (x2h - z2)]
+    return np.array(d)
+
+
+def integrate_observers(X: np.ndarray, y: float, u: float, deso: bool, v_s: float,
+                        method: str) -> np.ndarray:
+    n = 6 if deso else 4
+    atol = np.array([1e-14, 1e-12, 1e-10, 1e-7, 1e-12, 1e-10])[:n]
+    sol = solve_ivp(lambda t, x: observer_rhs(x, y, u, deso, v_s), (0.0, TS), X[:n],
+                    method=method, rtol=1e-12 if method == "DOP853" else 1e-10, atol=atol)
+    assert sol.success, sol.message
+    out = X.copy()
+    out[:n] = sol.y[:, -1]
+    return out
+
+
+def law(X: np.ndarray, y: float, x1d: float, dx1d: float, deso: bool, v_s: float,
+        exact_filters: bool) -> tuple[float, float, float]:
+    """docs/controller.md's law on the new estimates X (with the filters a1f, a2f = X[6:8]
+    from before the sample): (clipped u, a1f and a2f after the sample)."""
+    x1h, x2h, x3h, xe1h, _z2, xe2h, a1f, a2f = X
+    xe2h = xe2h if deso else 0.0
+    e1 = y - x1d
+    a1 = dx1d - K1 * e1
+    da1f = (a1 - a1f) / TAU1
+    e2 = x2h - a1f
+    a2 = -f2(x2h, v_s) - xe2h + da1f - K2 * e2 - e1
+    da2f = (a2 - a2f) / TAU2
+    e3 = x3h - a2f
+    u = (-f3(y, x2h, x3h) - xe1h + da2f - K3 * e3 - e2) / g3(y)
+    if exact_filters:  # tau*daf/dt = a - af over Ts with a held
+        a1f_new = a1 + (a1f - a1) * math.exp(-TS / TAU1)
+        a2f_new = a2 + (a2f - a2) * math.exp(-TS / TAU2)
+    else:
+        a1f_new, a2f_new = a1f + TS * da1f, a2f + TS * da2f
+    return min(max(u, -U_MAX), U_MAX), a1f_new, a2f_new
+
+
+def oracle_sample(X, y, x1d, dx1d, u_prev, deso, v_s, exact_filters, method="DOP853"):
+    Xn = integrate_observers(np.asarray(X, float), y, u_prev, deso, v_s, method)
+    u, a1f, a2f = law(Xn, y, x1d, dx1d, deso, v_s, exact_filters)
+    return np.array([*Xn[:6], a1f, a2f, u])
+
+
+@pytest.fixture(scope="module")
+def sample_map(tmp_path_factory):
+    """controller_sample of the real sources as a map (tests/c/observer_map.c)."""
+    out = tmp_path_factory.mktemp("sample_map") / "sample_map.so"
+    ctl = REPO / "fmu" / "controller"
+    sources = [ctl / s for s in ("nominal.c", "eso.c", "dob.c", "observers.c", "dsc.c", "pid.c",
+                                 "controller.c")]
+    flags = [f for f in FLAGS if f != "-g"]
+    subprocess.run(["gcc", *flags, "-shared", "-fPIC", f"-I{REPO / 'fmu' / 'common'}", f"-I{ctl}",
+                    f"-I{fmi2_headers()}", str(REPO / "tests" / "c" / "observer_map.c"),
+                    *map(str, sources), str(REPO / "fmu" / "common" / "vartable.c"),
+                    str(REPO / "fmu" / "common" / "checks.c"), "-lm", "-o", str(out)], check=True)
+    f = CDLL(str(out)).sample_map
+    f.restype = c_int
+    f.argtypes = [c_int, c_int, c_int, c_double, c_double, c_double, POINTER(c_double),
+                  c_double, c_double, c_double, c_double, POINTER(c_double)]
+
+    def step(mode, disc, n, X, y, x1d, dx1d, u_prev, v_s=0.01, tau1=TAU1, tau2=TAU2):
+        xi, xo = (c_double * 8)(*X), (c_double * 9)()
+        assert f(mode, disc, n, tau1, tau2, v_s, xi, y, x1d, dx1d, u_prev, xo) == 0
+        return np.array(xo[:])
+    return step
+
+
+Y = math.radians(25.0)
+# (name, observer state x1h, x2h, x3h, xe1h, z2, xe2h, a1f, a2f; y, x1d, dx1d, u_prev):
+# off-equilibrium states in the three regimes of the friction curve, with the 10 kg load's
+# x3 = m*g*r/J ~ 33 rad/s^2 and a matched disturbance of the size the cases show
+STATES = {
+    "standstill": ([Y + 1e-4, 0.002, 30.0, -5000.0, 0.001, -32.0, 0.01, 20.0],
+                   Y, Y + 2e-4, 0.0, 300.0),
+    "moving": ([Y - 2e-4, 0.5, 40.0, -3000.0, 0.49, -30.0, 0.5, 35.0],
+               Y, Y + 1e-3, 0.52, 2500.0),
+    "reversal": ([Y, -0.02, 150.0, -4000.0, -0.03, -28.0, -0.01, 120.0],
+                 Y, Y, 0.05, 1500.0),
+}
+# the scale of each of the nine outputs, for relative comparisons: a typical size in the cases
+SCALE = np.array([1.0, 1.0, 100.0, 1e4, 1.0, 100.0, 1.0, 100.0, 1e3])
+
+
+def rel_err(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b) / SCALE))
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    """The oracle at every state, DESO and SESO, and its own error: DOP853 (rtol 1e-12) against
+    Radau (rtol 1e-10), two unrelated integrators."""
+    out = {}
+    for name, (X, y, x1d, dx1d, u) in STATES.items():
+        for mode in (1, 2):
+            a = oracle_sample(X, y, x1d, dx1d, u, mode == 1, 0.01, True, "DOP853")
+            b = oracle_sample(X, y, x1d, dx1d, u, mode == 1, 0.01, True, "Radau")
+            out[name, mode] = (a, rel_err(a, b))
+    return out
+
+
+def test_oracle_integrators_agree(oracle):
+    """The oracle's own error, DOP853 against Radau, is far below every bound used below
+    (1e-6 of each output's scale)."""
+    for key, (_, err) in oracle.items():
+        assert err < 1e-7, (key, err)
+
+
+@pytest.mark.parametrize("state", sorted(STATES))
+@pytest.mark.parametrize("mode", [1, 2])
+@pytest.mark.parametrize("disc, n, order", [(4, 32, 2), (3, 32, 1), (3, 256, 1)])
+def test_stiff_options_converge_to_the_oracle(sample_map, oracle, state, mode, disc, n, order):
+    """Discretizations 4 (ROS2, order 2; the default n = 32) and 3 (linearly implicit Euler,
+    order 1): the C code's sample with n sub-steps differs from the continuous observers by
+    its discretization error, estimated from the C code's own sample with 2n sub-steps by
+    Richardson's rule, err_n ~ (x_n - x_2n)*2^p/(2^p - 1).  The check: the observed error lies
+    between 0.8 and 1.2 times that estimate (measured: within 3 % of it in the asymptotic range, 15 % at the reversal with n = 16) (the method converges at its order, to the
+    continuous equations and not to anything else), plus the oracle's own error.  And the
+    default's error is below 1e-3 of each output's scale."""
+    X, y, x1d, dx1d, u = STATES[state]
+    ref, ref_err = oracle[state, mode]
+    xn = sample_map(mode, disc, n, X, y, x1d, dx1d, u)
+    x2n = sample_map(mode, disc, 2 * n, X, y, x1d, dx1d, u)
+    est = rel_err(xn, x2n) * 2 ** order / (2 ** order - 1)
+    err = rel_err(xn, ref)
+    assert 0.8 * est - ref_err <= err <= 1.2 * est + ref_err + 1e-12, (err, est)
+    if (disc, n) == (4, 32):
+        assert err < 1e-3, err
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+def test_euler_substeps_converge_to_the_oracle(sample_map, oracle, mode):
+    """Discretization 2 (forward Euler, n sub-steps, forward-Euler filters) at the moving state,
+    where the friction is not steep (h*|lambda| < 0.1 at n = 64): order 1, Richardson's
+    estimate as above.  The filters are forward Euler, so the oracle's filters are too."""
+    X, y, x1d, dx1d, u = STATES["moving"]
+    Xn = integrate_observers(np.asarray(X, float), y, u, mode == 1, 0.01, "DOP853")
+    ref = np.array([*Xn[:6], *law(Xn, y, x1d, dx1d, mode == 1, 0.01, False)[1:],
+                    law(Xn, y, x1d, dx1d, mode == 1, 0.01, False)[0]])
+    xn = sample_map(mode, 2, 64, X, y, x1d, dx1d, u)
+    x2n = sample_map(mode, 2, 128, X, y, x1d, dx1d, u)
+    est = 2.0 * rel_err(xn, x2n)
+    err = rel_err(xn, ref)
+    assert 0.8 * est <= err <= 1.2 * est + 1e-9, (err, est)
+
+
+@pytest.mark.parametrize("state", sorted(STATES))
+def test_reference_euler_is_one_euler_step_of_the_documented_equations(sample_map, state):
+    """Discretization 1 is docs/controller.md's algorithm, one forward-Euler step of Ts (the
+    DOB fed with the ESO estimates from before it) and forward-Euler filters: the C code equals
+    those formulas to rounding (1e-12 of each output's scale), at every state, DESO and SESO."""
+    X, y, x1d, dx1d, u = STATES[state]
+    for mode in (1, 2):
+        X0 = np.asarray(X, float)
+        Xn = X0.copy()
+        Xn[:6] += TS * np.concatenate([observer_rhs(X0, y, u, mode == 1, 0.01),
+                                       np.zeros(2 if mode == 2 else 0)])
+        if mode == 2:
+            Xn[4:6] = X0[4:6]
+        uu, a1f, a2f = law(Xn, y, x1d, dx1d, mode == 1, 0.01, False)
+        ref = np.array([*Xn[:6], a1f, a2f, uu])
+        got = sample_map(mode, 1, 1, X, y, x1d, dx1d, u)
+        assert rel_err(got, ref) < 1e-12, (mode, rel_err(got, ref))
+
+
+def test_filters_are_not_exchanged(sample_map, oracle):
+    """With tau1 != tau2 the default's filters match the oracle's, and exchanging tau1 and tau2
+    in the C code moves them by far more than the default's error: the check can see it."""
+    X, y, x1d, dx1d, u = STATES["moving"]
+    ref, _ = oracle["moving", 1]
+    good = sample_map(1, 4, 32, X, y, x1d, dx1d, u)
+    swapped = sample_map(1, 4, 32, X, y, x1d, dx1d, u, tau1=TAU2, tau2=TAU1)
+    assert rel_err(good, ref) < 1e-3
+    assert rel_err(swapped, ref) > 100 * rel_err(good, ref)

@@ -1,5 +1,5 @@
-/* The controller's one-sample update as a map, for tests/test_discretization.py and
- * tests/test_observer_oracle.py: one call of controller_sample from a given state, with y, the
+/* The controller's one-sample update as a map, for tests/fmu/test_discretization.py and
+ * tests/fmu/test_observer_oracle.py: one call of controller_sample from a given state, with y, the
  * reference and u_prev given; every parameter not passed at its default (variables.def).  Built
  * as a shared library with the controller's own sources, so the tests check the real code.
  *

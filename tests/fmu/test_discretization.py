@@ -1,4 +1,4 @@
-"""The controller's observer/filter discretization (issue 13): docs/controller.md's forward Euler kept bit
+"""The controller's observer/filter discretization: docs/controller.md's forward Euler kept bit
 for bit, the default stable at the friction's steepest point (eigenvalues of the real code's
 linearized one-sample map), no chatter on case 1, and every shipped scenario running with every
 controller through a strict importer that treats any status but fmi2OK as failure."""
@@ -37,7 +37,7 @@ SPEC_SETTINGS = {"controller.discretization": 1, "controller.observer_substeps":
 @pytest.mark.parametrize("case", ["case1_slow", "case2_fast"])
 def test_spec_euler_reproduces_the_old_references_bit_for_bit(fmu_dir, case, tmp_path):
     """discretization = 1 with the reference filters and C_e = 0 gives exactly the numbers shipped
-    before issue 13 (tests/references_spec_euler, every 100th point): the reference algorithm
+    with the reference algorithm (tests/references_spec_euler, every 100th point): the reference algorithm
     stays reproducible, not merely close."""
     sc = load_scenario(REPO / "scenarios" / f"{case}.toml", fmu_dir=fmu_dir)
     with System(sc) as system:

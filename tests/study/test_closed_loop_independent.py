@@ -1,7 +1,8 @@
-"""An independent check of a closed-loop figure (issue 14): case 2 with DESO-OFRBC at the
-default settings, computed once by the FMUs through the project's master and once by a loop
-written here from the reference algorithms alone: the controller of docs/controller.md (ESO 2.1, DOB 2.2,
-DSC law 2.3) with the default discretization (a linearly implicit Euler step of the observers,
+"""An independent check of a closed-loop figure: case 2 with DESO-OFRBC at the default filters
+and plant, with discretization 3 and one sub-step, computed once by the FMUs through the
+project's master and once by a loop written here from the reference algorithms alone: the
+controller of docs/controller.md (ESO, DOB, DSC law) with that discretization (a linearly
+implicit Euler step of the observers,
 its Jacobian by finite differences here rather than the C code's analytic one, and exact
 zero-order-hold filters), and the plant integrated by scipy (tests/plant_reference.py).
 
@@ -125,7 +126,7 @@ def test_case2_deso_error_agrees_with_an_independent_loop(fmu_dir):
     that size to move the angle across an encoder step at one sample, the loops would part by
     a count, 0.018 deg, for a few ms: the bound would then have to be argued anew.)  A change of
     the law, the observers, the discretization or the plant moves the error by far more
-    (tau2 = 2 ms instead of 1 ms moves case 2's M_e by 1.1 deg)."""
+    (tau1 = tau2 = 2 ms instead of 1.75 ms moves case 2's DESO M_e from 0.94 to 1.13 deg)."""
     sc = load_scenario(REPO / "scenarios" / "case2_fast.toml", fmu_dir=fmu_dir)
     with System(sc) as system:
         res = system.run(parameters={"controller.mode": controller_mode("deso"),

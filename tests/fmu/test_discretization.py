@@ -112,10 +112,12 @@ def test_spec_euler_is_unstable_at_the_steepest_friction(observer_map):
     assert 25.0 < rho < 35.0, rho  # the friction's slope, 1 - 30.3 and the hydraulic coupling
 
 
-def test_default_observer_is_stable_at_the_steepest_friction(observer_map):
-    """The default discrete observer (discretization 3 at the defaults) has every eigenvalue of
-    its linearization at x2 = 0 inside the unit circle."""
-    rho = spectral_radius(observer_map, 3)
+@pytest.mark.parametrize("disc, substeps", [(4, 0), (3, 1)])
+def test_default_observer_is_stable_at_the_steepest_friction(observer_map, disc, substeps):
+    """The default discrete observer (discretization 4, automatic sub-steps) and the single
+    linearly implicit step (3) have every eigenvalue of their linearization at x2 = 0 inside
+    the unit circle."""
+    rho = spectral_radius(observer_map, disc, substeps)
     assert rho < 1.0, rho
 
 
@@ -126,12 +128,22 @@ def test_default_observer_is_stable_at_the_steepest_friction(observer_map):
     (0.01, 50.0, 1.0),      # the longest sample period allowed
     (0.01, 50.0, 1e-6),     # the shortest
 ])
-def test_linearly_implicit_observer_is_stable_across_the_ranges(observer_map, v_s, omega, Ts):
+@pytest.mark.parametrize("disc, substeps", [(4, 0), (4, 1), (3, 1)])
+def test_linearly_implicit_observer_is_stable_across_the_ranges(observer_map, v_s, omega, Ts,
+                                                                disc, substeps):
     """The claim behind the default: no parameter set in the declared ranges makes the
-    linearly implicit step unstable (its amplification 1/(1 - h*lambda) for every stable
-    lambda of the continuous observer)."""
-    rho = spectral_radius(observer_map, 3, v_s=v_s, omega=omega, Ts=Ts)
-    assert rho < 1.0, rho
+    A-stable steps unstable: the linearly implicit step (amplification 1/(1 - h*lambda)) and
+    ROS2, one step or the automatic number (L-stable), for every stable lambda of the
+    continuous observer.  One exception to the strict bound: at v_s = 1e-9 the continuous
+    observer itself has a mode near -1e-10 1/s (omega1^4 over the friction slope, 3e11 1/s,
+    times the other modes; docs/controller.md, "The observer's real dynamics"), which the
+    converged ROS2 (1024 sub-steps there) reproduces as |mu| = 1 - 1e-13, below what central
+    differences resolve (about 1e-9): there the check is that nothing grows beyond that."""
+    rho = spectral_radius(observer_map, disc, substeps, v_s=v_s, omega=omega, Ts=Ts)
+    if disc == 4 and substeps == 0 and v_s == 1e-9:
+        assert rho < 1.0 + 1e-9, rho
+    else:
+        assert rho < 1.0, rho
 
 
 # ---------------------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 import c_driver
-from c_driver import C_CODE, NAMES, REPO
+from c_driver import NAMES, REPO
 
 EPS = 2.0 ** -52
 K_ULP = 4

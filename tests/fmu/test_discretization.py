@@ -7,8 +7,7 @@ from __future__ import annotations
 import gzip
 import math
 import subprocess
-from ctypes import CDLL, POINTER, byref, c_double, c_int
-from pathlib import Path
+from ctypes import CDLL, POINTER, c_double, c_int
 
 import numpy as np
 import pytest
@@ -21,11 +20,12 @@ from vsphs.study.master import System
 from vsphs.ci.references import decimate
 from vsphs.study.paper import CONTROLLERS, controller_mode
 from vsphs.study.scenario import load_scenario
+from vsphs.study.enumerations import ObserverDiscretization
 
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
 SPEC_EULER = REPO / "tests" / "references_spec_euler"
 # docs/controller.md's reference algorithm and the first revision's plant: what the old references used
-SPEC_SETTINGS = {"controller.discretization": 1, "controller.observer_substeps": 1,
+SPEC_SETTINGS = {"controller.discretization": ObserverDiscretization.REFERENCE_EULER, "controller.observer_substeps": 1,
                  "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 
 
@@ -36,8 +36,8 @@ SPEC_SETTINGS = {"controller.discretization": 1, "controller.observer_substeps":
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["case1_slow", "case2_fast"])
 def test_spec_euler_reproduces_the_old_references_bit_for_bit(fmu_dir, case, tmp_path):
-    """discretization = 1 with the reference filters and C_e = 0 gives exactly the numbers shipped
-    with the reference algorithm (tests/references_spec_euler, every 100th point): the reference algorithm
+    """discretization = 1 with the reference filters and C_e = 0 gives exactly the numbers of
+    tests/references_spec_euler (every 100th point): the reference algorithm
     stays reproducible, not merely close."""
     sc = load_scenario(REPO / "scenarios" / f"{case}.toml", fmu_dir=fmu_dir)
     with System(sc) as system:
@@ -284,6 +284,6 @@ def test_every_shipped_scenario_runs_with_status_ok_only(fmu_dir, scenario, ctrl
 def test_strict_importer_fails_on_a_warning(fmu_dir):
     """The counter-check: the reference Euler at the defaults warns, and the strict loop refuses it."""
     sc = load_scenario(REPO / "scenarios" / "case2_fast.toml", fmu_dir=fmu_dir)
-    sc.fmus["controller"].parameters.update({"discretization": 1, "tau1": 2e-3, "tau2": 2e-3})
+    sc.fmus["controller"].parameters.update({"discretization": ObserverDiscretization.REFERENCE_EULER, "tau1": 2e-3, "tau2": 2e-3})
     with pytest.raises(AssertionError, match="status 1"):
         strict_run(sc, 1)

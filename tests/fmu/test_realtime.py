@@ -15,9 +15,9 @@ up to 100 rad/s, saturation):
   a 6x6 LU factorization, two solves, two right-hand sides with two tanh). The structure behind
   it: a sample runs each observer sub-step once (fixed-size linear algebra), the dynamic-surface
   law and filters once (two expm1), and nothing else loops on data (the sample clock's
-  correction loops run at most twice). Counted by valgrind's callgrind per call
+  correction loops run at most four times each). Counted by valgrind's callgrind per call
   (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
-  (measured: linearly implicit 6487 at 1 sub-step, 15501 at 8; ROS2 129980 at the default 32
+  (measured: linearly implicit 6611 at 1 sub-step, 15625 at 8; ROS2 129980 at the default 32
   sub-steps, DESO, 73662 SESO, 36728 at 8 sub-steps; the spread between samples, 20 %, is
   the math library's argument-dependent paths and the saturation branch). A change that makes a
   sample loop on its inputs (an iteration to convergence), or costs more per sub-step, fails
@@ -37,6 +37,7 @@ import pytest
 
 import c_driver
 from c_driver import C_CODE, REPO
+from vsphs.study.enumerations import ControllerMode, ObserverDiscretization
 
 SOURCE = REPO / "tests" / "c" / "realtime.c"
 TS = 1e-3
@@ -50,11 +51,11 @@ SETTINGS = [(1, 4, 0), (2, 4, 0), (1, 4, 8), (1, 3, 1), (1, 3, 8), (2, 3, 1), (3
 
 
 def substeps(mode: int, discretization: int, observer_substeps: int) -> int:
-    if mode == 3:
+    if mode == ControllerMode.VF_PID:
         return 0
     if observer_substeps == 0:  # automatic: 32 at the defaults (docs/controller.md)
-        return 1 if discretization == 1 else 32
-    return 1 if discretization == 1 else observer_substeps
+        return 1 if discretization == ObserverDiscretization.REFERENCE_EULER else 32
+    return 1 if discretization == ObserverDiscretization.REFERENCE_EULER else observer_substeps
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +146,7 @@ def test_instructions_per_sample_within_the_stated_bound(rt, fmus, name, params,
     counts, inputs = _instructions_per_sample(rt, fmus[3][name], 400, params, tmp_path)
     s = substeps(params["mode"], params["discretization"], params["observer_substeps"]) \
         if name == "vsphs_controller" else 0
-    per = INSTR_PER_SUBSTEP_ROS2 if params.get("discretization") == 4 else INSTR_PER_SUBSTEP
+    per = INSTR_PER_SUBSTEP_ROS2 if params.get("discretization") == ObserverDiscretization.ROSENBROCK2 else INSTR_PER_SUBSTEP
     bound = INSTR_FIXED[name] + per * s
     worst = max(range(len(counts)), key=counts.__getitem__)
     print(f"{name} {params}: instructions per sample min {min(counts)} max {counts[worst]} "

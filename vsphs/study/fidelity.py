@@ -23,7 +23,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -31,7 +31,9 @@ from matplotlib.figure import Figure
 from .master import System
 from .metrics import metrics_of
 from ..engine.results import Result
-from .scenario import controller_mode, load_scenario
+from .enumerations import ObserverDiscretization
+from .paper import controller_mode
+from .scenario import load_scenario
 
 __all__ = ["RIG", "Variant", "criterion", "main", "run_study"]
 
@@ -47,10 +49,10 @@ C_T = 4.267e-12         # Table 1 total leakage [m^3/(s*Pa)]
 _DEG = 180.0 / math.pi
 
 # docs/controller.md's reference algorithm (forward Euler, tau = 2 ms) on the plant without a drain
-OLD = {"controller.discretization": 1, "controller.observer_substeps": 1,
+OLD = {"controller.discretization": ObserverDiscretization.REFERENCE_EULER, "controller.observer_substeps": 1,
        "controller.tau1": 2e-3, "controller.tau2": 2e-3, "plant.C_e": 0.0}
 # The defaults (variables.def), written out so that the study states them
-NEW = {"controller.discretization": 4, "controller.observer_substeps": 0,
+NEW = {"controller.discretization": ObserverDiscretization.ROSENBROCK2, "controller.observer_substeps": 0,
        "controller.tau1": 1.75e-3, "controller.tau2": 1.75e-3, "plant.C_e": 4.69e-14}
 # The largest per-sample command change a pump motor can follow (tests/fmu/test_discretization.py,
 # MAX_JUMP): about 1e5 rad/s^2 of peak acceleration times Ts = 1 ms
@@ -72,13 +74,18 @@ def euler_warns(settings: Mapping[str, Any], nom_B: float = 50.0, nom_A_f: float
                 nom_J_A: float = 0.15, Ts: float = 1e-3) -> bool:
     """The controller's warning condition (fmu/controller/model.c): forward Euler with
     Ts/substeps*(nom_B + nom_A_f/v_s)/nom_J_A >= 2."""
-    if settings.get("controller.discretization", 4) in (3, 4):
+    disc = settings.get("controller.discretization", ObserverDiscretization.ROSENBROCK2)
+    if disc in (ObserverDiscretization.LINEARLY_IMPLICIT, ObserverDiscretization.ROSENBROCK2):
         return False
     v_s = settings.get("controller.v_s", 0.01)
+    slope = (nom_B + nom_A_f / v_s) / nom_J_A
     n = settings.get("controller.observer_substeps", 0)
     if n == 0:  # automatic (fmu/controller/controller.c, controller_substeps)
-        n = 1 if settings.get("controller.discretization") == 1 else 32
-    return Ts / n * (nom_B + nom_A_f / v_s) / nom_J_A >= 2.0
+        n = 1
+        if disc != ObserverDiscretization.REFERENCE_EULER:
+            while n < 1024 and Ts * slope > n:
+                n *= 2
+    return Ts / n * slope >= 2.0
 
 
 def criterion(metrics: Mapping[str, Mapping[str, Mapping[str, float]]]) -> tuple[float, bool]:
@@ -370,10 +377,11 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         # 1. discretizations at the defaults: the reference Euler, one linearly implicit step,
         # and the converged methods (docs/controller.md, "Convergence")
         log("discretizations at the defaults")
-        vs = [Variant("1 reference Euler", {**NEW, "controller.discretization": 1,
+        vs = [Variant("1 reference Euler", {**NEW, "controller.discretization": ObserverDiscretization.REFERENCE_EULER,
                                            "controller.observer_substeps": 1})]
-        for disc, n, name in ((3, 1, "3 lin. implicit x1"), (3, 256, "3 lin. implicit x256"),
-                              (4, 0, "4 ROS2 x32 (default)"), (4, 512, "4 ROS2 x512 (limit)")):
+        LI, R2 = ObserverDiscretization.LINEARLY_IMPLICIT, ObserverDiscretization.ROSENBROCK2
+        for disc, n, name in ((LI, 1, "3 lin. implicit x1"), (LI, 256, "3 lin. implicit x256"),
+                              (R2, 0, "4 ROS2 x32 (default)"), (R2, 512, "4 ROS2 x512 (limit)")):
             vs.append(Variant(name, {**NEW, "controller.discretization": disc,
                                      "controller.observer_substeps": n}))
         for v in vs:
@@ -423,7 +431,8 @@ def run_study(out_dir: Path, fmu_dir: str | Path | None = None, log=print) -> di
         log("figures")
         sig = [Variant("reference Euler, tau 2 ms, C_e 0 (reference algorithm)", OLD),
                Variant("lin. implicit x1, tau1 3 ms, tau2 1 ms, C_e 0.1 C_t",
-                       {"controller.discretization": 3, "controller.observer_substeps": 1,
+                       {"controller.discretization": ObserverDiscretization.LINEARLY_IMPLICIT,
+                        "controller.observer_substeps": 1,
                         "controller.tau1": 3e-3, "controller.tau2": 1e-3, "plant.C_e": 0.1 * C_T}),
                Variant("ROS2 x32, tau 1.75 ms, C_e 0.011 C_t (default)", NEW)]
         figure_reversal(study, "case2_fast", 9.9, 10.7, sig, out_dir / "case2_reversal.png")

@@ -17,8 +17,8 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 # A wheel build (pip install ., scikit-build-core: VSPHS_WHEEL) puts the FMUs into the build
-# folder and installs them, with the shipped scenarios, into the package (vsphs/fmus,
-# vsphs/scenarios); it takes fmpy's headers through the build environment's Python.
+# folder and installs them, with the shipped scenarios and reference results, into the package
+# (vsphs/fmus, vsphs/scenarios, vsphs/references); it takes fmpy's headers through the build environment's Python.
 option(VSPHS_WHEEL "Install the FMUs and scenarios into the Python package (wheel build)" OFF)
 set(_default_python "python3")
 set(_default_fmu_dir "${CMAKE_CURRENT_SOURCE_DIR}/build")
@@ -222,5 +222,8 @@ endif()
 
 if(VSPHS_WHEEL)
   install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/" DESTINATION vsphs/scenarios
-          FILES_MATCHING PATTERN "*.toml" PATTERN "*.md")
+          FILES_MATCHING PATTERN "*.toml" PATTERN "*.md" PATTERN "*.csv")
+  # the stored reference results, which `vsphs check` and `vsphs references --check` compare with
+  install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/tests/references/" DESTINATION vsphs/references
+          FILES_MATCHING PATTERN "*.csv" PATTERN "*.json" PATTERN "*.md")
 endif()

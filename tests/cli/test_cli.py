@@ -90,3 +90,27 @@ def test_compare_and_plot(tmp_path, fmu_dir):
     p = cli("plot", *map(str, csvs), "--out-dir", str(tmp_path / "png2"))
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "png2" / "x3.png").is_file()
+
+
+def test_output_into_a_closed_pipe_ends_quietly(fake_fmu_dir):
+    """`vsphs describe ... | head -1` style: the reader closes its end before the command
+    writes. The command ends without a traceback or an "Exception ignored" report (Python flushes
+    stdout at exit too); the exit code is 1, as Python's own convention for EPIPE."""
+    p = subprocess.Popen([sys.executable, "-m", "vsphs", "describe", "case1_slow", "--fmu-dir",
+                          str(fake_fmu_dir)], cwd=REPO, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(timeout=120) == 1
+    assert err == "", err
+
+
+def test_a_set_typo_names_the_nearest_variable(fake_fmu_dir):
+    p = cli("describe", "case1_slow", "--fmu-dir", str(fake_fmu_dir), "--set",
+            "plant.load_mas=15")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "did you mean load_mass?" in lines[0], lines
+    p = cli("describe", "case1_slow", "--fmu-dir", str(fake_fmu_dir), "--set",
+            "plnat.load_mass=15")
+    assert p.returncode == 2 and "did you mean plant?" in p.stderr, p.stderr

@@ -137,3 +137,16 @@ def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, f
     assert main(["cases", str(sc), "--out-dir", str(tmp_path / "all"), "--every", "1",
                  "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
     assert len(load_result(tmp_path / "all" / "short_cases" / "deso.csv").data) == 2001
+
+
+def test_describe_prints_each_double_as_its_shortest_exact_text(capsys, fmu_dir):
+    """J_A's start value is 0.15 in variables.def; modelDescription.xml holds it as
+    0.14999999999999999 (17 significant digits). The listing shows the shortest text that reads
+    back as the same double: 0.15, and case 1's offset 5 deg in full (0.08726646259971647)."""
+    assert main(["describe", "case1_slow", "--fmu-dir", str(fmu_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "0.14999999999999999" not in out
+    rows = [ln.split() for ln in out.splitlines()]
+    values = {r[0]: r[2] for r in rows if len(r) > 3 and r[1] == "="}
+    assert values["J_A"] == "0.15" and float(values["J_A"]) == 0.15
+    assert values["offset"] == "0.08726646259971647"

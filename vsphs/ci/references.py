@@ -7,7 +7,9 @@ and versions, platform, decimation) so that a failed comparison can be traced.
 
 They are regenerated only on purpose, after a change of the FMUs' numerics has been reviewed:
 ``python -m vsphs references`` (``--check`` compares fresh runs with them instead, which is
-what the test suite does).
+what the test suite does). The wheel carries a copy in ``vsphs/references`` (with the scenarios
+in ``vsphs/scenarios``), which an installed package reads; it writes new ones only to a folder
+it is given.
 """
 
 from __future__ import annotations
@@ -28,11 +30,20 @@ from ..engine.results import Result
 from ..study.scenario import CONTROLLERS, controller_mode, load_scenario
 
 __all__ = ["CASES", "DECIMATION", "REFERENCE_DIR", "SIGNALS", "check_references",
-           "decimate", "reference_path", "write_references"]
+           "decimate", "in_checkout", "reference_path", "write_references"]
 
-REPO = Path(__file__).resolve().parents[2]
-REFERENCE_DIR = REPO / "tests" / "references"
-SCENARIO_DIR = REPO / "scenarios"
+PACKAGE = Path(__file__).resolve().parents[1]
+REPO = PACKAGE.parent
+
+
+def in_checkout() -> bool:
+    """Whether this package runs from the repository (a source checkout, or installed editable
+    from one) rather than from an installed wheel."""
+    return (REPO / "pyproject.toml").is_file() and (REPO / "tests" / "references").is_dir()
+
+
+REFERENCE_DIR = REPO / "tests" / "references" if in_checkout() else PACKAGE / "references"
+SCENARIO_DIR = REPO / "scenarios" if in_checkout() else PACKAGE / "scenarios"
 CASES = ("case1_slow", "case2_fast")
 DECIMATION = 10
 SIGNALS = ("plant.angle", "plant.angle_meas", "plant.velocity", "plant.p1", "plant.p2",

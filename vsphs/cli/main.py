@@ -33,14 +33,14 @@ REPO = PACKAGE.parent
 
 def _scenario_dir() -> Path:
     """The shipped scenarios: <repo>/scenarios in a checkout, else the installed copy."""
-    checkout = REPO / "scenarios"
-    return checkout if checkout.is_dir() else PACKAGE / "scenarios"
+    from ..ci.references import SCENARIO_DIR as shipped
+    return shipped
 
 
 def _results_dir() -> Path:
     """Default output folder: <repo>/results in a checkout, else ./results."""
-    return REPO / "results" if (REPO / "scenarios").is_dir() and (REPO / "Makefile").is_file() \
-        else Path.cwd() / "results"
+    from ..ci.references import in_checkout
+    return REPO / "results" if in_checkout() else Path.cwd() / "results"
 
 
 SCENARIO_DIR = _scenario_dir()
@@ -424,6 +424,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_references(args: argparse.Namespace) -> int:
     from ..study.compare import format_comparison
     from ..ci.references import REFERENCE_DIR, check_references, write_references
+    from ..ci.references import in_checkout
+    if not args.check and not args.out_dir and not in_checkout():
+        raise _UsageError(f"references: the shipped references ({REFERENCE_DIR}) belong to the"
+                          " installed package; give --out-dir DIR to write new ones")
     directory = Path(args.out_dir) if args.out_dir else REFERENCE_DIR
     def say(what: str) -> None:
         if not args.json:
@@ -676,7 +680,8 @@ def build_parser() -> argparse.ArgumentParser:
                         " a change of the FMUs' numerics. --check compares fresh runs with the"
                         " stored references instead (exit code 1 on a difference).")
     sp.add_argument("--check", action="store_true", help="compare instead of writing")
-    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references)")
+    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references in a"
+                    " checkout, the references installed with the package for --check)")
     sp.add_argument("--json", action="store_true", help="with --check: print JSON")
     common(sp, runs=False)
     sp.set_defaults(func=cmd_references)
@@ -744,11 +749,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vsphs: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _stdout_closed()
     except OSError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 1
 
 
+def _stdout_closed() -> int:
+    """The reader of stdout went away (``vsphs ... --json | head``): no traceback, and no second
+    error when Python flushes stdout at exit."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 1
+
+
 def entry() -> None:
     """The `vsphs` console script."""
-    sys.exit(main())
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = _stdout_closed()
+    sys.exit(code)

@@ -52,9 +52,9 @@ def _libcosim():
         from libcosimpy.CosimManipulator import CosimManipulator
         from libcosimpy.CosimObserver import CosimObserver
         from libcosimpy._internal import get_last_error_message
-    except ImportError as exc:  # pragma: no cover - libcosimpy is in requirements.txt
-        raise LibcosimError(f"libcosimpy is not installed ({exc}); pip install -r"
-                            " requirements.txt") from None
+    except ImportError as exc:
+        raise LibcosimError(f"libcosimpy is not installed ({exc}); it comes with the OSP extra:"
+                            " pip install 'vsphs[osp]'") from None
     return (CosimExecution, CosimObserver, CosimManipulator, CosimVariableType, CosimLogLevel,
             log_output_level, get_last_error_message)
 

@@ -12,11 +12,24 @@ __all__ = ["describe_scenario"]
 
 
 def _fmt(value: Any) -> str:
+    """Booleans as in TOML; floats as the shortest text that reads back as the same double
+    (0.15, not 0.14999999999999999, and not rounded; 55, not 55.0)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return f"{value:.10g}"
+        text = repr(value)
+        return text[:-2] if text.endswith(".0") else text
     return str(value)
+
+
+def _start(var: Any) -> Any:
+    """A variable's start value from modelDescription (text there) as a number."""
+    if var.start is None or var.type not in ("Real", "Float64", "Float32"):
+        return var.start
+    try:
+        return float(var.start)
+    except ValueError:
+        return var.start
 
 
 def describe_scenario(sc: Scenario, file_only: Scenario | None = None,
@@ -68,7 +81,7 @@ def describe_scenario(sc: Scenario, file_only: Scenario | None = None,
             elif var.name in file_values:
                 value, source = file_values[var.name], "scenario"
             elif var.causality == "parameter" or var.start is not None:
-                value, source = var.start, "FMU default"
+                value, source = _start(var), "FMU default"
             else:
                 continue
             unit = var.unit or ""

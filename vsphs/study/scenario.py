@@ -379,12 +379,20 @@ def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, Fmu
             key = f"{where}.parameters.{pname}"
             var = variables.get(pname)
             if var is None:
-                raise r.fail(key, f"no variable {pname!r} in {fmu_path.name}; expected one of"
+                raise r.fail(key, f"no variable {pname!r} in {fmu_path.name}"
+                             f"{_did_you_mean(pname, variables)}; expected one of"
                              f" {_names(model, ('parameter', 'input'))}")
             params[pname] = _check_settable(r, key, var, value)
         fmus[inst] = FmuSpec(name=inst, path=fmu_path, parameters=params, model=model,
                              variables=variables, substeps=substeps)
     return fmus
+
+
+def _did_you_mean(name: str, candidates: Any) -> str:
+    """"; did you mean X?" for the nearest candidate names (difflib), else ""."""
+    import difflib
+    near = difflib.get_close_matches(name, list(candidates), n=2, cutoff=0.6)
+    return f"; did you mean {' or '.join(near)}?" if near else ""
 
 
 def _names(model: ModelDescription, causalities: tuple[str, ...]) -> str:
@@ -421,12 +429,13 @@ def _split(r: _Reader, qualified: Any, fmus: dict[str, FmuSpec], key: str
         raise r.fail(key, f"expected \"fmu.variable\", got {qualified!r}")
     fmu_name, var_name = qualified.split(".", 1)
     if fmu_name not in fmus:
-        raise r.fail(key, f"{qualified}: unknown FMU {fmu_name!r}; expected one of"
-                     f" {', '.join(fmus)}")
+        raise r.fail(key, f"{qualified}: unknown FMU {fmu_name!r}"
+                     f"{_did_you_mean(fmu_name, fmus)}; expected one of {', '.join(fmus)}")
     var = fmus[fmu_name].variables.get(var_name)
     if var is None:
         raise r.fail(key, f"{qualified}: no variable {var_name!r} in"
-                     f" {fmus[fmu_name].path.name}")
+                     f" {fmus[fmu_name].path.name}"
+                     f"{_did_you_mean(var_name, fmus[fmu_name].variables)}")
     if not is_supported(var):
         raise r.fail(key, f"{qualified}: type {var.type} is not supported (real, integer,"
                      " enumeration and boolean types are)")

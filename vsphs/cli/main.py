@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import tomllib
 from dataclasses import replace
@@ -76,7 +77,10 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
         try:
             out[key.strip()] = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise _UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number, true/false)")
+            if not re.match(r"^\s*[-+.\d]", raw):
+                raise _UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number,"
+                                  " true/false) nor a number with a unit (\"160 bar\")")
+            out[key.strip()] = raw.strip()      # a number with a unit: 160bar, "20 deg"
     return out
 
 
@@ -94,7 +98,16 @@ def _load(args: argparse.Namespace, path: str | Path, controller: str | None = N
                              fmu_dir=args.fmu_dir, parameters=params)
     for o in overlays:
         check_overlay(scenario, o)
+    for w in scenario.limit_warnings:
+        print(f"vsphs: warning: {w['message']}", file=sys.stderr)
     return scenario
+
+
+def _report_warnings(res: Result, scenario: Scenario, label: str = "") -> None:
+    """The run's findings (end stops, relief valve) not already reported at load."""
+    for w in res.warnings:
+        if w not in scenario.limit_warnings:
+            print(f"vsphs: warning: {label}{w['message']}", file=sys.stderr)
 
 
 def _scoped(args: argparse.Namespace, controller: str) -> dict[str, Any]:
@@ -224,6 +237,7 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
                 res = err.result
             if res is not None:
                 _report_messages(args, res.messages, f"{ctrl}: ")
+                _report_warnings(res, scenario, f"{ctrl}: ")
     return results, failures
 
 
@@ -256,8 +270,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         except SimulationError as err:
             if err.result is not None:
                 _report_messages(args, err.result.messages)
+                _report_warnings(err.result, scenario)
             raise
     _report_messages(args, res.messages)
+    _report_warnings(res, scenario)
     m = metrics_of(res) if has_metrics(res) else None
     out = str(args.out) if args.out else None
     if args.json:

@@ -189,11 +189,17 @@ def _fmt_range(lo: Any, hi: Any) -> str:
     return f"[{'-inf' if lo is None else repr(lo)}, {'inf' if hi is None else repr(hi)}]"
 
 
-def check_value(var: ScalarVariable, value: Any) -> Value:
+def check_value(var: ScalarVariable, value: Any, unit_definitions: Sequence[Any] = ()) -> Value:
     """Check a value against a variable's type, finiteness, declared min/max and enumeration
-    items; return it converted (real -> float). Raises ValueError saying what was expected."""
+    items; return it converted (real -> float). A Real may be given as text with a unit
+    ("20 deg", "160 bar"), converted to the variable's unit by ``unit_definitions`` (the FMU's
+    modelDescription UnitDefinitions) or pint (vsphs.engine.units). Raises ValueError saying
+    what was expected."""
     kind = kind_of(var)
     if kind == "real":
+        if isinstance(value, str):
+            from .units import parse_quantity
+            value = parse_quantity(value, var, unit_definitions)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"expected a number ({var.type}), got {type(value).__name__}"
                              f" {value!r}")

@@ -421,15 +421,22 @@ class Simulator:
                     unit.terminate(desc.stop_time)
         except Failure as f:
             err = self._fail(f, ex, result, wall)
+            if err.result is not None:
+                self.finish_result(err.result)
             if csv is not None:
                 err.result.write(csv)
             raise err from None
         result.data = ex.recorder.result_data()
         result.wall_time = _time.perf_counter() - wall
         result.messages = self.log_summary()
+        self.finish_result(result)
         if csv is not None:
             result.write(csv)
         return result
+
+    def finish_result(self, result: Result) -> None:
+        """Called with the recorded data in place, before the result is written: a layer above
+        adds its findings (``result.warnings``) in a subclass."""
 
     def new_result(self, ex: Execution, coupling: str, values: dict[str, dict[str, Value]]
                    ) -> Result:

@@ -51,6 +51,9 @@ class Result:
     record_every: int = 1
     #: FMU messages at warning level and above, one per kind with its count
     messages: list[dict[str, Any]] = field(default_factory=list)
+    #: findings of the layers above about the run, each {"kind", "time" (first occurrence, s),
+    #: "message" (one line)}
+    warnings: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def time(self) -> np.ndarray:

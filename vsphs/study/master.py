@@ -47,6 +47,12 @@ class System(Simulator):
             result.paper_case = metrics.paper_case
         return result
 
+    def finish_result(self, result: Result) -> None:
+        from .limits import run_warnings
+        sc = self.description
+        result.warnings = list(getattr(sc, "limit_warnings", [])) \
+            + (run_warnings(result, sc) if hasattr(sc, "metrics") else [])
+
 
 def simulate(scenario: Any, **run_options: Any) -> Result:
     """Run a scenario once (System + run + close)."""

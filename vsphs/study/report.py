@@ -200,7 +200,7 @@ def run_json(res: Result, metrics: Metrics | None, csv: str | None = None) -> di
                            if res.step else len(res.data) - 1,
                            "rows": len(res.data), "wall_time": res.wall_time, "csv": csv,
                            "completed": res.completed, "status": res.status,
-                           "messages": res.messages}
+                           "messages": res.messages, "warnings": res.warnings}
     if not res.completed:
         out["error"] = res.error
         out["stopped_at"] = res.stopped_at

@@ -148,6 +148,8 @@ class Scenario(SystemDescription):
 
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     sweep: SweepSpec | None = None
+    #: findings at load (vsphs.study.limits): {"kind", "time", "message"}
+    limit_warnings: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def controller_mode(self) -> int | None:
@@ -172,10 +174,12 @@ def order_constraints(fmus: Mapping[str, FmuSpec], connections: Sequence[Connect
     return _constraints(variability, [(c.src, c.dst) for c in connections])
 
 
-def parse_value_for(var: ScalarVariable, value: Any) -> Value:
+def parse_value_for(var: ScalarVariable, value: Any,
+                    model: ModelDescription | None = None) -> Value:
     """Check a TOML value against a variable (type, finite, declared range, enumeration
-    items); return it converted (Real -> float). Raises ValueError with what was expected."""
-    return check_value(var, value)
+    items; a Real may carry a unit, "20 deg", converted by ``model``'s unit definitions or
+    pint); return it converted (Real -> float). Raises ValueError with what was expected."""
+    return check_value(var, value, model.unitDefinitions if model is not None else ())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,7 +287,8 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
     # parameter overrides from the caller, then the controller choice
     for qualified, value in overrides.items():
         fmu_name, var = _split(r, qualified, fmus, "parameters (override)")
-        fmus[fmu_name].parameters[var.name] = _check_settable(r, f"override {qualified}", var, value)
+        fmus[fmu_name].parameters[var.name] = _check_settable(r, f"override {qualified}", var,
+                                                              value, fmus[fmu_name].model)
     if controller is not None:
         ctrl = fmus.get(CONTROLLER_INSTANCE)
         if ctrl is None or CONTROLLER_PARAMETER not in ctrl.variables:
@@ -317,6 +322,8 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
                   events=events, record=record, record_every=every, metrics=metrics,
                   order_notes=notes, sweep=sweep)
     _check_memory(r, sc)
+    from .limits import reference_warnings
+    sc.limit_warnings = reference_warnings(sc)
     return sc
 
 
@@ -382,7 +389,7 @@ def _read_fmus(r: _Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, Fmu
                 raise r.fail(key, f"no variable {pname!r} in {fmu_path.name}"
                              f"{_did_you_mean(pname, variables)}; expected one of"
                              f" {_names(model, ('parameter', 'input'))}")
-            params[pname] = _check_settable(r, key, var, value)
+            params[pname] = _check_settable(r, key, var, value, model)
         fmus[inst] = FmuSpec(name=inst, path=fmu_path, parameters=params, model=model,
                              variables=variables, substeps=substeps)
     return fmus
@@ -399,14 +406,15 @@ def _names(model: ModelDescription, causalities: tuple[str, ...]) -> str:
     return ", ".join(v.name for v in model.modelVariables if v.causality in causalities)
 
 
-def _check_settable(r: _Reader, key: str, var: ScalarVariable, value: Any) -> Value:
+def _check_settable(r: _Reader, key: str, var: ScalarVariable, value: Any,
+                    model: ModelDescription | None = None) -> Value:
     if var.causality not in ("parameter", "input"):
         raise r.fail(key, f"{var.name} is an {var.causality} (variability {var.variability});"
                      " expected a parameter or an input")
     if var.causality == "parameter" and var.variability == "constant":
         raise r.fail(key, f"{var.name} is a constant and cannot be set")
     try:
-        return parse_value_for(var, value)
+        return parse_value_for(var, value, model)
     except ValueError as exc:
         raise r.fail(key, str(exc)) from None
 
@@ -531,7 +539,7 @@ def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
                 raise r.fail(key, f"{qualified} is an {var.causality}; expected an unconnected"
                              " input or a tunable parameter")
             try:
-                typed = parse_value_for(var, value)
+                typed = parse_value_for(var, value, fmus[fmu_name].model)
             except ValueError as exc:
                 raise r.fail(key, str(exc)) from None
             events.append(Event(time=time, variable=qualified, value=typed))

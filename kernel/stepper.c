@@ -187,6 +187,11 @@ static int valid(const vk_system *s, const double *times, const double *rows, in
         || s->record_every < 1 || row_begin < 0 || (s->n_fmus && !s->fmus)
         || (s->n_records && !s->records) || (s->real_bus_size && !s->real_bus))
         return 0;
+    if (s->n_sources) {
+        if (!s->source_position || !s->source_values || !s->source_bus) return 0;
+        for (size_t j = 0; j < s->n_sources; j++)
+            if (s->source_position[j] >= s->real_bus_size) return 0;
+    }
     /* the rows this chunk writes: the grid points in (k_begin, k_end] */
     int64_t count = k_end / s->record_every - k_begin / s->record_every;
     if (k_end == s->n_steps && k_end > k_begin && k_end % s->record_every) count++;
@@ -232,6 +237,10 @@ int32_t vk_step_chunk(const vk_system *s, const double *times, double *rows, int
     }
     for (int64_t k = k_begin; k < k_end; k++) {
         const double t = times[k - k_begin], t_next = times[k - k_begin + 1];
+        if (s->n_sources) {
+            const double *row = s->source_values + (size_t)(k - k_begin) * s->n_sources;
+            for (size_t j = 0; j < s->n_sources; j++) s->source_bus[s->source_position[j]] = row[j];
+        }
         if (step(s, t, t_next, out)) return out->function;
         if (s->check_finite) {
             const long bad = first_non_finite(s);

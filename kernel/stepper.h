@@ -35,7 +35,7 @@
 #include "fmi2FunctionTypes.h"
 #include "fmi3FunctionTypes.h"
 
-#define VK_ABI_VERSION 3
+#define VK_ABI_VERSION 4
 
 /* input and output families, in the order of vk_fmu.inputs/outputs */
 enum { VK_REAL = 0, VK_INTEGER = 1, VK_BOOLEAN = 2, VK_NFAMILIES = 3 };
@@ -109,6 +109,12 @@ typedef struct vk_system {
     size_t n_rows;                 /* rows in the result array */
     int64_t n_steps;               /* the run's last communication point */
     int64_t record_every;          /* >= 1 */
+    /* input signals: before the step from t_k, source_bus[source_position[j]] =
+     * source_values[(k - k_begin) * n_sources + j] (the chunk's values, row-major) */
+    size_t n_sources;
+    const size_t *source_position; /* positions on source_bus (< real_bus_size) */
+    const double *source_values;   /* (k_end - k_begin) x n_sources, set per chunk */
+    fmi2Real *source_bus;          /* the Real bus, written */
 } vk_system;
 
 typedef struct vk_outcome {

@@ -35,7 +35,9 @@ def md_gen_output(part: str) -> bytes:
             subprocess.run(["gcc", "-std=c11", "-O0", f"-I{common}", f"-I{model}",
                             f"-I{_fmi_headers()}", str(common / "md_gen.c"), *sources, "-lm",
                             "-o", str(exe)], check=True, env=env)
-            subprocess.run([str(exe), str(xml)], check=True, env=env)
+            # md_gen names the FMU's source files in the XML (FMI 2.0: OUTPUT.xml SOURCE.c...)
+            subprocess.run([str(exe), str(xml), *(Path(p).name for p in sources)], check=True,
+                           env=env)
             _DESCRIPTIONS[part] = xml.read_bytes()
     return _DESCRIPTIONS[part]
 

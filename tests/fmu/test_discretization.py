@@ -241,6 +241,9 @@ def strict_run(sc, mode: int) -> int:
                 e = events.pop(0)
                 fmu, var = e.variable.split(".", 1)
                 units[fmu].set(var, e.value, t)
+            for sig in sc.signals:      # [[inputs]]: the signal's value at t, held over the step
+                fmu, var = sig.variable.split(".", 1)
+                units[fmu].set(var, float(sig.values(np.array([t]), h)[0]), t)
             for u in ordered:
                 u.push(t)
                 st = u.do_step(u.c, c_double(t), c_double(h), 1)
@@ -263,9 +266,10 @@ def strict_run(sc, mode: int) -> int:
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.stem)
 def test_every_shipped_scenario_runs_with_status_ok_only(fmu_dir, scenario, ctrl):
     """A master that treats fmi2Warning as failure (FMI4j's usual style) runs every shipped
-    scenario with every controller at the defaults, from instantiation to termination."""
+    scenario with every controller at the defaults (a plant-only one as it stands), from
+    instantiation to termination."""
     sc = load_scenario(scenario, fmu_dir=fmu_dir)
-    assert set(sc.fmus) == {"reference", "controller", "plant"}, sc.fmus
+    assert set(sc.fmus) in ({"reference", "controller", "plant"}, {"plant"}), sc.fmus
     assert strict_run(sc, controller_mode(ctrl)) == sc.n_steps
 
 

@@ -47,7 +47,12 @@ def test_base_loads(tmp_path, fake_fmu_dir):
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_scenarios_load(path, fake_fmu_dir):
-    """Every shipped scenario is valid against the FMUs' interfaces, for every controller."""
+    """Every shipped scenario is valid against the FMUs' interfaces, for every controller (a
+    plant-only scenario, without a controller, as it stands)."""
+    alone = load_scenario(path, fmu_dir=fake_fmu_dir)
+    if "controller" not in alone.fmus:
+        assert alone.step == 1e-3 and alone.metrics.error is None and alone.signals
+        return
     for ctrl, mode in (("deso", 1), ("seso", 2), ("pid", 3)):
         sc = load_scenario(path, fmu_dir=fake_fmu_dir, controller=ctrl)
         assert sc.fmus["controller"].parameters["mode"] == mode

@@ -130,6 +130,8 @@ class SystemDescription:
     path: Path | None = None
     order_explicit: bool = False
     order_notes: list[str] = field(default_factory=list)
+    #: unconnected Real inputs that follow a time signal (vsphs.engine.signals.InputSignal)
+    signals: list[Any] = field(default_factory=list)
 
     def variable(self, qualified: str) -> ScalarVariable:
         fmu, name = qualified.split(".", 1)

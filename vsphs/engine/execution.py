@@ -147,6 +147,16 @@ class Plan:
         for name, unit in units.items():
             for _, ctype, sel in unit.by_family(fetch[name]):
                 sizes[ctype] = sizes.get(ctype, 0) + len(sel)
+        # signal-driven inputs read from slots after the fetched outputs on the Real bus,
+        # which the execution fills with the signal's value before each step
+        self.signals = list(desc.signals)
+        signal_slot = {}
+        for j, sig in enumerate(self.signals):
+            fmu, var = sig.variable.split(".", 1)
+            inputs[fmu].append(var)
+            signal_slot[sig.variable] = sizes[c_double] + j
+        self.signal_positions = np.array(list(signal_slot.values()), np.intp)
+        sizes[c_double] += len(self.signals)
         self.buses = {t: (t * max(n, 1))() for t, n in sizes.items()}
         self.bus_arrays = {t: np.ctypeslib.as_array(b)[:sizes[t]] for t, b in self.buses.items()}
         offsets = {t: 0 for t in sizes}
@@ -156,11 +166,14 @@ class Plan:
             unit.bind()
 
         def bus_position(qualified: str) -> tuple[type, int]:
+            if qualified in signal_slot:
+                return c_double, signal_slot[qualified]
             fmu, var = qualified.split(".", 1)
             buf = units[fmu].buffer_of(var)
             return buf.ctype, buf.offset + buf.index[var]
 
         sources = {c.dst: c.src for c in desc.connections}
+        sources.update({q: q for q in signal_slot})
         for name, unit in units.items():
             unit.links = []
             for buf in unit.inputs.values():
@@ -233,7 +246,20 @@ class Execution:
         self.k = 0          # the last communication point reached
         self.fmi3_units = [u for u in plan.ordered_units if u.version == 3]
 
+    def signal_values(self, k0: int, k1: int) -> np.ndarray | None:
+        """The input signals at t_{k0} .. t_{k1 - 1}: a C-contiguous (k1 - k0) x n array, row
+        k - k0 = the values set before the step from t_k (None without signals)."""
+        plan = self.plan
+        if not plan.signals:
+            return None
+        t = self.times.chunk(k0, k1)[:-1] if k1 > k0 else self.times.chunk(k0, k0)
+        return np.ascontiguousarray(np.stack([sig.values(t, self.desc.step)
+                                              for sig in plan.signals], axis=1))
+
     def initialize(self, values: Mapping[str, Mapping[str, Value]]) -> None:
+        first = self.signal_values(0, 0)
+        if first is not None:
+            self.plan.real_bus[self.plan.signal_positions] = first[0]
         self.algorithm.initialize(values, self.desc.start_time, self.desc.stop_time)
         for obs in self.step_observers:
             obs.observe(0)
@@ -278,7 +304,8 @@ class Execution:
                        n_rows=rec.flat.shape[0], n_steps=self.desc.n_steps,
                        record_every=rec.every, jacobi=self.jacobi,
                        check_finite=self.finite is not None,
-                       real_bus_size=len(plan.real_bus), library=self.kernel_library)
+                       real_bus_size=len(plan.real_bus), library=self.kernel_library,
+                       source_positions=plan.signal_positions)
 
     def run(self) -> None:
         n = self.desc.n_steps
@@ -304,7 +331,11 @@ class Execution:
         step = self.algorithm.step
         observers = self.step_observers
         fmi3 = self.fmi3_units
+        signals = self.signal_values(k0, k1)
+        bus, slots = self.plan.real_bus, self.plan.signal_positions
         for k in range(k0, k1):
+            if signals is not None:
+                bus[slots] = signals[k - k0]
             step(k)
             self.k = k + 1
             for obs in observers:
@@ -320,7 +351,8 @@ class Execution:
         rec = self.recorder
         for c0 in range(k0, k1, KERNEL_CHUNK):
             c1 = min(c0 + KERNEL_CHUNK, k1)
-            out = self.stepper.run(self.times.chunk(c0, c1), rec.flat, c0, c1, rec.rows)
+            out = self.stepper.run(self.times.chunk(c0, c1), rec.flat, c0, c1, rec.rows,
+                                   sources=self.signal_values(c0, c1))
             self.k = c0 + out.steps_done
             rec.rows += out.rows_done
             if not out.ok:

@@ -37,7 +37,7 @@ __all__ = ["ABI_VERSION", "FMI3_FUNCTIONS", "FUNCTIONS", "KernelDisabled", "Kern
            "KernelPort", "KernelRecord", "LIBRARY_NAME", "Outcome", "Stepper", "disabled",
            "find_library", "function_addresses", "function_names", "load_library"]
 
-ABI_VERSION = 3
+ABI_VERSION = 4
 FAMILIES = ("Real", "Integer", "Boolean")
 #: the same three families in FMI 3.0, slot for slot
 FMI3_FAMILIES = ("Float64", "Int32", "Boolean")
@@ -93,7 +93,9 @@ class _System(Structure):
     _fields_ = [("n_fmus", c_size_t), ("fmus", c_void_p), ("jacobi", c_int32),
                 ("check_finite", c_int32), ("real_bus", c_void_p), ("real_bus_size", c_size_t),
                 ("n_records", c_size_t), ("records", c_void_p), ("n_columns", c_size_t),
-                ("n_rows", c_size_t), ("n_steps", c_int64), ("record_every", c_int64)]
+                ("n_rows", c_size_t), ("n_steps", c_int64), ("record_every", c_int64),
+                ("n_sources", c_size_t), ("source_position", c_void_p),
+                ("source_values", c_void_p), ("source_bus", c_void_p)]
 
 
 class _Outcome(Structure):
@@ -247,7 +249,8 @@ class Stepper:
     def __init__(self, fmus: Sequence[KernelFmu], real_bus: Any, records: Sequence[KernelRecord],
                  *, n_columns: int, n_rows: int, n_steps: int, record_every: int = 1,
                  jacobi: bool, check_finite: bool, real_bus_size: int | None = None,
-                 library: ctypes.CDLL | None = None):
+                 library: ctypes.CDLL | None = None,
+                 source_positions: Sequence[int] = ()):
         self.lib = library or load_library()
         self.versions = [f.fmi_version for f in fmus]
         self.n_columns, self.n_rows, self.n_steps = n_columns, n_rows, n_steps
@@ -320,6 +323,13 @@ class Stepper:
         s.records = ctypes.addressof(self._records)
         s.n_columns, s.n_rows, s.n_steps = n_columns, n_rows, n_steps
         s.record_every = max(1, int(record_every))
+        # input signals: written onto the Real bus before each step (values given per chunk)
+        self.n_sources = len(source_positions)
+        if any(not 0 <= p < s.real_bus_size for p in source_positions):
+            raise KernelError("input signal positions beyond the Real bus")
+        s.n_sources = self.n_sources
+        s.source_position = self._array(source_positions)
+        s.source_bus = ctypes.addressof(real_bus) if self.n_sources else None
         self._outcome = _Outcome()
         self._ref_system = ctypes.byref(self._system)
         self._ref_outcome = ctypes.byref(self._outcome)
@@ -362,12 +372,13 @@ class Stepper:
             self._keep.append(port.bus)
 
     def run(self, times: np.ndarray, rows: np.ndarray, k_begin: int, k_end: int,
-            row_begin: int) -> Outcome:
+            row_begin: int, sources: np.ndarray | None = None) -> Outcome:
         """Steps k_begin .. k_end - 1 (from t_k to t_{k+1}); ``times`` holds the chunk's
         communication points t_{k_begin} .. t_{k_end} (times[0] is t_{k_begin}); the rows of
         the grid points among k_begin + 1 .. k_end are written into ``rows`` from
         ``row_begin`` on (C-contiguous float64, n_rows x n_columns). The arrays must stay
-        alive and unmoved during the call (they are the caller's)."""
+        alive and unmoved during the call (they are the caller's). ``sources``: the input
+        signals' values for the chunk, (k_end - k_begin) x n_sources C-contiguous float64."""
         if not (0 <= k_begin <= k_end <= self.n_steps and len(times) > k_end - k_begin):
             raise KernelError(f"steps {k_begin}..{k_end} outside the run's {self.n_steps}"
                               f" steps, or fewer than {k_end - k_begin + 1} times given"
@@ -377,6 +388,12 @@ class Stepper:
                 or not times.flags.c_contiguous:
             raise KernelError(f"rows must be C-contiguous float64 ({self.n_rows},"
                               f" {self.n_columns}), times float64")
+        if self.n_sources:
+            if sources is None or sources.dtype != np.float64 or not sources.flags.c_contiguous \
+                    or sources.shape != (k_end - k_begin, self.n_sources):
+                raise KernelError(f"sources must be C-contiguous float64 ({k_end - k_begin},"
+                                  f" {self.n_sources})")
+            self._system.source_values = sources.ctypes.data
         o = self._outcome
         self.lib.vk_step_chunk(self._ref_system, times.ctypes.data, rows.ctypes.data,
                                k_begin, k_end, row_begin, self._ref_outcome)

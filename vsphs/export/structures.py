@@ -105,11 +105,19 @@ def not_carried(scenario: Scenario, fmt: str) -> list[str]:
             out.append(f"events: the {len(sc.events)} timed event(s) are in events.json, a"
                        " libcosim scenario file; load it beside the structure (vsphs libcosim"
                        " does), other OSP tools ignore it")
+        if sc.signals:
+            out.append(f"inputs: the signals on {', '.join(g.variable for g in sc.signals)} are"
+                       " not in the structure; libcosim keeps those inputs at their start"
+                       " values")
     else:
         if sc.events:
             out.append(f"events: SSP 1.0 has no timed events; the {len(sc.events)} event(s) are"
                        " only in a vsphs annotation (org.vsphs.scenario) that importers ignore:"
                        " a tool running this .ssp simulates without them")
+        if sc.signals:
+            out.append(f"inputs: the signals on {', '.join(g.variable for g in sc.signals)} are"
+                       " not in the structure; a tool running it keeps those inputs at their"
+                       " start values")
         out.append(f"coupling and step: {sc.coupling}, h = {sc.step:g} s and the order"
                    f" {' -> '.join(sc.order)} are only in the vsphs annotation; each importer"
                    " uses its own master algorithm")

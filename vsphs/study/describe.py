@@ -49,6 +49,16 @@ def describe_scenario(sc: Scenario, file_only: Scenario | None = None,
     lines.append("  events")
     lines += [f"    at t = {e.time:g} s: {e.variable} = {_fmt(e.value)}" for e in sc.events] \
         or ["    (none)"]
+    lines.append("  inputs")
+    for sig in sc.signals:
+        parts = []
+        for src in sig.sources:
+            kind = type(src).__name__.lower()
+            what = f"{kind} {src.origin} ({src.interpolation})" if kind == "table" else kind
+            parts.append(f"{_fmt(src.offset)} + {_fmt(src.gain)} * {what}")
+        lines.append(f"    {sig.variable} = {' + '.join(parts)}")
+    if not sc.signals:
+        lines.append("    (none)")
     m = sc.metrics
     lines.append("  metrics")
     if m.error:

@@ -238,7 +238,8 @@ def _as_tuple(types: type | tuple[type, ...]) -> tuple[type, ...]:
 # the loader
 
 _TOP_KEYS = ("name", "description", "start_time", "stop_time", "step", "coupling", "order",
-             "metric_window", "connections", "fmus", "events", "record", "metrics", "sweep")
+             "metric_window", "connections", "fmus", "events", "inputs", "record", "metrics",
+             "sweep")
 _SWEEP_KEYS = ("samples", "seed", "controllers", "parameters")
 _SWEEP_KINDS = SWEEP_KINDS
 _FMU_KEYS = ("fmu", "parameters", "substeps")
@@ -312,6 +313,7 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
     connections = _read_connections(r, data, fmus)
     order, explicit, notes = _read_order(r, data, fmus, connections)
     events = _read_events(r, data, fmus, connections, start_time, stop_time, step, n_steps)
+    signals = _read_inputs(r, data, fmus, connections, events)
     metrics = _read_metrics(r, data, fmus, start_time, stop_time)
     record, every = _read_record(r, data, fmus, metrics)
     sweep = _read_sweep(r, data, fmus, connections)
@@ -320,7 +322,7 @@ def _build(path: Path, data: dict[str, Any], controller: str | int | None, fmu_d
                   stop_time=stop_time, step=step, n_steps=n_steps, coupling=coupling,
                   order=order, order_explicit=explicit, fmus=fmus, connections=connections,
                   events=events, record=record, record_every=every, metrics=metrics,
-                  order_notes=notes, sweep=sweep)
+                  order_notes=notes, sweep=sweep, signals=signals)
     _check_memory(r, sc)
     from .limits import reference_warnings
     sc.limit_warnings = reference_warnings(sc)
@@ -502,6 +504,53 @@ def _read_order(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
     if len(set(raw)) != len(raw) or set(raw) != set(names):
         raise r.fail("order", f"expected each of {', '.join(names)} exactly once, got {raw}")
     return list(raw), True, broken_constraints(raw, constraints)
+
+
+def _read_inputs(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
+                 connections: list[Connection], events: list[Event]) -> list[InputSignal]:
+    """[[inputs]]: time signals on unconnected Real inputs (vsphs.engine.signals); several
+    tables on one input are summed."""
+    from ..engine.signals import InputSignal, source_from_table
+    from ..engine.units import parse_quantity
+    raw = r.get(data, "inputs", list, "", "an array of tables ([[inputs]])", default=[])
+    connected = {c.dst for c in connections}
+    evented = {e.variable for e in events}
+    by_var: dict[str, list[Any]] = {}
+    base = r.path.parent if r.path else Path.cwd()
+    for i, table in enumerate(raw):
+        where = f"inputs[{i}]"
+        if not isinstance(table, dict):
+            raise r.fail(where, f"expected a table, got {table!r}")
+        qualified = table.get("variable")
+        fmu_name, var = _split(r, qualified, fmus, f"{where}.variable")
+        if var.causality != "input" or kind_of(var) != "real":
+            raise r.fail(f"{where}.variable", f"{qualified} is a {var.type} {var.causality};"
+                         " expected a Real input")
+        if qualified in connected:
+            raise r.fail(f"{where}.variable", f"{qualified} is a connected input; a signal"
+                         " drives an unconnected one")
+        if qualified in evented:
+            raise r.fail(f"{where}.variable", f"{qualified} is also set by [[events]]; give"
+                         " it one or the other (a step source does what an event does)")
+        model = fmus[fmu_name].model
+
+        def number(key: str, value: Any) -> float:
+            if isinstance(value, str):
+                try:
+                    return parse_quantity(value, var, model.unitDefinitions)
+                except ValueError as exc:
+                    raise r.fail(f"{where}.{key}", str(exc)) from None
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise r.fail(f"{where}.{key}", f"expected a finite number (in {var.unit or 'the'}"
+                             f" unit of {qualified}) or a number with a unit, got {value!r}")
+            return float(value)
+        try:
+            source = source_from_table(table, base_dir=base, number=number)
+        except ValueError as exc:
+            raise r.fail(where, str(exc)) from None
+        by_var.setdefault(qualified, []).append(source)
+    return [InputSignal(q, tuple(src)) for q, src in by_var.items()]
 
 
 def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],

@@ -524,6 +524,45 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
 
 
 
+def cmd_bode(args: argparse.Namespace) -> int:
+    """The closed loop's frequency response from a chirp scenario: Bode plot, bandwidth and
+    margins (vsphs.study.response)."""
+    import math
+    from ..study.response import plot_bode, run_frequency_response
+    scenario = _load(args, args.scenario, _run_controller(args))
+    out = _check_output_dir(args.out_dir)
+    with _system(args, scenario) as system:
+        res = system.run(coupling=args.coupling, progress=_progress(args))
+    _report_messages(args, res.messages)
+    _report_warnings(res, scenario)
+    f_range = None
+    ref = scenario.fmus.get("reference")
+    if ref is not None and ref.start_value("shape") == 5:       # the linear chirp
+        f_range = (float(ref.start_value("omega")) / (2 * math.pi),
+                   float(ref.start_value("omega_end")) / (2 * math.pi))
+    try:
+        fr = run_frequency_response(res, f_range)
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+    title = f"{scenario.name}, {res.controller or ''}"
+    png = plot_bode(fr, out / f"{scenario.name}_{res.controller or 'run'}_bode.png", title)
+    summary = {"scenario": scenario.name, "controller": res.controller, "png": str(png),
+               **fr.summary()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        def show(x: float | None, unit: str, at: float | None = None) -> str:
+            if x is None:
+                return "not reached in the trusted band"
+            return f"{x:.3g} {unit}" + (f" at {at:.3g} Hz" if at is not None else "")
+        lo, hi = fr.f_band
+        print(f"{scenario.name} [{res.controller}], {lo:.3g} to {hi:.3g} Hz: bandwidth (-3 dB)"
+              f" {show(fr.bandwidth, 'Hz')}, phase margin"
+              f" {show(fr.phase_margin, 'deg', fr.crossover)}, gain margin"
+              f" {show(fr.gain_margin, 'dB', fr.phase_crossover)}; wrote {png}")
+    return 0 if res.completed else 1
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     from ..study.fair import tune_command
     return tune_command(args, lambda path: _load(args, path), _parse_sets(args.set))
@@ -651,6 +690,20 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
     common(sp)
     sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("bode", help="closed-loop frequency response from a chirp scenario",
+                        description="Run a scenario whose reference sweeps frequencies (a chirp,"
+                        " e.g. sine_sweep) and estimate the closed loop T = y/r and the"
+                        " sensitivity S = e/r with Welch's method (scipy.signal csd/welch,"
+                        " coherence shown); write the Bode plot, print the bandwidth and the"
+                        " margins of L = T/S. See docs/metrics.md.")
+    sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--out-dir", default="results/bode", metavar="DIR",
+                    help="where to write the PNG (default results/bode)")
+    sp.add_argument("--json", action="store_true", help="print the figures as JSON")
+    common(sp)
+    sp.set_defaults(func=cmd_bode)
 
     from ..study.fair import add_fair_arguments, add_tune_arguments
     sp = sub.add_parser("tune", help="tune a controller's gains (CMA-ES, robust over plant"

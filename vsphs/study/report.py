@@ -208,6 +208,8 @@ def run_json(res: Result, metrics: Metrics | None, csv: str | None = None) -> di
         out.update(metrics.as_dict())
     else:
         out["metrics"] = None
+    from .response import hydraulic_figures
+    out.update(hydraulic_figures(res))
     return out
 
 

@@ -245,7 +245,7 @@ _SWEEP_KINDS = SWEEP_KINDS
 _FMU_KEYS = ("fmu", "parameters", "substeps")
 _EVENT_KEYS = ("time", "set")
 _RECORD_KEYS = ("variables", "every")
-_METRICS_KEYS = ("error", "energy", "paper_case")
+_METRICS_KEYS = ("error", "energy", "paper_case", "window")
 
 
 def load_scenario(path: str | Path, *, controller: str | int | None = None,
@@ -601,15 +601,24 @@ def _read_events(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
 
 def _read_metrics(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
                   t0: float, t1: float) -> MetricsSpec:
-    win = r.get(data, "metric_window", list, "", "[start, end] in s", default=[t0, t1])
-    if (len(win) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                 for x in win)):
-        raise r.fail("metric_window", f"expected [start, end] in s, got {win!r}")
-    a, b = float(win[0]), float(win[1])
-    if not t0 <= a < b <= t1:
-        raise r.fail("metric_window", f"expected start < end inside [{t0:g}, {t1:g}], got {win!r}")
     table = r.get(data, "metrics", dict, "", "a table", default={})
     r.check_keys(table, _METRICS_KEYS, "metrics")
+    # the window: [metrics] window = [a, b], or the top-level metric_window (one of the two)
+    key = "metric_window"
+    if "window" in table:
+        if "metric_window" in data:
+            raise r.fail("metrics.window", "the window is given twice (also as the top-level"
+                         " metric_window); keep one")
+        key = "metrics.window"
+        win = r.get(table, "window", list, "metrics", "[start, end] in s")
+    else:
+        win = r.get(data, "metric_window", list, "", "[start, end] in s", default=[t0, t1])
+    if (len(win) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                 for x in win)):
+        raise r.fail(key, f"expected [start, end] in s, got {win!r}")
+    a, b = float(win[0]), float(win[1])
+    if not t0 <= a < b <= t1:
+        raise r.fail(key, f"expected start < end inside [{t0:g}, {t1:g}], got {win!r}")
     error = r.get(table, "error", list, "metrics", "[\"fmu.reference\", \"fmu.actual\"]")
     if error is not None:
         if len(error) != 2:

@@ -524,10 +524,17 @@ class Simulator:
                    ) -> Result:
         """The result's metadata (a study layer adds its own in a subclass)."""
         desc = self.description
+        units, descriptions = {}, {}
+        for q in desc.record:
+            var = desc.variable(q)
+            unit = var.unit or (var.declaredType.unit if var.declaredType is not None
+                                and hasattr(var.declaredType, "unit") else None)
+            units[q] = unit or ""
+            descriptions[q] = var.description or ""
         return Result(scenario=desc.name, data=ex.recorder.data, description=desc.description,
                       coupling=coupling, step=desc.step, start_time=desc.start_time,
                       stop_time=desc.stop_time, parameters=values,
-                      record_every=desc.record_every)
+                      record_every=desc.record_every, units=units, descriptions=descriptions)
 
     def _reset_units(self) -> None:
         t0 = self.description.start_time

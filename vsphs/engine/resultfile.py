@@ -83,7 +83,11 @@ def load_result(path: str | Path) -> Result:
     """Read a result CSV and its metadata with the checks of this module."""
     path = Path(path)
     try:
-        data = read_csv(str(path))
+        if path.suffix.lower() == ".mat":
+            from .results import _read_mat
+            data = _read_mat(path)
+        else:
+            data = read_csv(str(path))
     except OSError as exc:
         raise ResultFileError(f"cannot read {path}: {exc.strerror or exc}") from None
     except Exception as exc:   # fmpy/numpy parse errors come as several types

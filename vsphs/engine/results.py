@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from fmpy.util import read_csv, write_csv
 
-__all__ = ["Result", "read_result", "meta_path"]
+__all__ = ["Result", "read_result", "meta_path", "write_mat"]
 
 
 @dataclass
@@ -54,6 +54,9 @@ class Result:
     #: findings of the layers above about the run, each {"kind", "time" (first occurrence, s),
     #: "message" (one line)}
     warnings: list[dict[str, Any]] = field(default_factory=list)
+    #: per recorded column ("fmu.variable"): its unit and description from modelDescription
+    units: dict[str, str] = field(default_factory=dict)
+    descriptions: dict[str, str] = field(default_factory=dict)
 
     @property
     def time(self) -> np.ndarray:
@@ -81,8 +84,9 @@ class Result:
         return meta
 
     def write(self, csv_path: str | Path) -> Path:
-        """Write ``csv_path`` (fmpy's CSV format) and ``<stem>.meta.json`` beside it,
-        atomically (see the module docstring)."""
+        """Write ``csv_path`` (fmpy's CSV format; a name ending in .mat: a MATLAB file, see
+        :func:`write_mat`) and ``<stem>.meta.json`` beside it, atomically (see the module
+        docstring)."""
         csv_path = Path(csv_path)
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         mp = meta_path(csv_path)
@@ -90,7 +94,10 @@ class Result:
         tmp_csv = csv_path.with_name(f".{csv_path.name}{tag}")
         tmp_meta = mp.with_name(f".{mp.name}{tag}")
         try:
-            write_csv(tmp_csv, self.data)
+            if csv_path.suffix.lower() == ".mat":
+                write_mat(tmp_csv, self)
+            else:
+                write_csv(tmp_csv, self.data)
             tmp_meta.write_text(json.dumps(self.metadata(), indent=2) + "\n", encoding="utf-8")
             with _sigint_held():
                 os.replace(tmp_csv, csv_path)
@@ -118,6 +125,59 @@ class _sigint_held:
             signal.pthread_sigmask(signal.SIG_SETMASK, self.old)
 
 
+def _matlab_name(name: str) -> str:
+    """A MATLAB identifier for a name: letters, digits and _, starting with a letter."""
+    out = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
+    return out if out[:1].isalpha() else f"v_{out}"
+
+
+def write_mat(path: str | Path, result: "Result") -> Path:
+    """A MATLAB file (scipy.io.savemat, format 5) of a result:
+
+    - ``data``: the rows x columns matrix, time first; ``columns``, ``units``,
+      ``descriptions``: cell arrays of the column names ("fmu.variable"), their units and
+      descriptions (from the FMUs' modelDescription; "s" and "time" for time);
+    - ``signals``: a struct per FMU with a field per variable (names made MATLAB identifiers:
+      ``signals.plant.angle``), and ``signals.time``;
+    - ``meta``: the run's metadata as JSON text (what the .meta.json holds).
+
+    In MATLAB: ``r = load("run.mat"); plot(r.signals.time, r.signals.plant.angle)``."""
+    from scipy.io import savemat
+    names = list(result.data.dtype.names)
+    matrix = np.column_stack([np.asarray(result.data[n], dtype=np.float64) for n in names]) \
+        if len(names) else np.zeros((0, 0))
+    units = ["s" if n == "time" else result.units.get(n, "") for n in names]
+    descr = ["time" if n == "time" else result.descriptions.get(n, "") for n in names]
+    signals: dict[str, Any] = {"time": matrix[:, 0:1] if len(names) else matrix}
+    for j, n in enumerate(names[1:], start=1):
+        fmu, _, var = n.partition(".")
+        if var:
+            signals.setdefault(_matlab_name(fmu), {})[_matlab_name(var)] = matrix[:, j:j + 1]
+        else:
+            signals[_matlab_name(n)] = matrix[:, j:j + 1]
+    savemat(str(path), {"data": matrix, "columns": np.array(names, dtype=object),
+                        "units": np.array(units, dtype=object),
+                        "descriptions": np.array(descr, dtype=object), "signals": signals,
+                        "meta": json.dumps(result.metadata())},
+            format="5", do_compression=True, oned_as="column")
+    return Path(path)
+
+
+def _read_mat(path: Path) -> np.ndarray:
+    from scipy.io import loadmat
+    m = loadmat(str(path))
+    if "data" not in m or "columns" not in m:
+        raise ValueError(f"{path}: not a result written by vsphs (no data and columns)")
+    names = [str(np.squeeze(c)) for c in np.ravel(m["columns"])]
+    matrix = np.atleast_2d(m["data"])
+    if matrix.shape[1] != len(names):
+        raise ValueError(f"{path}: data has {matrix.shape[1]} columns for {len(names)} names")
+    out = np.zeros(matrix.shape[0], dtype=[(n, np.float64) for n in names])
+    for j, n in enumerate(names):
+        out[n] = matrix[:, j]
+    return out
+
+
 def meta_path(csv_path: str | Path) -> Path:
     csv_path = Path(csv_path)
     return csv_path.with_name(csv_path.stem + ".meta.json")
@@ -127,7 +187,7 @@ def read_result(csv_path: str | Path) -> Result:
     """Read a CSV written by :meth:`Result.write` (or any fmpy-style CSV; then with little
     metadata)."""
     csv_path = Path(csv_path)
-    data = read_csv(csv_path)
+    data = _read_mat(csv_path) if csv_path.suffix.lower() == ".mat" else read_csv(csv_path)
     mp = meta_path(csv_path)
     if not mp.is_file():
         return Result(scenario=csv_path.stem, data=data,

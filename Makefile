@@ -99,7 +99,7 @@ test-sanitize: fmus
 	  $(PY) -m pytest -p no:cacheprovider
 
 cases: fmus
-	$(PY) -m vsphs cases
+	$(PY) -m vsphs cases --figures-dir docs/figures
 
 # all three controllers tuned with the same objective, budget and plant samples on case 1 and
 # case 2, then compared (docs/fair-comparison.md); FAIR_ARGS e.g. "--budget 24 --workers 2"

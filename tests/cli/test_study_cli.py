@@ -3,6 +3,8 @@ titles, nothing to plot, the describe listing, the nearest shipped scenario."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,7 @@ from fmpy.util import write_csv
 from vsphs.cli.main import main
 from vsphs.study.plots import Event, plot_results
 from vsphs.engine.results import Result
-from conftest import CLOSED_LOOP
+from conftest import CLOSED_LOOP, REPO, SCENARIOS
 
 
 def _result(controller: str | None, n: int = 200) -> Result:
@@ -32,9 +34,9 @@ def test_two_runs_of_one_controller_get_distinct_labels_and_colours(tmp_path, mo
     import vsphs.study.plots as plots
     orig = plots._save
 
-    def keep(fig, path):
+    def keep(fig, path, stamp=None):
         seen[path.name] = fig
-        return orig(fig, path)
+        return orig(fig, path, stamp)
     monkeypatch.setattr(plots, "_save", keep)
     a, b = _result("deso"), _result("deso")
     plot_results([a, b], tmp_path, names=["run_a", "run_b"], events=[Event(1.0, "x = 1")])
@@ -70,8 +72,8 @@ def test_plot_marks_the_events_of_a_given_scenario(tmp_path, monkeypatch, fmu_di
     import vsphs.study.plots as plots
     seen = {}
     orig = plots._save
-    monkeypatch.setattr(plots, "_save", lambda fig, path: seen.setdefault(path.name, fig)
-                        and orig(fig, path))
+    monkeypatch.setattr(plots, "_save", lambda fig, path, stamp=None:
+                        seen.setdefault(path.name, fig) and orig(fig, path, stamp))
     res = _result("deso")
     res.write(tmp_path / "r.csv")
     assert main(["plot", str(tmp_path / "r.csv"), "--scenario", "case1_load_step",
@@ -150,3 +152,38 @@ def test_describe_prints_each_double_as_its_shortest_exact_text(capsys, fmu_dir)
     values = {r[0]: r[2] for r in rows if len(r) > 3 and r[1] == "="}
     assert values["J_A"] == "0.15" and float(values["J_A"]) == 0.15
     assert values["offset"] == "0.08726646259971647"
+
+
+def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir):
+    """compare --set plant.load_mass=25 --plot-dir: the titles say 25 kg; pressures.png is in
+    bar (the plant's DisplayUnit of Pa), pump speed in rpm, flow in L/min, with the relief
+    setting drawn at 160 bar; and the rig figures get their caveat."""
+    import json
+    from PIL import Image  # noqa: F401  (matplotlib's own dependency)
+    from conftest import shortened
+    path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 1.0, (0.5, 1.0))
+    out = tmp_path / "figs"
+    p = subprocess.run([sys.executable, "-m", "vsphs", "compare", str(path), "--fmu-dir",
+                        str(fmu_dir), "--set", "plant.load_mass=25", "-q", "--json",
+                        "--plot-dir", str(out)], cwd=REPO, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "plant.load_mass = 25" in json.loads(p.stdout)["rig_caveat"]
+    for name in ("pressures", "flow", "pump", "tracking"):
+        assert (out / f"{name}.png").is_file(), name
+    from vsphs.engine.resultfile import load_result
+    from vsphs.study.plots import _shown, _title
+    from vsphs.study.master import simulate
+    from vsphs.study.scenario import load_scenario
+    res = simulate(load_scenario(path, fmu_dir=fmu_dir, controller="deso",
+                                 parameters={"plant.load_mass": 25.0}), progress=False)
+    assert _title(res) == "case1_slow, load 25 kg"
+    bar, unit = _shown(res, "plant.p1", ("bar",))
+    assert unit == "bar" and np.allclose(bar, res["plant.p1"] / 1e5, rtol=1e-15, atol=0)
+    rpm, unit = _shown(res, "plant.pump_speed", ("rpm",))
+    assert unit == "rpm" and np.allclose(rpm, res["plant.pump_speed"] * 60 / (2 * np.pi),
+                                         rtol=1e-15, atol=0)
+    _, unit = _shown(res, "plant.q_pump", ("L/min",))
+    assert unit == "L/min"
+    res.write(tmp_path / "r.csv")                  # the display units travel in .meta.json
+    assert _shown(load_result(tmp_path / "r.csv"), "plant.p1", ("bar",))[1] == "bar"

@@ -152,3 +152,21 @@ def test_leakage_figures_of_the_docs(fmu_dir):
         else:
             assert r["velocity"][-1] == pytest.approx(w, rel=1e-4)
     # below 2360 rad/s a creep (1000 rad/s: 0.0037 rad/s), above it real motion (3000: 0.23)
+
+
+def test_docs_figures_of_the_paper_cases_are_current():
+    """docs/figures/case*_*.png are written by `vsphs cases --figures-dir docs/figures` (make
+    cases), each stamped with figures_stamp(): the plotting code and the scenario it shows.
+    A change of either without regenerating the figures fails here."""
+    from PIL import Image
+    from vsphs.cli.main import DOCS_FIGURES
+    from vsphs.study.plots import FIGURES_STAMP_KEY, figures_stamp
+    cases = {1: REPO / "scenarios" / "case1_slow.toml", 2: REPO / "scenarios" / "case2_fast.toml"}
+    for case, names in DOCS_FIGURES.items():
+        want = figures_stamp(cases[case])
+        for name in names:
+            png = REPO / "docs" / "figures" / f"case{case}_{name}.png"
+            assert png.is_file(), f"{png} missing: run make cases"
+            got = Image.open(png).text.get(FIGURES_STAMP_KEY)
+            assert got == want, f"{png} is stale (stamp {got}, code and scenario {want}):" \
+                " run make cases"

@@ -294,10 +294,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not results:
         return 1
     cmp = compare_results(results)
+    sets = _parse_sets(getattr(args, "set", None))
+    changed = [f"{k} = {sets[k]!r}" for k in sorted(sets) if k.startswith("plant.")]
+    caveat = None
+    if cmp.paper_case is not None and changed:
+        caveat = (f"the rig figures are the paper's plant; this run changes {', '.join(changed)},"
+                  " so they are not what this plant should reproduce")
     if args.json:
-        print(json.dumps(to_json(cmp), indent=2))
+        payload = to_json(cmp)
+        payload["rig_caveat"] = caveat
+        print(json.dumps(payload, indent=2))
     else:
         print(format_text(cmp))
+        if caveat:
+            print(f"note: {caveat}")
     if args.plot_dir:
         from ..study.plots import plot_results
         files = plot_results(results, args.plot_dir, events=_plot_events(scenario))
@@ -345,6 +355,8 @@ def cmd_cases(args: argparse.Namespace) -> int:
             write_every(res, sdir / f"{res.controller or scenario.name}.csv", args.every)
         cmp = compare_results(results)
         plot_results(results, sdir, events=_plot_events(scenario))
+        if args.figures_dir:
+            _docs_figures(results, scenario, Path(args.figures_dir))
         payload.append(to_json(cmp))
         tables_md.append(format_markdown(cmp))
         if not args.json:
@@ -357,6 +369,31 @@ def cmd_cases(args: argparse.Namespace) -> int:
     else:
         print(f"wrote {out / 'summary.md'}")
     return 1 if failed else 0
+
+
+#: the figures of the paper's cases that docs/ shows (README), per paper case
+DOCS_FIGURES = {1: ("tracking", "errors", "disturbances", "pressures"), 2: ("errors",)}
+
+
+def _docs_figures(results: Sequence[Result], scenario: Scenario, folder: Path) -> list[Path]:
+    """cases --figures-dir: the README's figures of a paper case, as <folder>/case<n>_<name>.png,
+    each stamped with what it was made from (a test fails when they are stale)."""
+    import shutil
+    import tempfile
+    from ..study.plots import figures_stamp, plot_results
+    case = scenario.metrics.paper_case
+    if case not in DOCS_FIGURES or scenario.path is None:
+        return []
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    with tempfile.TemporaryDirectory() as tmp:
+        plot_results(results, tmp, events=_plot_events(scenario),
+                     stamp=figures_stamp(scenario.path))
+        for name in DOCS_FIGURES[case]:
+            target = folder / f"case{case}_{name}.png"
+            shutil.copyfile(Path(tmp) / f"{name}.png", target)
+            written.append(target)
+    return written
 
 
 def cmd_describe(args: argparse.Namespace) -> int:
@@ -658,6 +695,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output directory (default <repo>/results in a checkout, else"
                     " ./results)")
     sp.add_argument("--json", action="store_true", help="print the tables as JSON")
+    sp.add_argument("--figures-dir", metavar="DIR", help="also write the figures the README"
+                    " shows (case1_tracking.png, ...) into DIR, e.g. docs/figures (make cases"
+                    " does)")
     sp.add_argument("--every", type=_positive_int, default=10, metavar="N",
                     help="store every N-th communication point in the CSVs (default 10; the"
                     " metrics and figures always use every point)")

@@ -524,17 +524,23 @@ class Simulator:
                    ) -> Result:
         """The result's metadata (a study layer adds its own in a subclass)."""
         desc = self.description
-        units, descriptions = {}, {}
+        units, descriptions, display = {}, {}, {}
         for q in desc.record:
             var = desc.variable(q)
             unit = var.unit or (var.declaredType.unit if var.declaredType is not None
                                 and hasattr(var.declaredType, "unit") else None)
             units[q] = unit or ""
             descriptions[q] = var.description or ""
+            model = desc.fmus[q.split(".", 1)[0]].model
+            definition = next((u for u in model.unitDefinitions if u.name == unit), None)
+            if definition is not None and definition.displayUnits:
+                display[q] = {d.name: [float(d.factor or 1.0), float(d.offset or 0.0)]
+                              for d in definition.displayUnits}
         return Result(scenario=desc.name, data=ex.recorder.data, description=desc.description,
                       coupling=coupling, step=desc.step, start_time=desc.start_time,
                       stop_time=desc.stop_time, parameters=values,
-                      record_every=desc.record_every, units=units, descriptions=descriptions)
+                      record_every=desc.record_every, units=units, descriptions=descriptions,
+                      display_units=display)
 
     def _reset_units(self) -> None:
         t0 = self.description.start_time

@@ -57,6 +57,9 @@ class Result:
     #: per recorded column ("fmu.variable"): its unit and description from modelDescription
     units: dict[str, str] = field(default_factory=dict)
     descriptions: dict[str, str] = field(default_factory=dict)
+    #: per recorded column: the FMU's display units of its unit, name -> [factor, offset]
+    #: (display value = factor*value + offset)
+    display_units: dict[str, dict[str, list[float]]] = field(default_factory=dict)
 
     @property
     def time(self) -> np.ndarray:

@@ -51,8 +51,10 @@ def test_values_with_units_in_a_scenario_file(tmp_path, fmu_dir):
     text = _with(text, "load_mass = 10.0", 'load_mass = "10000 g", p_relief = "160 bar"')
     (tmp_path / "u.toml").write_text(text)
     sc = load_scenario(tmp_path / "u.toml", fmu_dir=fmu_dir)
-    assert sc.fmus["plant"].parameters["load_mass"] == 10.0
-    assert sc.fmus["plant"].parameters["p_relief"] == 16e6
+    assert sc.fmus["plant"].parameters["load_mass"] == 10.0          # pint: 10000 g, exact
+    # bar is the plant's own DisplayUnit of Pa (factor = the double nearest 1e-5): 160/factor
+    # is within one rounding (1 ulp, 2.2e-16 relative) of 16e6
+    assert sc.fmus["plant"].parameters["p_relief"] == pytest.approx(16e6, rel=2.3e-16)
     (tmp_path / "bad.toml").write_text(_with(text, '"160 bar"', '"160 rpm"'))
     with pytest.raises(ScenarioError) as exc:
         load_scenario(tmp_path / "bad.toml", fmu_dir=fmu_dir)

@@ -1,6 +1,6 @@
 """Raw ctypes access to the fmi2 functions of one of the project's FMUs: every call returns the
 plain fmi2Status (no exception), pointers and array sizes are the caller's to choose, and the
-log messages reach a :class:`vsphs.study.master.LogBook` through the master's callbacks.
+log messages reach a :class:`vsphs.engine.fmu.LogBook` through the master's callbacks.
 
 This is what an FMI importer written in C sees; the tests for misuse (call sequences, NULL
 pointers, array sizes, bad GUIDs) use it instead of fmpy's checked wrappers.

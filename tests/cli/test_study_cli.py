@@ -1,4 +1,4 @@
-"""Plots, describe and scenario names (issue 12, point 4): labels, plain fmpy CSVs, events,
+"""Plots, describe and scenario names: labels, plain fmpy CSVs, events,
 titles, nothing to plot, the describe listing, the nearest shipped scenario."""
 
 from __future__ import annotations
@@ -118,13 +118,13 @@ def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, f
     """`cases` thins the stored CSVs (default every 10th point) but its metrics are those of the
     full-resolution run, as `run` reports them."""
     import json
-    from vsphs.engine.resultfile import load_result
+    from vsphs.engine.results import read_result
     sc = tmp_path / "short.toml"
     sc.write_text(SHORT, encoding="utf-8")
     assert main(["cases", str(sc), "--out-dir", str(tmp_path / "out"), "--json",
                  "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
     table = json.loads(capsys.readouterr().out)[0]
-    stored = load_result(tmp_path / "out" / "short_cases" / "deso.csv")
+    stored = read_result(tmp_path / "out" / "short_cases" / "deso.csv")
     assert len(stored.data) == 201                       # rows 0, 10, ..., 2000 of 2001
     assert np.allclose(np.diff(stored.time), 0.01)
     meta = json.loads((tmp_path / "out" / "short_cases" / "deso.meta.json").read_text())
@@ -138,7 +138,7 @@ def test_cases_store_every_tenth_point_and_score_every_point(tmp_path, capsys, f
                                                          full["mu_e"])
     assert main(["cases", str(sc), "--out-dir", str(tmp_path / "all"), "--every", "1",
                  "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
-    assert len(load_result(tmp_path / "all" / "short_cases" / "deso.csv").data) == 2001
+    assert len(read_result(tmp_path / "all" / "short_cases" / "deso.csv").data) == 2001
 
 
 def test_describe_prints_each_double_as_its_shortest_exact_text(capsys, fmu_dir):
@@ -171,8 +171,7 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     assert "plant.load_mass = 25" in json.loads(p.stdout)["rig_caveat"]
     for name in ("pressures", "flow", "pump", "tracking"):
         assert (out / f"{name}.png").is_file(), name
-    from vsphs.engine.resultfile import load_result
-    from vsphs.study.plots import _shown, _title
+        from vsphs.study.plots import _shown, _title
     from vsphs.study.master import simulate
     from vsphs.study.scenario import load_scenario
     res = simulate(load_scenario(path, fmu_dir=fmu_dir, controller="deso",
@@ -186,4 +185,4 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     _, unit = _shown(res, "plant.q_pump", ("L/min",))
     assert unit == "L/min"
     res.write(tmp_path / "r.csv")                  # the display units travel in .meta.json
-    assert _shown(load_result(tmp_path / "r.csv"), "plant.p1", ("bar",))[1] == "bar"
+    assert _shown(read_result(tmp_path / "r.csv"), "plant.p1", ("bar",))[1] == "bar"

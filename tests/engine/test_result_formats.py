@@ -9,7 +9,7 @@ import numpy as np
 from scipy.io import loadmat
 
 from conftest import SCENARIOS, shortened
-from vsphs.engine.resultfile import load_result
+from vsphs.engine.results import read_result
 from vsphs.study.master import simulate
 from vsphs.study.scenario import load_scenario
 
@@ -30,7 +30,7 @@ def test_a_mat_result_carries_units_descriptions_and_reads_back(tmp_path, fmu_di
     np.testing.assert_array_equal(np.ravel(m["signals"]["plant"][0, 0]["angle"][0, 0]),
                                   res["plant.angle"])
     assert json.loads(str(np.squeeze(m["meta"])))["scenario"] == sc.name
-    back = load_result(tmp_path / "run.mat")
+    back = read_result(tmp_path / "run.mat")
     assert back.controller == "deso" and back.columns == res.columns
     for c in res.columns:
         np.testing.assert_array_equal(back[c], res[c])

@@ -28,14 +28,15 @@ def _probe_times() -> np.ndarray:
 
 @pytest.mark.parametrize("interpolation, discrete", [("linear", False), ("hold", True)])
 def test_a_table_interpolates_as_fmpy_input_does(interpolation, discrete):
-    """fmpy.simulation.Input.interpolate (co-simulation: after_event False) is the reference,
-    point by point; the vectorized evaluation must give the same doubles or differ by the
-    rounding of the interpolation weights (2 ulp of the values' magnitude)."""
+    """fmpy.simulation.Input.interpolate with after_event=True (what fmpy's co-simulation
+    loop applies before each doStep) is the reference, point by point; the vectorized
+    evaluation must give the same doubles or differ by the rounding of the interpolation
+    weights (4 ulp of the values' magnitude)."""
     table = Table(time=T, data=V, interpolation=interpolation)
     times = _probe_times()
     got = table.values(times, H)
-    ref = np.array([Input.interpolate(t, np.asarray(T), np.asarray([V]), discrete=discrete)[0][0]
-                    for t in times])
+    ref = np.array([Input.interpolate(t, np.asarray(T), np.asarray([V]), discrete=discrete,
+                                      after_event=True)[0][0] for t in times])
     np.testing.assert_allclose(got, ref, rtol=0, atol=4 * np.finfo(float).eps * max(map(abs, V)))
 
 
@@ -147,3 +148,30 @@ def test_signal_scenarios_refuse_a_connected_or_evented_input(tmp_path, fake_fmu
             load_scenario(tmp_path / "s.toml", fmu_dir=fake_fmu_dir)
         assert words in str(exc.value) and "inputs[0]" in str(exc.value), str(exc.value)
         assert "\n" not in str(exc.value)
+
+
+def test_the_front_door_takes_fmpys_input_array_and_runs_as_fmpy_does(fmu_dir):
+    """vsphs.engine.simulate(..., input=signals) with FMPy's input= array (a pump speed
+    profile with a jump) against fmpy.simulate_fmu(input=signals) of the same plant FMU on the
+    same 1 ms grid: both set the interpolated value before each doStep. Same FMU, same calls:
+    the angle agrees to 1e-12 rad (fmpy steps from t = n*h, the engine from t_k = k*h_ns/1e9:
+    the step starts may differ by an ulp)."""
+    from fmpy import simulate_fmu
+    from vsphs.engine import simulate
+    sig = np.array([(0.0, 0.0), (0.2, 2500.0), (0.4, 2500.0), (0.4, -1500.0), (1.0, 0.0)],
+                   dtype=[("time", np.float64), ("plant.pump_speed_cmd", np.float64)])
+    plant = str(fmu_dir / "vsphs_plant.fmu")
+    ours = simulate({"plant": plant}, stop_time=1.0, step=1e-3, input=sig,
+                    output=["plant.angle", "plant.pump_speed"])
+    theirs_in = np.array(sig.tolist(), dtype=[("time", np.float64), ("pump_speed_cmd", np.float64)])
+    theirs = simulate_fmu(plant, stop_time=1.0, output_interval=1e-3, step_size=1e-3,
+                          input=theirs_in, output=["angle", "pump_speed"],
+                          fmi_type="CoSimulation")
+    assert len(theirs) == len(ours.data)
+    np.testing.assert_allclose(ours["plant.pump_speed"], theirs["pump_speed"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours["plant.angle"], theirs["angle"], rtol=0, atol=1e-12)
+    # a source mapping on the same input adds to the array
+    both = simulate({"plant": plant}, stop_time=1.0, step=1e-3, input=sig,
+                    inputs={"plant.pump_speed_cmd": Step(time=0.5, gain=100.0)},
+                    output=["plant.pump_speed"])
+    assert both["plant.pump_speed"][-1] > ours["plant.pump_speed"][-1] + 50.0

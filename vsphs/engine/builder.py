@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterable, Mapping
 from .description import DescriptionError, SystemDescription, Value
 from .execution import Simulator
 from .results import Result
-from .systemfile import Reader, check_memory, read_system
+from .systemfile import Reader, check_memory, check_signal, read_system
 
 __all__ = ["build_system", "simulate"]
 
@@ -30,7 +30,9 @@ def build_system(fmus: Mapping[str, str | Path], *, stop_time: float | None = No
                  order: Iterable[str] | None = None,
                  events: Iterable[tuple[float, str, Value]] = (),
                  record_every: int = 1, substeps: Mapping[str, int] | None = None,
-                 name: str = "system", description: str = "") -> SystemDescription:
+                 name: str = "system", description: str = "",
+                 input: Any = None, inputs: Mapping[str, Any] | None = None
+                 ) -> SystemDescription:
     """A checked system description from Python values.
 
     Parameters
@@ -69,6 +71,12 @@ def build_system(fmus: Mapping[str, str | Path], *, stop_time: float | None = No
         Instance name -> n: that FMU makes n equal steps per macro step.
     name, description : str
         The system's name (in messages and results) and a line about it.
+    input : numpy structured array, optional
+        FMPy's ``input=``: a ``time`` column and one column per driven input, named
+        "fmu.variable", interpolated linearly by FMPy's rules (:mod:`vsphs.engine.signals`).
+    inputs : mapping of str to source or sequence of sources, optional
+        ``{"fmu.variable": Sine(frequency=0.5, gain=5.0)}``: analytic or tabulated sources
+        (:mod:`vsphs.engine.signals`), several on one input summed (with ``input``'s too).
 
     Returns
     -------
@@ -109,9 +117,48 @@ def build_system(fmus: Mapping[str, str | Path], *, stop_time: float | None = No
         data["record"]["variables"] = list(output)
     data["stop_time"] = stop_time if stop_time is not None else _default_stop_time(r, table)
     kw = read_system(r, data, Path.cwd(), overrides=values)
+    kw["signals"] = _signals(r, kw, input, inputs)
     desc = SystemDescription(**kw)
     check_memory(r, desc)
     return desc
+
+
+def _signals(r: Reader, kw: Mapping[str, Any], table: Any, sources: Mapping[str, Any] | None
+             ) -> list[Any]:
+    """InputSignals from FMPy's ``input=`` array and a mapping of sources, checked as
+    [[inputs]] are."""
+    import numpy as np
+    from .signals import InputSignal, Source, Table
+    by_var: dict[str, list[Source]] = {}
+    if table is not None:
+        names = getattr(getattr(table, "dtype", None), "names", None)
+        if not names or names[0] != "time" or len(names) < 2:
+            raise r.fail("input", "expected a structured array with a time column first and"
+                         " one column per input, as FMPy's input=")
+        t = np.asarray(table["time"], dtype=np.float64)
+        if np.any(np.diff(t) < 0) or not np.all(np.isfinite(t)):
+            raise r.fail("input", "time must be finite and non-decreasing")
+        for name in names[1:]:
+            v = np.asarray(table[name], dtype=np.float64)
+            if not np.all(np.isfinite(v)):
+                raise r.fail(f"input.{name}", "holds a value that is not a finite number")
+            # as FMPy: discrete and tunable inputs are held, continuous ones interpolated
+            fmu, _, var = name.partition(".")
+            spec = kw["fmus"].get(fmu)
+            held = spec is not None and var in spec.variables and \
+                spec.variables[var].variability in ("discrete", "tunable")
+            by_var.setdefault(name, []).append(Table(time=tuple(t.tolist()),
+                                                     data=tuple(v.tolist()), origin="input",
+                                                     interpolation="hold" if held else "linear"))
+    for name, given in (sources or {}).items():
+        items = [given] if isinstance(given, Source) else list(given)
+        if not items or not all(isinstance(x, Source) for x in items):
+            raise r.fail(f"inputs.{name}", "expected a source (vsphs.engine.signals: Step,"
+                         f" Ramp, Sine, Chirp, Noise, Table) or a list of them, got {given!r}")
+        by_var.setdefault(name, []).extend(items)
+    for name in by_var:
+        check_signal(r, name, kw["fmus"], kw["connections"], kw["events"], f"inputs.{name}")
+    return [InputSignal(q, tuple(s)) for q, s in by_var.items()]
 
 
 def _event(r: Reader, i: int, event: Any) -> dict[str, Any]:
@@ -143,6 +190,7 @@ def simulate(system: SystemDescription | Mapping[str, str | Path], *,
              output: Iterable[str] | None = None, coupling: str | None = None,
              debug_logging: bool = False,
              fmi_call_logger: Callable[[str], None] | None = None,
+             input: Any = None, inputs: Mapping[str, Any] | None = None,
              progress: bool | None = False, kernel: bool | None = None,
              **build_options: Any) -> Result:
     """Run a system once: FMI 2.0 or 3.0 co-simulation FMUs, alone or connected.
@@ -154,8 +202,9 @@ def simulate(system: SystemDescription | Mapping[str, str | Path], *,
         (instance name -> FMU file) of a system to build with the keyword arguments below,
         which are :func:`build_system`'s (``order``, ``events``, ``record_every``,
         ``substeps``, ``name`` and ``description`` pass through ``build_options``).
-    stop_time, step, start_time, connections, start_values, output
-        As for :func:`build_system`; only with a mapping of FMUs.
+    stop_time, step, start_time, connections, start_values, output, input, inputs
+        As for :func:`build_system` (``input`` is FMPy's ``input=``); only with a mapping of
+        FMUs (a built system carries its own ``signals``).
     coupling : {"gauss-seidel", "jacobi"}, optional
         Default: the system's (Gauss-Seidel for a built one).
     debug_logging : bool, default False
@@ -190,8 +239,11 @@ def simulate(system: SystemDescription | Mapping[str, str | Path], *,
     """
     if isinstance(system, SystemDescription):
         given = {k: v for k, v in dict(stop_time=stop_time, step=step, connections=connections,
-                                       start_values=start_values, output=output).items()
-                 if v not in (None, ())}
+                                       start_values=start_values, output=output,
+                                       inputs=inputs).items()
+                 if v is not None and not (isinstance(v, tuple) and not v)}
+        if input is not None:
+            given["input"] = input
         if start_time != 0.0:
             given["start_time"] = start_time
         given.update(build_options)
@@ -204,7 +256,7 @@ def simulate(system: SystemDescription | Mapping[str, str | Path], *,
         desc = build_system(system, stop_time=stop_time, step=step, start_time=start_time,
                             connections=connections, start_values=start_values,
                             output=output, coupling=coupling or "gauss-seidel",
-                            **build_options)
+                            input=input, inputs=inputs, **build_options)
     with Simulator(desc, logging_on=debug_logging, trace=fmi_call_logger,
                    kernel=kernel) as sim:
         return sim.run(coupling=coupling, progress=progress)

@@ -4,10 +4,10 @@ A signal is one or more sources summed; each source is ``offset + gain * s(t)`` 
 ``s``:
 
 - :class:`Table`: a time series (a CSV of time and one column, or arrays), interpolated as
-  FMPy's ``input=`` does in co-simulation (``fmpy.simulation.Input.interpolate``): before the
-  first time the first value, after the last the last; ``linear`` between samples, and at a
-  time given twice (a jump) the value before the jump, the one after from the next point on;
-  ``hold`` the last sample strictly before t (the first at and before the first time);
+  FMPy's ``simulate_fmu(input=...)`` sets inputs before each co-simulation step
+  (``fmpy.simulation.Input.interpolate`` with ``after_event=True``): before the first time the
+  first value, after the last the last; ``linear`` between samples, and at a time given twice
+  (a jump) the value after the jump; ``hold`` the last sample at or before t;
 - :class:`Step` 0 before ``time``, 1 from it; :class:`Ramp` 0 before ``start``, ``t - start``
   up to ``stop`` and held after; :class:`Sine` ``sin(2 pi f (t - start) + phase)`` from
   ``start``; :class:`Chirp` a linear chirp ``sin`` from ``f0`` at ``start`` to ``f1`` at
@@ -114,24 +114,33 @@ class Table(Source):
     origin: str = ""                 # where the table came from (file and column), for messages
 
     def shape(self, t: np.ndarray, step: float) -> np.ndarray:
+        # fmpy.simulation.Input.interpolate(after_event=True), what fmpy's co-simulation loop
+        # applies before each doStep, for an array of times
         tt = np.asarray(self.time, dtype=np.float64)
         vv = np.asarray(self.data, dtype=np.float64)
-        if len(tt) < 2:
+        n = len(tt)
+        if n < 2:
             return np.full(t.shape, vv[0] if len(vv) else 0.0)
         i0 = np.searchsorted(tt, t, side="left")
-        first, last = i0 == 0, i0 == len(tt)
-        j = np.clip(i0, 1, len(tt) - 1)
+        first, last = i0 == 0, i0 == n
         if self.interpolation == "hold":
-            out = vv[j - 1]
+            # the last sample at or before t (a sample within isclose of t counts as reached)
+            j = np.searchsorted(tt, t + 1e-9 * np.abs(t), side="right")
+            out = vv[np.clip(j - 1, 0, n - 1)]
         else:
+            j = np.clip(i0, 1, n - 1)
             t0, t1 = tt[j - 1], tt[j]
             w0 = (t1 - t) / (t1 - t0)
             out = w0 * vv[j - 1] + (1.0 - w0) * vv[j]
-            # a time given twice (a jump) at t: the value at its first row (fmpy: before)
-            at = np.minimum(i0, len(tt) - 1)
-            nxt = np.minimum(at + 1, len(tt) - 1)
-            jump = (_isclose(t, tt[at]) & (at < len(tt) - 1) & _isclose(tt[at], tt[nxt]))
-            out = np.where(jump, vv[at], out)
+            # at a time given twice (a jump): the value after it, the last of the repeats
+            at = np.minimum(i0, n - 1)
+            repeat = _isclose(tt[:-1], tt[1:])
+            last_of_run = np.arange(n)
+            for k in range(n - 2, -1, -1):
+                if repeat[k]:
+                    last_of_run[k] = last_of_run[k + 1]
+            jump = _isclose(t, tt[at]) & (at < n - 1) & repeat[np.minimum(at, n - 2)]
+            out = np.where(jump, vv[last_of_run[at]], out)
         out = np.where(first, vv[0], out)
         return np.where(last, vv[-1], out)
 

@@ -53,6 +53,7 @@ from .manipulators import event_step
 from .ordering import broken_constraints, implied_order, order_constraints
 
 __all__ = ["DefaultStep", "Reader", "SYSTEM_KEYS", "check_memory", "check_settable",
+           "check_signal", "did_you_mean",
            "connection_constraints", "default_experiment_step", "read_system", "read_system_file",
            "split_variable"]
 
@@ -420,6 +421,23 @@ def _read_events(r: Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
 
 
 
+def check_signal(r: Reader, qualified: Any, fmus: dict[str, FmuSpec],
+                 connections: Sequence[Connection], events: Sequence[Event], where: str
+                 ) -> tuple[str, ScalarVariable]:
+    """A signal's input: an unconnected Real input that no event sets."""
+    fmu_name, var = split_variable(r, qualified, fmus, f"{where}.variable")
+    if var.causality != "input" or kind_of(var) != "real":
+        raise r.fail(f"{where}.variable", f"{qualified} is a {var.type} {var.causality};"
+                     " expected a Real input")
+    if qualified in {c.dst for c in connections}:
+        raise r.fail(f"{where}.variable", f"{qualified} is a connected input; a signal"
+                     " drives an unconnected one")
+    if qualified in {e.variable for e in events}:
+        raise r.fail(f"{where}.variable", f"{qualified} is also set by [[events]]; give"
+                     " it one or the other (a step source does what an event does)")
+    return fmu_name, var
+
+
 def _read_inputs(r: Reader, data: Mapping[str, Any], fmus: dict[str, FmuSpec],
                  connections: list[Connection], events: list[Event]) -> list[Any]:
     """[[inputs]]: time signals on unconnected Real inputs (vsphs.engine.signals); several
@@ -427,8 +445,6 @@ def _read_inputs(r: Reader, data: Mapping[str, Any], fmus: dict[str, FmuSpec],
     from .signals import InputSignal, source_from_table
     from .units import parse_quantity
     raw = r.get(data, "inputs", list, "", "an array of tables ([[inputs]])", default=[])
-    connected = {c.dst for c in connections}
-    evented = {e.variable for e in events}
     by_var: dict[str, list[Any]] = {}
     base = Path(r.path).parent if r.path else Path.cwd()
     for i, table in enumerate(raw):
@@ -436,16 +452,7 @@ def _read_inputs(r: Reader, data: Mapping[str, Any], fmus: dict[str, FmuSpec],
         if not isinstance(table, dict):
             raise r.fail(where, f"expected a table, got {table!r}")
         qualified = table.get("variable")
-        fmu_name, var = split_variable(r, qualified, fmus, f"{where}.variable")
-        if var.causality != "input" or kind_of(var) != "real":
-            raise r.fail(f"{where}.variable", f"{qualified} is a {var.type} {var.causality};"
-                         " expected a Real input")
-        if qualified in connected:
-            raise r.fail(f"{where}.variable", f"{qualified} is a connected input; a signal"
-                         " drives an unconnected one")
-        if qualified in evented:
-            raise r.fail(f"{where}.variable", f"{qualified} is also set by [[events]]; give"
-                         " it one or the other (a step source does what an event does)")
+        fmu_name, var = check_signal(r, qualified, fmus, connections, events, where)
         model = fmus[fmu_name].model
 
         def number(key: str, value: Any, var: ScalarVariable = var,

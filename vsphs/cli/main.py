@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import tomllib
 from dataclasses import replace
@@ -34,14 +35,14 @@ REPO = PACKAGE.parent
 
 def _scenario_dir() -> Path:
     """The shipped scenarios: <repo>/scenarios in a checkout, else the installed copy."""
-    checkout = REPO / "scenarios"
-    return checkout if checkout.is_dir() else PACKAGE / "scenarios"
+    from ..ci.references import SCENARIO_DIR as shipped
+    return shipped
 
 
 def _results_dir() -> Path:
     """Default output folder: <repo>/results in a checkout, else ./results."""
-    return REPO / "results" if (REPO / "scenarios").is_dir() and (REPO / "Makefile").is_file() \
-        else Path.cwd() / "results"
+    from ..ci.references import in_checkout
+    return REPO / "results" if in_checkout() else Path.cwd() / "results"
 
 
 SCENARIO_DIR = _scenario_dir()
@@ -73,7 +74,10 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
         try:
             out[key.strip()] = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number, true/false)")
+            if not re.match(r"^\s*[-+.\d]", raw):
+                raise UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number,"
+                                  " true/false) nor a number with a unit (\"160 bar\")")
+            out[key.strip()] = raw.strip()      # a number with a unit: 160bar, "20 deg"
     return out
 
 
@@ -91,7 +95,16 @@ def _load(args: argparse.Namespace, path: str | Path, controller: str | None = N
                              fmu_dir=args.fmu_dir, parameters=params)
     for o in overlays:
         check_overlay(scenario, o)
+    for w in scenario.limit_warnings:
+        print(f"vsphs: warning: {w['message']}", file=sys.stderr)
     return scenario
+
+
+def _report_warnings(res: Result, scenario: Scenario, label: str = "") -> None:
+    """The run's findings (end stops, relief valve) not already reported at load."""
+    for w in res.warnings:
+        if w not in scenario.limit_warnings:
+            print(f"vsphs: warning: {label}{w['message']}", file=sys.stderr)
 
 
 def _scoped(args: argparse.Namespace, controller: str) -> dict[str, Any]:
@@ -220,6 +233,7 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
                 res = err.result
             if res is not None:
                 _report_messages(args, res.messages, f"{ctrl}: ")
+                _report_warnings(res, scenario, f"{ctrl}: ")
     return results, failures
 
 
@@ -252,8 +266,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         except SimulationError as err:
             if err.result is not None:
                 _report_messages(args, err.result.messages)
+                _report_warnings(err.result, scenario)
             raise
     _report_messages(args, res.messages)
+    _report_warnings(res, scenario)
     m = metrics_of(res) if has_metrics(res) else None
     out = str(args.out) if args.out else None
     if args.json:
@@ -274,10 +290,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not results:
         return 1
     cmp = compare_results(results)
+    sets = _parse_sets(getattr(args, "set", None))
+    changed = [f"{k} = {sets[k]!r}" for k in sorted(sets) if k.startswith("plant.")]
+    caveat = None
+    if cmp.paper_case is not None and changed:
+        caveat = (f"the rig figures are the paper's plant; this run changes {', '.join(changed)},"
+                  " so they are not what this plant should reproduce")
     if args.json:
-        print(json.dumps(to_json(cmp), indent=2))
+        payload = to_json(cmp)
+        payload["rig_caveat"] = caveat
+        print(json.dumps(payload, indent=2))
     else:
         print(format_text(cmp))
+        if caveat:
+            print(f"note: {caveat}")
     if args.plot_dir:
         from ..study.plots import plot_results
         files = plot_results(results, args.plot_dir, events=_plot_events(scenario))
@@ -325,6 +351,8 @@ def cmd_cases(args: argparse.Namespace) -> int:
             write_every(res, sdir / f"{res.controller or scenario.name}.csv", args.every)
         cmp = compare_results(results)
         plot_results(results, sdir, events=_plot_events(scenario))
+        if args.figures_dir:
+            _docs_figures(results, scenario, Path(args.figures_dir))
         payload.append(to_json(cmp))
         tables_md.append(format_markdown(cmp))
         if not args.json:
@@ -337,6 +365,31 @@ def cmd_cases(args: argparse.Namespace) -> int:
     else:
         print(f"wrote {out / 'summary.md'}")
     return 1 if failed else 0
+
+
+#: the figures of the paper's cases that docs/ shows (README), per paper case
+DOCS_FIGURES = {1: ("tracking", "errors", "disturbances", "pressures"), 2: ("errors",)}
+
+
+def _docs_figures(results: Sequence[Result], scenario: Scenario, folder: Path) -> list[Path]:
+    """cases --figures-dir: the README's figures of a paper case, as <folder>/case<n>_<name>.png,
+    each stamped with what it was made from (a test fails when they are stale)."""
+    import shutil
+    import tempfile
+    from ..study.plots import figures_stamp, plot_results
+    case = scenario.metrics.paper_case
+    if case not in DOCS_FIGURES or scenario.path is None:
+        return []
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    with tempfile.TemporaryDirectory() as tmp:
+        plot_results(results, tmp, events=_plot_events(scenario),
+                     stamp=figures_stamp(scenario.path))
+        for name in DOCS_FIGURES[case]:
+            target = folder / f"case{case}_{name}.png"
+            shutil.copyfile(Path(tmp) / f"{name}.png", target)
+            written.append(target)
+    return written
 
 
 def cmd_describe(args: argparse.Namespace) -> int:
@@ -420,6 +473,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_references(args: argparse.Namespace) -> int:
     from ..study.compare import format_comparison
     from ..ci.references import REFERENCE_DIR, check_references, write_references
+    from ..ci.references import in_checkout
+    if not args.check and not args.out_dir and not in_checkout():
+        raise UsageError(f"references: the shipped references ({REFERENCE_DIR}) belong to the"
+                          " installed package; give --out-dir DIR to write new ones")
     directory = Path(args.out_dir) if args.out_dir else REFERENCE_DIR
     def say(what: str) -> None:
         if not args.json:
@@ -499,6 +556,45 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
                   " (relative to each signal's largest magnitude)")
     return 1 if worst > args.rtol else 0
 
+
+
+def cmd_bode(args: argparse.Namespace) -> int:
+    """The closed loop's frequency response from a chirp scenario: Bode plot, bandwidth and
+    margins (vsphs.study.response)."""
+    import math
+    from ..study.response import plot_bode, run_frequency_response
+    scenario = _load(args, args.scenario, _run_controller(args))
+    out = _check_output_dir(args.out_dir)
+    with _system(args, scenario) as system:
+        res = system.run(coupling=args.coupling, progress=_progress(args))
+    _report_messages(args, res.messages)
+    _report_warnings(res, scenario)
+    f_range = None
+    ref = scenario.fmus.get("reference")
+    if ref is not None and ref.start_value("shape") == 5:       # the linear chirp
+        f_range = (float(ref.start_value("omega")) / (2 * math.pi),
+                   float(ref.start_value("omega_end")) / (2 * math.pi))
+    try:
+        fr = run_frequency_response(res, f_range)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    title = f"{scenario.name}, {res.controller or ''}"
+    png = plot_bode(fr, out / f"{scenario.name}_{res.controller or 'run'}_bode.png", title)
+    summary = {"scenario": scenario.name, "controller": res.controller, "png": str(png),
+               **fr.summary()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        def show(x: float | None, unit: str, at: float | None = None) -> str:
+            if x is None:
+                return "not reached in the trusted band"
+            return f"{x:.3g} {unit}" + (f" at {at:.3g} Hz" if at is not None else "")
+        lo, hi = fr.f_band
+        print(f"{scenario.name} [{res.controller}], {lo:.3g} to {hi:.3g} Hz: bandwidth (-3 dB)"
+              f" {show(fr.bandwidth, 'Hz')}, phase margin"
+              f" {show(fr.phase_margin, 'deg', fr.crossover)}, gain margin"
+              f" {show(fr.gain_margin, 'dB', fr.phase_crossover)}; wrote {png}")
+    return 0 if res.completed else 1
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -596,6 +692,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output directory (default <repo>/results in a checkout, else"
                     " ./results)")
     sp.add_argument("--json", action="store_true", help="print the tables as JSON")
+    sp.add_argument("--figures-dir", metavar="DIR", help="also write the figures the README"
+                    " shows (case1_tracking.png, ...) into DIR, e.g. docs/figures (make cases"
+                    " does)")
     sp.add_argument("--every", type=_positive_int, default=10, metavar="N",
                     help="store every N-th communication point in the CSVs (default 10; the"
                     " metrics and figures always use every point)")
@@ -628,6 +727,20 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
     common(sp)
     sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("bode", help="closed-loop frequency response from a chirp scenario",
+                        description="Run a scenario whose reference sweeps frequencies (a chirp,"
+                        " e.g. sine_sweep) and estimate the closed loop T = y/r and the"
+                        " sensitivity S = e/r with Welch's method (scipy.signal csd/welch,"
+                        " coherence shown); write the Bode plot, print the bandwidth and the"
+                        " margins of L = T/S. See docs/metrics.md.")
+    sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--out-dir", default="results/bode", metavar="DIR",
+                    help="where to write the PNG (default results/bode)")
+    sp.add_argument("--json", action="store_true", help="print the figures as JSON")
+    common(sp)
+    sp.set_defaults(func=cmd_bode)
 
     from ..study.fair import add_fair_arguments, add_tune_arguments
     sp = sub.add_parser("tune", help="tune a controller's gains (CMA-ES, robust over plant"
@@ -673,7 +786,8 @@ def build_parser() -> argparse.ArgumentParser:
                         " a change of the FMUs' numerics. --check compares fresh runs with the"
                         " stored references instead (exit code 1 on a difference).")
     sp.add_argument("--check", action="store_true", help="compare instead of writing")
-    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references)")
+    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references in a"
+                    " checkout, the references installed with the package for --check)")
     sp.add_argument("--json", action="store_true", help="with --check: print JSON")
     common(sp, runs=False)
     sp.set_defaults(func=cmd_references)
@@ -741,11 +855,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vsphs: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _stdout_closed()
     except OSError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 1
 
 
+def _stdout_closed() -> int:
+    """The reader of stdout went away (``vsphs ... --json | head``): no traceback, and no second
+    error when Python flushes stdout at exit."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 1
+
+
 def entry() -> None:
     """The `vsphs` console script."""
-    sys.exit(main())
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = _stdout_closed()
+    sys.exit(code)

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 from fmpy.util import write_csv
 
 from vsphs.cli.main import main
 from vsphs.study.plots import Event, plot_results
-from vsphs.engine.results import Result
+from vsphs.engine.results import Result, read_result
 from conftest import CLOSED_LOOP, REPO, SCENARIOS
 
 
@@ -159,7 +158,6 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     bar (the plant's DisplayUnit of Pa), pump speed in rpm, flow in L/min, with the relief
     setting drawn at 160 bar; and the rig figures get their caveat."""
     import json
-    from PIL import Image  # noqa: F401  (matplotlib's own dependency)
     from conftest import shortened
     path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 1.0, (0.5, 1.0))
     out = tmp_path / "figs"

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from observer_oracle import A_F, B, BETA, C_T, D_A, J, TS, V01, V02, W1, W2
-from test_observer_oracle import sample_map  # noqa: F401  (the fixture)
 
 Y = math.radians(25.0)
 

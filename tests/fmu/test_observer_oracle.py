@@ -12,42 +12,12 @@ Richardson's rule: a method of order p with n sub-steps has an error of about
 from __future__ import annotations
 
 import math
-import subprocess
-from ctypes import CDLL, POINTER, c_double, c_int
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fmi_harness import REPO
-from test_c_cores import FLAGS, fmi2_headers
-
 from observer_oracle import (TAU1, TAU2, TS, integrate_observers, law, observer_rhs,
                              oracle_sample)
-
-
-@pytest.fixture(scope="module")
-def sample_map(tmp_path_factory):
-    """controller_sample of the real sources as a map (tests/c/observer_map.c)."""
-    out = tmp_path_factory.mktemp("sample_map") / "sample_map.so"
-    ctl = REPO / "fmu" / "controller"
-    sources = [ctl / s for s in ("nominal.c", "eso.c", "dob.c", "observers.c", "dsc.c", "pid.c",
-                                 "controller.c")]
-    flags = [f for f in FLAGS if f != "-g"]
-    subprocess.run(["gcc", *flags, "-shared", "-fPIC", f"-I{REPO / 'fmu' / 'common'}", f"-I{ctl}",
-                    f"-I{fmi2_headers()}", str(REPO / "tests" / "c" / "observer_map.c"),
-                    *map(str, sources), str(REPO / "fmu" / "common" / "vartable.c"),
-                    str(REPO / "fmu" / "common" / "checks.c"), "-lm", "-o", str(out)], check=True)
-    f = CDLL(str(out)).sample_map
-    f.restype = c_int
-    f.argtypes = [c_int, c_int, c_int, c_double, c_double, c_double, POINTER(c_double),
-                  c_double, c_double, c_double, c_double, POINTER(c_double)]
-
-    def step(mode, disc, n, X, y, x1d, dx1d, u_prev, v_s=0.01, tau1=TAU1, tau2=TAU2):
-        xi, xo = (c_double * 8)(*X), (c_double * 9)()
-        assert f(mode, disc, n, tau1, tau2, v_s, xi, y, x1d, dx1d, u_prev, xo) == 0
-        return np.array(xo[:])
-    return step
 
 
 Y = math.radians(25.0)

@@ -156,8 +156,8 @@ def test_leakage_figures_of_the_docs(fmu_dir):
 
 
 def test_docs_figures_of_the_paper_cases_are_current():
-    """docs/figures/case*_*.png are written by `vsphs cases --figures-dir docs/figures` (make
-    cases), each stamped with figures_stamp(): the plotting code and the scenario it shows.
+    """The paper cases' figures in docs/figures (case1_tracking.png and the others) are written
+    by `vsphs cases --figures-dir docs/figures` (make cases), each stamped with figures_stamp(): the plotting code and the scenario it shows.
     A change of either without regenerating the figures fails here."""
     from PIL import Image
     from vsphs.cli.main import DOCS_FIGURES

@@ -115,8 +115,12 @@ def test_run_json_reports_error_integrals_and_peak_pressures(tmp_path, fmu_dir):
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
     mean_abs = d["error_integrals"]["IAE"] / 2.0
-    assert abs(d["mu_e"]) <= mean_abs <= d["M_e"]
     data = read_csv(str(out))
+    # IAE is the trapezoidal rule over the window's n + 1 samples, mu_e their plain mean: the two
+    # quadratures differ by at most M_e/n (the trapezoid's halved end points), which matters when
+    # the error keeps one sign and |mu_e| equals the mean absolute error
+    n = round((3.0 - 1.0) / 1e-3)  # intervals of the 1 ms step in the window [1, 3] s
+    assert abs(d["mu_e"]) - d["M_e"] / n <= mean_abs <= d["M_e"]
     assert d["plant"]["peak_p1_bar"] == data["plant.p1"].max() / 1e5
     assert d["plant"]["relief_share"] == 0.0
 

@@ -31,7 +31,7 @@ def _run(cmd: Sequence[str]) -> None:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
 
 
-def _model_object(model: str, work: Path) -> Path:
+def _model_object(model: str, work: Path, defines: Sequence[str] = ()) -> Path:
     src_dir = REPO / "fmu" / model
     common = REPO / "fmu" / "common"
     sources = sorted(src_dir.glob("*.c"))  # the model and its FMI-free API (model.c)
@@ -41,7 +41,8 @@ def _model_object(model: str, work: Path) -> Path:
     objects = []
     for src in sources:
         obj = work / f"{model}_{src.stem}.o"
-        _run(["gcc", *CFLAGS, *includes, "-c", str(src), "-o", str(obj)])
+        _run(["gcc", *CFLAGS, *[f"-D{d}" for d in defines], *includes, "-c", str(src), "-o",
+              str(obj)])
         objects.append(str(obj))
     merged, final = work / f"{model}_all.o", work / f"{model}_np.o"
     _run(["ld", "-r", "-o", str(merged), *objects])
@@ -72,11 +73,38 @@ def build_plant_replay(work: str | Path) -> Path:
     return exe
 
 
+def build_plant_profile(work: str | Path) -> Path:
+    """Compile bench/plant_profile.c and the plant model with -DROS_PROFILE (the integrator's
+    counting hooks, absent from the FMUs) into ``work``/plant_profile."""
+    work = Path(work) / "profile"
+    work.mkdir(parents=True, exist_ok=True)
+    plant = _model_object("plant", work, defines=["ROS_PROFILE"])
+    exe = work / "plant_profile"
+    _run(["gcc", *CFLAGS, f"-I{REPO / 'fmu' / 'common'}", f"-I{REPO / 'fmu' / 'plant'}",
+          f"-I{REPO / 'bench'}", str(REPO / "bench" / "plant_profile.c"), str(plant), "-lm",
+          "-o", str(exe)])
+    return exe
+
+
+def run_plant_profile(exe: Path, commands: np.ndarray, step: float,
+                      parameters: Mapping[str, Any]) -> dict[str, Any]:
+    """The counts of bench/plant_profile.c for the plant on a command profile."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd_file = Path(tmp) / "u.bin"
+        np.ascontiguousarray(commands, dtype=np.float64).tofile(cmd_file)
+        args = [f"plant.{k}={float(v)!r}" for k, v in parameters.items()]
+        proc = subprocess.run([str(exe), str(cmd_file), repr(step), *args],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"plant profile failed: {proc.stderr.strip()}")
+        return json.loads(proc.stdout)
+
+
 def run_plant_replay(exe: Path, commands: np.ndarray, step: float,
                      parameters: Mapping[str, Any], repeat: int = 1
                      ) -> tuple[dict[str, Any], np.ndarray]:
     """The plant alone on a command profile (one value per step); returns the JSON report and
-    the (n + 1, 4) array of angle, velocity, p1, p2."""
+    the (n + 1, 5) array of angle, velocity, p1, p2, pump_energy."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd_file, out = Path(tmp) / "u.bin", Path(tmp) / "x.bin"
         np.ascontiguousarray(commands, dtype=np.float64).tofile(cmd_file)
@@ -85,7 +113,7 @@ def run_plant_replay(exe: Path, commands: np.ndarray, step: float,
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"plant replay failed: {proc.stderr.strip()}")
-        return json.loads(proc.stdout), np.fromfile(out, dtype=np.float64).reshape(-1, 4)
+        return json.loads(proc.stdout), np.fromfile(out, dtype=np.float64).reshape(-1, 5)
 
 
 def assignments(parameters: Mapping[str, Mapping[str, Any]]) -> list[str]:

@@ -22,7 +22,14 @@
    scipy solution of tests/plant_reference.py over the first seconds;
 4. Monte Carlo sweep throughput (vsphs.sweep, scenarios/sweep_case1.toml, full-length runs)
    on 1 and 2 local worker processes, with the kernel and with the Python loop
-   (VSPHS_KERNEL=off in the workers).
+   (VSPHS_KERNEL=off in the workers);
+5. case 1 with the FMI 3.0 builds through the compiled kernel against the FMI 2.0 builds (CPU
+   time ratio, bit equality);
+6. the plant matrix (bench/plant_matrix.py): case 1 and 2, C_e = 0, 0.01*C_t, 0.1*C_t, each
+   controller: the plant's CPU time and callgrind instructions per macro step and per
+   integrator step, its integrator work (steps, rejections, f and Jacobian evaluations, LU)
+   and where the steps go (valve corner, valve open, friction near zero velocity), and its
+   error in angle, pressures and pump energy against the same plant at rtol 1e-11.
 
     .venv/bin/python bench/run_all.py [--repeat 5] [--stop 40] [--sweep-samples 8] [--json]
                                       [--fmu-dir DIR]
@@ -50,6 +57,7 @@ sys.path.insert(0, str(BENCH))
 
 from bench_plant import build_loop  # noqa: E402
 from native import build_native_loop, build_plant_replay, run_native_loop, run_plant_replay  # noqa: E402
+from plant_matrix import plant_matrix, print_matrix  # noqa: E402
 from fmpy import extract  # noqa: E402
 from vsphs import System, load_scenario  # noqa: E402
 from vsphs.scenario import CONTROLLERS, Scenario, ScenarioError  # noqa: E402
@@ -311,6 +319,51 @@ def accuracy(sc: Scenario, profile: np.ndarray, closed_loop_angle: np.ndarray, r
 
 
 # ---------------------------------------------------------------------------------------------
+# 5. FMI 3.0 through the kernel
+
+
+def fmi3_kernel(sc: Scenario, repeat: int, fmu_dir: str | None) -> dict[str, Any]:
+    """Case 1 with the FMI 3.0 builds of the three FMUs (build/fmi3/) against the FMI 2.0 ones,
+    both stepped by the compiled kernel: CPU time of System.run (the fastest of ``repeat``,
+    interleaved) and whether every recorded column is bit-identical (the same C code)."""
+    d2 = Path(fmu_dir) if fmu_dir else REPO / "build"
+    d3 = d2 / "fmi3"
+    if not (d3 / "vsphs_plant.fmu").is_file():
+        return {"skipped": f"no FMI 3.0 FMUs in {d3} (make fmus)"}
+    sc3 = shortened(load_scenario(REPO / "scenarios" / f"{sc.name}.toml", controller="deso",
+                                  fmu_dir=d3), sc.stop_time)
+    cpu: dict[int, list[float]] = {2: [], 3: []}
+    with System(sc) as s2, System(sc3) as s3:
+        runs = {2: s2, 3: s3}
+        results = {}
+        for v, system in runs.items():
+            results[v] = system.run(progress=False)      # warm up, and the result
+            if system.stepped_in != "kernel":
+                return {"skipped": f"FMI {v}.0 run stepped in {system.stepped_in}"}
+        for _ in range(repeat):
+            for v, system in runs.items():
+                c = time.thread_time()
+                system.run(progress=False)
+                cpu[v].append(time.thread_time() - c)
+    same = all(np.array_equal(results[2][q], results[3][q]) for q in results[2].columns)
+    n = sc.n_steps
+    return {"cpu_us_per_step": {v: 1e6 * min(c) / n for v, c in cpu.items()},
+            "all_cpu_s": cpu, "ratio_fmi3_fmi2": min(cpu[3]) / min(cpu[2]),
+            "bit_identical": bool(same), "steps": n}
+
+
+def print_fmi3(r: dict[str, Any], repeat: int) -> None:
+    if "skipped" in r:
+        print(f"FMI 3.0 through the kernel: skipped ({r['skipped']})")
+        return
+    c = r["cpu_us_per_step"]
+    print(f"FMI 3.0 through the compiled kernel (case 1, DESO-OFRBC, {r['steps']} steps, CPU"
+          f" time of System.run, fastest of {repeat}): FMI 2.0 {c[2]:.2f} us/step, FMI 3.0"
+          f" {c[3]:.2f} us/step, ratio {r['ratio_fmi3_fmi2']:.3f} (goal <= 1.1); results"
+          f" {'bit-identical' if r['bit_identical'] else 'DIFFERENT'}")
+
+
+# ---------------------------------------------------------------------------------------------
 # 4. sweep throughput
 
 
@@ -487,6 +540,12 @@ def main() -> int:
                     help="seconds over which the tight reference is checked against scipy")
     ap.add_argument("--fmu-dir", metavar="DIR",
                     help="directory of the FMUs (default $VSPHS_FMU_DIR or <repo>/build)")
+    ap.add_argument("--no-matrix", dest="matrix", action="store_false",
+                    help="skip the plant matrix (bench/plant_matrix.py)")
+    ap.add_argument("--matrix-stop", type=float,
+                    help="simulated time of each plant matrix cell [s] (default: the case's)")
+    ap.add_argument("--callgrind-span", type=float, default=1.0,
+                    help="seconds of each matrix cell counted by callgrind (0: skip)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of tables")
     args = ap.parse_args()
     try:
@@ -500,18 +559,27 @@ def main() -> int:
         modes = per_mode(sc, min(args.repeat, 3), work)
         acc = accuracy(sc, loop["command_profile"], loop["angle_closed_loop"],
                        min(args.repeat, 3), args.check_span, work)
+        fmi3 = fmi3_kernel(sc, min(args.repeat, 3), args.fmu_dir)
+    matrix = (plant_matrix(args.matrix_stop, min(args.repeat, 3), args.callgrind_span,
+                           args.fmu_dir) if args.matrix else [])
     sweep = (sweep_throughput(args.sweep_samples, args.stop, args.fmu_dir)
              if args.sweep_samples > 0 else [])
     if args.json:
         loop = {k: v for k, v in loop.items() if not isinstance(v, np.ndarray)}
         print(json.dumps({"closed_loop": loop, "per_controller": modes, "accuracy": acc,
-                          "sweep": sweep}, indent=2))
+                          "fmi3_kernel": fmi3, "plant_matrix": matrix, "sweep": sweep},
+                         indent=2))
         return 0
     print_closed_loop(loop)
     print()
     print_per_mode(modes, min(args.repeat, 3))
     print()
     print_accuracy(acc, min(args.repeat, 3))
+    print()
+    print_fmi3(fmi3, min(args.repeat, 3))
+    if matrix:
+        print()
+        print_matrix(matrix, min(args.repeat, 3))
     if sweep:
         print()
         print_sweep(sweep, args.stop)

@@ -33,6 +33,20 @@ static const double ERR_FAC_MAX = 0.003375, ERR_FAC_MIN = 91.125; /* (SAFETY/FAC
  * m = (2, 0, 1, 1); e = (0, 0, 0, 1). */
 static const double C43 = -8.0 / 3.0;
 
+/* Benchmark builds only (bench/plant_profile.c defines ROS_PROFILE and the two hooks; the
+ * FMUs are built without them, at no cost): each evaluation of f (with or without the
+ * Jacobian) and each step attempt, with its start x, its result xnew and its error norm. */
+#ifdef ROS_PROFILE
+void ros_profile_eval(const RosProblem *p, int with_jacobian);
+void ros_profile_attempt(const RosProblem *p, const double *x, const double *xnew, double h,
+                         double err, int accepted, int lu_failed);
+#define PROFILE_EVAL(p, jac) ros_profile_eval(p, jac)
+#define PROFILE_ATTEMPT(p, x, xnew, h, err, ok, luf) ros_profile_attempt(p, x, xnew, h, err, ok, luf)
+#else
+#define PROFILE_EVAL(p, jac) ((void)0)
+#define PROFILE_ATTEMPT(p, x, xnew, h, err, ok, luf) ((void)0)
+#endif
+
 typedef struct RosWork {
     double f0[ROS_NMAX], jac[ROS_NMAX * ROS_NMAX], lu[ROS_NMAX * ROS_NMAX];
     double k1[ROS_NMAX], k2[ROS_NMAX], k3[ROS_NMAX], k4[ROS_NMAX];
@@ -145,6 +159,7 @@ static double initial_step(const RosProblem *p, const double *x, RosWork *w, dou
     double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 * span : 0.01 * d0 / d1;
     if (h0 > span) h0 = span;
     for (int i = 0; i < p->n; i++) w->y[i] = x[i] + h0 * w->f0[i];
+    PROFILE_EVAL(p, 0);
     if (p->fun(p->ctx, w->y, w->fy, NULL) != 0 || !all_finite(p->n, w->fy)) return h0 * 0.01;
     for (int i = 0; i < p->n; i++) w->fy[i] -= w->f0[i];
     double d2 = wrms(p, w->fy, x, x) / h0, dm = d1 > d2 ? d1 : d2;
@@ -186,10 +201,12 @@ static int step(const RosProblem *p, const double *x, RosWork *w, double h) {
     for (int i = 0; i < n; i++) w->k2[i] = w->f0[i] + 4.0 * ih * w->k1[i];
     solve(p, w, gh, w->k2);
     for (int i = 0; i < n; i++) w->y[i] = x[i] + 2.0 * w->k1[i];
+    PROFILE_EVAL(p, 0);
     if (p->fun(p->ctx, w->y, w->fy, NULL) != 0) return 1;
     for (int i = 0; i < n; i++) w->k3[i] = w->fy[i] + ih * (w->k1[i] - w->k2[i]);
     solve(p, w, gh, w->k3);
     for (int i = 0; i < n; i++) w->y[i] += w->k3[i];
+    PROFILE_EVAL(p, 0);
     if (p->fun(p->ctx, w->y, w->fy, NULL) != 0) return 1;
     for (int i = 0; i < n; i++)
         w->k4[i] = w->fy[i] + ih * (w->k1[i] - w->k2[i] + C43 * w->k3[i]);
@@ -218,6 +235,7 @@ static int bad_args(const RosProblem *p, double span) {
 /* Evaluates f and J at the accepted state x. */
 static RosStatus eval_at(const RosProblem *p, const double *x, RosWork *w) {
     if (!all_finite(p->n, x)) return ROS_NONFINITE;
+    PROFILE_EVAL(p, 1);
     if (p->fun(p->ctx, x, w->f0, w->jac) != 0) return ROS_DOMAIN;
     if (!all_finite(p->n, w->f0) || !all_finite(p->n * p->n, w->jac)) return ROS_NONFINITE;
     return ROS_OK;
@@ -225,8 +243,14 @@ static RosStatus eval_at(const RosProblem *p, const double *x, RosWork *w) {
 
 /* Tries a step of size hs from x; returns its error norm, inf if it failed. */
 static double attempt(const RosProblem *p, const double *x, RosWork *w, double hs) {
-    if (factor(p, w, hs) != 0 || step(p, x, w, hs) != 0 || !all_finite(p->n, w->xnew)) return INFINITY;
-    return wrms(p, w->k4, x, w->xnew);
+    if (factor(p, w, hs) != 0) {
+        PROFILE_ATTEMPT(p, x, x, hs, INFINITY, 0, 1);
+        return INFINITY;
+    }
+    double err = step(p, x, w, hs) != 0 || !all_finite(p->n, w->xnew) ? INFINITY
+                 : wrms(p, w->k4, x, w->xnew);
+    PROFILE_ATTEMPT(p, x, w->xnew, hs, err, err <= 1.0, 0);
+    return err;
 }
 
 /* Step size to try after an accepted step hs, cut from the proposal h if it was the last. */
@@ -240,18 +264,22 @@ static double next_step(double h, double hs, double err, int last, int after_rej
     return h_new;
 }
 
-RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res) {
+RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosStepMemory *mem,
+                             RosResult *res) {
     RosWork w;
     res->steps = res->rejected = 0;
     res->t_reached = 0.0;
     if (bad_args(p, span)) return ROS_BAD_ARGS;
     RosStatus st = eval_at(p, x, &w);
     if (st != ROS_OK) return st;
-    double t = 0.0, h = *h_next, h_min = 10.0 * DBL_EPSILON * span;
+    const double h_min = 10.0 * DBL_EPSILON * span;
+    double t = 0.0, h = mem->h_first;
+    if (!(h >= h_min) || !isfinite(h)) h = mem->h_next;
     /* a proposal below this span's floor comes from a much shorter earlier span (the step
      * after fmi2DoStep(t, 1e-19)): it says nothing about this one, so estimate afresh */
     if (!(h >= h_min) || !isfinite(h)) h = initial_step(p, x, &w, span);
     int after_reject = 0;
+    double h_first = 0.0;
     for (long n_try = 0; n_try < p->max_steps && st == ROS_OK && t < span; n_try++) {
         if (h < h_min) { st = ROS_STEP_TOO_SMALL; break; }
         int last = t + 1.0001 * h >= span;
@@ -268,10 +296,21 @@ RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_n
         res->steps++;
         res->t_reached = t;
         h = next_step(h, hs, err, last, after_reject);
+        /* the first step of the next call starts where this one's first step ended up: the
+         * proposal after it (no growth if it needed rejections) */
+        if (res->steps == 1) h_first = last ? fmin(h, hs * step_factor(err)) : h;
         after_reject = 0;
         if (!last) st = eval_at(p, x, &w);
     }
-    *h_next = h;
+    mem->h_next = h;
+    mem->h_first = h_first;
     if (st == ROS_OK && t < span) st = ROS_MAX_STEPS;
+    return st;
+}
+
+RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res) {
+    RosStepMemory mem = {*h_next, 0.0};
+    RosStatus st = ros_integrate_from(p, x, span, &mem, res);
+    *h_next = mem.h_next;
     return st;
 }

@@ -44,6 +44,21 @@ typedef struct RosResult {
  * last accepted state, at res->t_reached. */
 RosStatus ros_integrate(const RosProblem *p, double *x, double span, double *h_next, RosResult *res);
 
+/* The step sizes one call leaves for the next, for a span that starts where the last one ended
+ * but whose inputs (held constant over each span) may have jumped there: h_next continues the
+ * last call's step-size control; h_first is what the first step of the last call allowed (the
+ * proposal after it, no growth after rejections), tried first, because an input jump starts a
+ * fast transient in the stiff modes that the end of the last span did not see.  0 = none. */
+typedef struct RosStepMemory {
+    double h_next;   /* [s], >= 0 */
+    double h_first;  /* [s], >= 0 */
+} RosStepMemory;
+
+/* As ros_integrate, starting with mem->h_first (else mem->h_next, else a fresh estimate; a value
+ * below the floor 10*eps*span counts as none) and leaving both proposals in *mem. */
+RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosStepMemory *mem,
+                             RosResult *res);
+
 const char *ros_status_string(RosStatus s);
 
 /* Dense LU with partial pivoting of the row-major n*n matrix a, in place: P a = L U with unit

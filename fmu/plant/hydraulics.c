@@ -333,10 +333,11 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol,
                     PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1.0))};
     RosResult r;
-    double h_next = integ->h_next;
-    RosStatus st = ros_integrate(&p, y, h, &h_next, &r);
+    RosStepMemory mem = {integ->h_next, integ->h_first};
+    RosStatus st = ros_integrate_from(&p, y, h, &mem, &r);
     unpack(&c, y, x);
-    integ->h_next = (h_next > 0.0 && isfinite(h_next)) ? h_next : 0.0;
+    integ->h_next = (mem.h_next > 0.0 && isfinite(mem.h_next)) ? mem.h_next : 0.0;
+    integ->h_first = (mem.h_first > 0.0 && isfinite(mem.h_first)) ? mem.h_first : 0.0;
     integ->n_steps += (double)r.steps;
     integ->n_rejected += (double)r.rejected;
     integ->last_steps = (double)r.steps;

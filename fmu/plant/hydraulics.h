@@ -48,7 +48,8 @@ enum { X_PHI, X_W, X_P1, X_P2, X_WP, X_E, PLANT_NX };
 
 /* The integrator's memory between calls: plain numbers only, serialized with the FMU state. */
 typedef struct PlantIntegrator {
-    double h_next;     /* proposed next internal step [s], 0 = choose */
+    double h_next;     /* proposed next internal step [s], 0 = choose; >= 0 */
+    double h_first;    /* proposed first internal step of the next call [s] (RosStepMemory), 0 = none; >= 0 */
     double n_steps;    /* accepted internal steps since initialization */
     double n_rejected; /* rejected internal steps since initialization */
     double last_steps; /* accepted internal steps in the last plant_advance call */

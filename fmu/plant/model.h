@@ -7,7 +7,7 @@
 #define MODEL_NAME_DESCRIPTION "Variable-speed pump-controlled hydraulic rotary actuator with gravitational load (Nguyen & Ahn 2023)"
 /* Model Exchange beside co-simulation, structure in me.def */
 #define MODEL_HAS_ME 1
-#define MODEL_STATE_VERSION 2
+#define MODEL_STATE_VERSION 3
 #define MODEL_DEFAULT_STOP_TIME 40.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
 

@@ -267,10 +267,12 @@ static double pid_step(Pid *c, double y, double t, double Ts) {
 
 typedef struct RunStats { double wall, steps, calls, rejected, max_steps_call; int rc; } RunStats;
 
-/* Closed loop over [0, T]: controller every Ts, plant every h.  Writes rows to out if given. */
-static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
+/* Closed loop over [0, T]: controller every Ts, plant every h.  Writes rows to out if given.
+ * forget_first: drop the integrator's memory of its first step before every call (what a
+ * plant without it would do: start each call from the last call's final proposal). */
+static RunStats run_case1_with(Vars *v, double Ts, double h, double T, FILE *out, int forget_first) {
     double x[PLANT_NX];
-    PlantIntegrator in = {0.0, 0.0, 0.0, 0.0};
+    PlantIntegrator in = {0.0, 0.0, 0.0, 0.0, 0.0};
     Pid c = {0.0, 0.0, 1};
     char msg[400];
     RunStats s = {0.0, 0.0, 0.0, 0.0, 0.0, 0};
@@ -285,6 +287,7 @@ static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
         if (out) fprintf(out, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", t, v->pump_speed_cmd,
                          x[X_PHI], x[X_W], x[X_P1], x[X_P2], x[X_WP], x[X_E]);
         for (long j = 0; j < sub && s.rc == 0; j++) {
+            if (forget_first) in.h_first = 0.0;
             s.rc = plant_advance(v, x, h, &in, msg, sizeof msg);
             s.calls++;
             s.max_steps_call = fmax(s.max_steps_call, in.last_steps);
@@ -298,6 +301,38 @@ static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
     s.steps = in.n_steps;
     s.rejected = in.n_rejected;
     return s;
+}
+
+static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
+    return run_case1_with(v, Ts, h, T, out, 0);
+}
+
+/* The step-size memory across calls (PlantIntegrator.h_first): each 1 ms call starts after a
+ * jump of the command, which starts a fast pressure transient in a chamber held at the check
+ * valve's opening (eigenvalue about -beta_e*K_cv/V).  Starting from the step that the last
+ * call's first step allowed, instead of the last call's final proposal, avoids most rejected
+ * steps; the accepted steps and the result stay as accurate (same error control). */
+static void test_step_memory(Tally *t) {
+    Vars v;
+    RunStats with, without;
+    defaults(&v);
+    with = run_case1_with(&v, 1e-3, 1e-3, 10.0, NULL, 0);
+    const double phi_with = v.angle;
+    defaults(&v);
+    without = run_case1_with(&v, 1e-3, 1e-3, 10.0, NULL, 1);
+    const double phi_without = v.angle;
+    printf("      case 1 / VF-PID, 10 s at h = 1 ms: rejected per call %.3f with the memory, %.3f "
+           "without; accepted %.3f and %.3f\n", with.rejected / with.calls,
+           without.rejected / without.calls, with.steps / with.calls, without.steps / without.calls);
+    check(t, with.rc == 0 && without.rc == 0 && with.rejected < 0.6 * without.rejected,
+          "first-step memory: rejected steps with / without (< 0.6)", with.rejected / without.rejected);
+    check(t, with.steps + with.rejected < without.steps + without.rejected,
+          "first-step memory: step attempts with / without",
+          (with.steps + with.rejected) / (without.steps + without.rejected));
+    /* both runs meet the same tolerance: they agree to the angle's error weight (atol 1e-7 x
+     * 1 rad plus rtol 1e-6 x |phi|) times 10, the spread of the global error over 10 s */
+    check(t, fabs(phi_with - phi_without) < 10.0 * (1e-7 + 1e-6 * fabs(phi_with)),
+          "first-step memory: angle at 10 s with minus without [rad]", fabs(phi_with - phi_without));
 }
 
 /* Best of three 40 s closed-loop runs at the given tolerances; returns us per 1 ms call. */
@@ -331,7 +366,7 @@ typedef struct Profile { int rc; double pmin, pmax, steps_per_ms, phi; } Profile
 /* Constant (or, alternate, sign-flipping every step) command u0 for T s in steps of h. */
 static Profile run_profile(Vars *v, double u0, int alternate, double h, double T, const char *what) {
     double x[PLANT_NX];
-    PlantIntegrator in = {0.0, 0.0, 0.0, 0.0};
+    PlantIntegrator in = {0.0, 0.0, 0.0, 0.0, 0.0};
     char msg[400] = "";
     long n = lround(T / h);
     Profile r = {0, 1e300, -1e300, 0.0, 0.0};
@@ -457,7 +492,7 @@ static int replay(int argc, char **argv) {
     if (argc >= 7) { v.rtol = atof(argv[5]); v.atol = atof(argv[6]); }
     for (int i = 7; i < argc; i++)
         if (set_by_name(&v, argv[i]) != 0) { fprintf(stderr, "bad assignment %s\n", argv[i]); return 2; }
-    PlantIntegrator integ = {0.0, 0.0, 0.0, 0.0};
+    PlantIntegrator integ = {0.0, 0.0, 0.0, 0.0, 0.0};
     char msg[400];
     int rc = 0;
     v.pump_speed_cmd = uk[0];
@@ -493,6 +528,7 @@ int main(int argc, char **argv) {
     test_initial_and_outputs(&t);
     test_robustness(&t);
     test_step_independence(&t);
+    test_step_memory(&t);
     if (!getenv("VSPHS_NO_TIMING")) test_timing(&t); /* set by tests/test_c_cores.py */
     printf("%d passed, %d failed\n", t.passed, t.failed);
     return t.failed != 0;

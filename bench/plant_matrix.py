@@ -41,7 +41,8 @@ sys.path.insert(0, str(BENCH))
 
 from native import (build_plant_profile, build_plant_replay, run_plant_profile,  # noqa: E402
                     run_plant_replay)
-from vsphs import System, load_scenario  # noqa: E402
+from vsphs.study.master import System  # noqa: E402
+from vsphs.study.scenario import load_scenario  # noqa: E402
 
 CASES = ("case1_slow", "case2_fast")
 C_E_FACTORS = (0.0, 0.01, 0.1)           # C_e / C_t

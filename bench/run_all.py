@@ -20,11 +20,13 @@
    layer) driven by the recorded case-1 command profile at rtol 1e-4 .. 1e-9 (atol = rtol/10),
    error against the same plant at rtol 1e-11, which is itself checked against the independent
    scipy solution of tests/plant_reference.py over the first seconds;
-4. Monte Carlo sweep throughput (vsphs.sweep, scenarios/sweep_case1.toml, full-length runs)
+4. Monte Carlo sweep throughput (vsphs.study.sweep, scenarios/sweep_case1.toml, full-length runs)
    on 1 and 2 local worker processes, with the kernel and with the Python loop
    (VSPHS_KERNEL=off in the workers);
 5. case 1 with the FMI 3.0 builds through the compiled kernel against the FMI 2.0 builds (CPU
-   time ratio, bit equality);
+   time ratio, bit equality), and Ecos (ecospy, optional extra ``ecos``) running the SSP
+   export of case 1 beside the engine (Jacobi: CPU time ratio, plant angle equal at Ecos' six
+   decimals, bench/ecos_peer.py);
 6. the plant matrix (bench/plant_matrix.py): case 1 and 2, C_e = 0, 0.01*C_t, 0.1*C_t, each
    controller: the plant's CPU time and callgrind instructions per macro step and per
    integrator step, its integrator work (steps, rejections, f and Jacobian evaluations, LU)
@@ -52,15 +54,16 @@ import numpy as np
 
 BENCH = Path(__file__).resolve().parent
 REPO = BENCH.parent
-sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(BENCH))
 
 from bench_plant import build_loop  # noqa: E402
 from native import build_native_loop, build_plant_replay, run_native_loop, run_plant_replay  # noqa: E402
 from plant_matrix import plant_matrix, print_matrix  # noqa: E402
+from ecos_peer import ecos_peer, print_ecos  # noqa: E402
 from fmpy import extract  # noqa: E402
-from vsphs import System, load_scenario  # noqa: E402
-from vsphs.scenario import CONTROLLERS, Scenario, ScenarioError  # noqa: E402
+from vsphs.study.master import System  # noqa: E402
+from vsphs.study.paper import CONTROLLERS  # noqa: E402
+from vsphs.study.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 
 TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 REFERENCE_RTOL = 1e-11
@@ -378,7 +381,7 @@ def cpu_pressure() -> float:
 
 
 def sweep_throughput(samples: int, stop: float, fmu_dir: str | None) -> list[dict[str, Any]]:
-    from vsphs.sweep import run_sweep, same_rows
+    from vsphs.study.sweep import run_sweep, same_rows
     sc = shortened(load_scenario(REPO / "scenarios" / "sweep_case1.toml", fmu_dir=fmu_dir), stop)
     out, first = [], None
     for stepping, workers in (("kernel", 1), ("python", 1), ("kernel", 2), ("python", 2)):
@@ -560,6 +563,7 @@ def main() -> int:
         acc = accuracy(sc, loop["command_profile"], loop["angle_closed_loop"],
                        min(args.repeat, 3), args.check_span, work)
         fmi3 = fmi3_kernel(sc, min(args.repeat, 3), args.fmu_dir)
+        ecos = ecos_peer(sc, min(args.repeat, 3))
     matrix = (plant_matrix(args.matrix_stop, min(args.repeat, 3), args.callgrind_span,
                            args.fmu_dir) if args.matrix else [])
     sweep = (sweep_throughput(args.sweep_samples, args.stop, args.fmu_dir)
@@ -567,7 +571,8 @@ def main() -> int:
     if args.json:
         loop = {k: v for k, v in loop.items() if not isinstance(v, np.ndarray)}
         print(json.dumps({"closed_loop": loop, "per_controller": modes, "accuracy": acc,
-                          "fmi3_kernel": fmi3, "plant_matrix": matrix, "sweep": sweep},
+                          "fmi3_kernel": fmi3, "ecos": ecos, "plant_matrix": matrix,
+                          "sweep": sweep},
                          indent=2))
         return 0
     print_closed_loop(loop)
@@ -577,6 +582,8 @@ def main() -> int:
     print_accuracy(acc, min(args.repeat, 3))
     print()
     print_fmi3(fmi3, min(args.repeat, 3))
+    print()
+    print_ecos(ecos, min(args.repeat, 3))
     if matrix:
         print()
         print_matrix(matrix, min(args.repeat, 3))

@@ -1,7 +1,8 @@
-"""An independent check of a closed-loop figure: case 2 with DESO-OFRBC at the
-default settings, computed once by the FMUs through the project's master and once by a loop
-written here from the reference algorithms alone: the controller of docs/controller.md (ESO 2.1, DOB 2.2,
-DSC law 2.3) with the default discretization (a linearly implicit Euler step of the observers,
+"""An independent check of a closed-loop figure: case 2 with DESO-OFRBC at the default filters
+and plant, with discretization 3 and one sub-step, computed once by the FMUs through the
+project's master and once by a loop written here from the reference algorithms alone: the
+controller of docs/controller.md (ESO, DOB, DSC law) with that discretization (a linearly
+implicit Euler step of the observers,
 its Jacobian by finite differences here rather than the C code's analytic one, and exact
 zero-order-hold filters), and the plant integrated by scipy (tests/plant_reference.py).
 
@@ -25,7 +26,7 @@ TS = 1e-3
 # case2_fast.toml: reference and load
 OFFSET, AMP, OMEGA, T_RISE, MASS = math.radians(5.0), math.radians(20.0), 0.4 * math.pi, 1.0, 15.0
 # the controller's defaults (fmu/controller/variables.def, Table 1)
-K1, K2, K3, W1, W2, TAU1, TAU2, U_MAX, V_S = 80.0, 15.0, 30.0, 50.0, 50.0, 3e-3, 1e-3, 1e4, 0.01
+K1, K2, K3, W1, W2, TAU1, TAU2, U_MAX, V_S = 80.0, 15.0, 30.0, 50.0, 50.0, 1.75e-3, 1.75e-3, 1e4, 0.01
 J, D_A, B, A_F, BETA, C_T, V01, V02, D_P = 0.15, 5.8442e-6, 50.0, 45.0, 1.5e9, 4.267e-12, \
     1.25e-5, 2.27e-5, 0.1544e-7
 
@@ -125,10 +126,12 @@ def test_case2_deso_error_agrees_with_an_independent_loop(fmu_dir):
     that size to move the angle across an encoder step at one sample, the loops would part by
     a count, 0.018 deg, for a few ms: the bound would then have to be argued anew.)  A change of
     the law, the observers, the discretization or the plant moves the error by far more
-    (tau2 = 2 ms instead of 1 ms moves case 2's M_e by 1.1 deg)."""
+    (tau1 = tau2 = 2 ms instead of 1.75 ms moves case 2's DESO M_e from 0.94 to 1.13 deg)."""
     sc = load_scenario(REPO / "scenarios" / "case2_fast.toml", fmu_dir=fmu_dir)
     with System(sc) as system:
-        res = system.run(parameters={"controller.mode": controller_mode("deso")}, progress=False)
+        res = system.run(parameters={"controller.mode": controller_mode("deso"),
+                                     "controller.discretization": 3,
+                                     "controller.observer_substeps": 1}, progress=False)
     sel = res.time <= T_END + 1e-9
     e_fmu = np.degrees(res["reference.angle_ref"][sel] - res["plant.angle"][sel])
     t, e_py = python_loop()

@@ -43,7 +43,7 @@ static void set_outputs(const ModelState *s, Vars *v, double t) {
 }
 
 /* The fields of the state and what a computed one satisfies: the states finite (the chamber
- * volumes positive, below), the integrator's step proposal finite and >= 0, its counters whole
+ * volumes positive, below), the integrator's step proposals finite and >= 0, its counters whole
  * and exact, the clipping flag 0 or 1. */
 #define F(field, kind, lo, hi, unit) {#field, offsetof(ModelState, field), kind, lo, hi, unit}
 const StateField MODEL_STATE_FIELDS[] = {
@@ -54,6 +54,7 @@ const StateField MODEL_STATE_FIELDS[] = {
     F(x[X_WP], SF_REAL, -INFINITY, INFINITY, "rad/s"),
     F(x[X_E], SF_REAL, -INFINITY, INFINITY, "J"),
     F(integ.h_next, SF_REAL, 0.0, INFINITY, "s"),
+    F(integ.h_first, SF_REAL, 0.0, INFINITY, "s"),
     F(integ.n_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(integ.n_rejected, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(integ.last_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),

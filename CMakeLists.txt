@@ -90,8 +90,10 @@ set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 # No contraction of a*b + c into one fused multiply-add: on aarch64 (which has FMA) the results
 # then equal x86_64's (which has none without -march) to the math library's rounding, not to
 # the contraction's (docs/platforms.md measures both).  -std=c11 already implies it for gcc;
-# the flag keeps it so in a GNU dialect and with other compilers.
-set(FP_FLAGS -ffp-contract=off)
+# the flag keeps it so in a GNU dialect and with other compilers. (VSPHS_FP_CONTRACT=fast builds
+# the contracted variant, which tests/ci/test_references.py compares with the references.)
+set(VSPHS_FP_CONTRACT off CACHE STRING "gcc's -ffp-contract for the FMUs: off (the default) or fast")
+set(FP_FLAGS -ffp-contract=${VSPHS_FP_CONTRACT})
 
 # add_fmu(<modelIdentifier> <model folder> <sources...>), the sources relative to fmu/
 # (the model's own, and generic numerics of common/ it needs)

@@ -191,7 +191,7 @@ def test_tolerances_absorb_another_rounding(tmp_path):
     py = sys.executable
     subprocess.run(["cmake", "-S", str(REPO), "-B", str(tmp_path / "build"),
                     f"-DVSPHS_PYTHON={py}", f"-DFMU_OUTPUT_DIR={out}",
-                    "-DCMAKE_C_FLAGS=-march=haswell -ffp-contract=fast"],
+                    "-DCMAKE_C_FLAGS=-march=haswell", "-DVSPHS_FP_CONTRACT=fast"],
                    check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(tmp_path / "build"), "-j", "2"], check=True,
                    capture_output=True)

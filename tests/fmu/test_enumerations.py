@@ -40,7 +40,7 @@ def test_the_constants_are_the_fmus_enumerations(fmu_dir):
         for value, cname, name, _d in items:
             assert getattr(cls, cname) == value and declared[etype][value] == name
             found += 1
-    assert found == 11      # 3 controller modes, 3 discretizations, 5 trajectory shapes
+    assert found == 12      # 3 controller modes, 4 discretizations, 5 trajectory shapes
 
 
 @pytest.mark.parametrize("folder", ["controller", "reference"])

@@ -15,7 +15,7 @@ from vsphs.study.paper import CONTROLLERS, controller_mode, controller_name
 ENUMERATIONS = {
     ("vsphs_controller", "mode"): ("ControllerMode", {"DESO-OFRBC": 1, "SESO-OFRBC": 2, "VF-PID": 3}),
     ("vsphs_controller", "discretization"): ("ObserverDiscretization", {
-        "reference_euler": 1, "euler_substeps": 2, "linearly_implicit": 3}),
+        "reference_euler": 1, "euler_substeps": 2, "linearly_implicit": 3, "rosenbrock2": 4}),
     ("vsphs_reference", "shape"): ("TrajectoryShape", {"paper": 1, "smooth_step": 2, "ramp": 3,
                                                        "sine": 4, "chirp": 5}),
 }
@@ -73,7 +73,7 @@ def set_integer(inst: Raw, var: str, value: int) -> int:
 @pytest.mark.parametrize("name, var, value, fragment", [
     ("vsphs_plant", "encoder_ppr", -1, "encoder_ppr = -1: expected a value in [0, 10000000]"),
     ("vsphs_plant", "encoder_ppr", 2**31 - 1, "encoder_ppr = 2147483647: expected a value in"),
-    ("vsphs_controller", "observer_substeps", 0, "observer_substeps = 0: expected a value in [1, 1000]"),
+    ("vsphs_controller", "observer_substeps", -1, "observer_substeps = -1: expected a value in [0, 1000]"),
     ("vsphs_controller", "mode", 4, "mode = 4: expected one of the items of ControllerMode: "
                                     "1 (DESO-OFRBC), 2 (SESO-OFRBC) or 3 (VF-PID)"),
     ("vsphs_controller", "mode", 0, "mode = 0: expected one of the items"),

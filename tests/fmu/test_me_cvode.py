@@ -83,7 +83,9 @@ def test_plant_runs_under_a_second_cvode_at_tight_tolerance(me_cvode, fmu_dir, c
     assert all(float(c[2]) == 0.0 for c in events), events
 
 
-@pytest.mark.parametrize("how,rtol,flag", [("hold", 1e-8, -3), ("hold", 1e-9, -3), ("lazy", 1e-8, -1)])
+# ("hold", 1e-8) stopped CVode too with the plant's drain at 0.1*C_t (docs/platforms.md's table);
+# with the default drain, 0.011*C_t, the check valves switch less and it reaches 2 s (measured)
+@pytest.mark.parametrize("how,rtol,flag", [("hold", 1e-9, -3), ("lazy", 1e-8, -1)])
 def test_a_host_that_does_not_restart_at_input_changes_fails_as_fmusim_does(me_cvode, fmu_dir, case1,
                                                                            tmp_path, how, rtol, flag):
     """hold: the command held but the solver not restarted when it changes (fmusim restarts

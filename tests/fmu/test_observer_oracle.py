@@ -156,3 +156,45 @@ def test_filters_are_not_exchanged(sample_map, oracle):
     swapped = sample_map(1, 4, 32, X, y, x1d, dx1d, u, tau1=TAU2, tau2=TAU1)
     assert rel_err(good, ref) < 1e-3
     assert rel_err(swapped, ref) > 100 * rel_err(good, ref)
+
+
+def ros2_documented(X, y, u, deso: bool, n: int, v_s: float = 0.01) -> np.ndarray:
+    """docs/controller.md's discretization 4 written from its formulas: n ROS2 steps of
+    h = Ts/n, W = I - gamma*h*J, J the Jacobian of the documented right-hand side by central
+    differences here (not the C code's analytic one), then the law with exact filters."""
+    m = 6 if deso else 4
+    g, h = 1.0 + 1.0 / math.sqrt(2.0), TS / n
+    x = np.asarray(X, float)[:m].copy()
+    f = lambda z: observer_rhs(np.concatenate([z, np.zeros(6 - m)]), y, u, deso, v_s)[:m]
+    d = np.array([1e-9, 1e-4 * v_s, 1e-5, 1e-3, 1e-6, 1e-5])[:m]
+    for _ in range(n):
+        jac = np.empty((m, m))
+        for j in range(m):
+            e = np.zeros(m)
+            e[j] = d[j]
+            jac[:, j] = (f(x + e) - f(x - e)) / (2 * d[j])
+        W = np.eye(m) - g * h * jac
+        k1 = np.linalg.solve(W, f(x))
+        k2 = np.linalg.solve(W, f(x + h * k1) - 2.0 * k1)
+        x = x + 0.5 * h * (3.0 * k1 + k2)
+    Xn = np.asarray(X, float).copy()
+    Xn[:m] = x
+    return Xn
+
+
+@pytest.mark.parametrize("state", sorted(STATES))
+@pytest.mark.parametrize("mode", [1, 2])
+def test_default_step_is_the_documented_ros2(sample_map, state, mode):
+    """The C code's default sample equals docs/controller.md's ROS2 formulas applied to the
+    documented equations, with the Jacobian by central differences (relative error about 1e-8;
+    through W it moves the result by far less, measured 2e-13 to 1.5e-12 of each output's
+    scale): within 1e-9.  Unlike the comparison with the continuous observers above, this sees
+    a wrong entry of the analytic Jacobian even where the wrong matrix still gives a
+    second-order method: the sign of the DOB's d(dxe2h)/dx2h = w2^2 flipped moves it by 8e-7
+    to 2e-5 (tried by hand), which the Richardson bracket above lets pass."""
+    X, y, x1d, dx1d, u = STATES[state]
+    Xn = ros2_documented(X, y, u, mode == 1, 32)
+    uu, a1f, a2f = law(Xn, y, x1d, dx1d, mode == 1, 0.01, True)
+    ref = np.array([*Xn[:6], a1f, a2f, uu])
+    got = sample_map(mode, 4, 32, X, y, x1d, dx1d, u)
+    assert rel_err(got, ref) < 1e-9, rel_err(got, ref)

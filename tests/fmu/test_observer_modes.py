@@ -12,9 +12,15 @@ import numpy as np
 import pytest
 
 from observer_oracle import A_F, B, BETA, C_T, D_A, J, TS, V01, V02, W1, W2
-from test_observer_oracle import sample_map  # noqa: F401  (the fixture)
+import test_observer_oracle
 
 Y = math.radians(25.0)
+
+
+@pytest.fixture(scope="module")
+def sample_map(tmp_path_factory):
+    """controller_sample of the real sources as a map (tests/fmu/test_observer_oracle.py)."""
+    return test_observer_oracle.build_sample_map(tmp_path_factory.mktemp("sample_map"))
 
 
 def continuous_jacobian(x2h: float, v_s: float = 0.01) -> np.ndarray:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import subprocess
 from ctypes import CDLL, POINTER, c_double, c_int
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +28,13 @@ from observer_oracle import (TAU1, TAU2, TS, integrate_observers, law, observer_
 @pytest.fixture(scope="module")
 def sample_map(tmp_path_factory):
     """controller_sample of the real sources as a map (tests/c/observer_map.c)."""
-    out = tmp_path_factory.mktemp("sample_map") / "sample_map.so"
+    return build_sample_map(tmp_path_factory.mktemp("sample_map"))
+
+
+def build_sample_map(folder):
+    """Builds tests/c/observer_map.c with the controller's sources into folder; its
+    sample_map as a Python function."""
+    out = folder / "sample_map.so"
     ctl = REPO / "fmu" / "controller"
     sources = [ctl / s for s in ("nominal.c", "eso.c", "dob.c", "observers.c", "dsc.c", "pid.c",
                                  "controller.c")]

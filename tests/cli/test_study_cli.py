@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 from fmpy.util import write_csv
 
 from vsphs.cli.main import main
 from vsphs.study.plots import Event, plot_results
-from vsphs.engine.results import Result
+from vsphs.engine.results import Result, read_result
 from conftest import CLOSED_LOOP, REPO, SCENARIOS
 
 

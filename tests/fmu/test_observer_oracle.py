@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import subprocess
 from ctypes import CDLL, POINTER, c_double, c_int
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -18,7 +18,7 @@ PYTHON_TREES = ("vsphs", "tests", "bench", "docs/scripts", "docs/examples", "fmu
 PATH = re.compile(r"(?<![\w./-])((?:vsphs|tests|docs|fmu|bench|kernel|scenarios|cmake)"
                   r"/[\w.+-]+(?:/[\w.+-]+)*)")
 #: paths that exist only in an installed wheel (CMakeLists.txt installs them into the package)
-INSTALLED = ("vsphs/fmus", "vsphs/scenarios", "vsphs/vsphs_stepper.so")
+INSTALLED = ("vsphs/fmus", "vsphs/scenarios", "vsphs/references", "vsphs/vsphs_stepper.so")
 TEXT = {".md", ".py", ".c", ".h", ".txt", ".toml", ".def", ".cmake"}
 
 
@@ -27,11 +27,26 @@ def tracked_files() -> list[str]:
                           check=True).stdout.split()
 
 
+def _noqa(path: str, line: int) -> bool:
+    lines = (REPO / path).read_text(encoding="utf-8").splitlines()
+    return 0 < line <= len(lines) and "# noqa" in lines[line - 1]
+
+
 def test_pyflakes_finds_nothing():
+    """pyflakes on all Python code; a line marked ``# noqa`` (an import kept on purpose, e.g.
+    a pytest fixture) is let through, as flake8 does, and so are the redefinitions of it."""
     pytest.importorskip("pyflakes")
     p = subprocess.run([sys.executable, "-m", "pyflakes", *PYTHON_TREES], cwd=REPO,
                        capture_output=True, text=True)
-    assert p.returncode == 0 and not p.stdout, p.stdout + p.stderr
+    assert not p.stderr, p.stderr
+    left = []
+    for report in p.stdout.splitlines():
+        path, line, _col, message = report.split(":", 3)
+        of = re.search(r"redefinition of unused '\w+' from line (\d+)", message)
+        if _noqa(path, int(line)) or (of and _noqa(path, int(of[1]))):
+            continue
+        left.append(report)
+    assert not left, "\n".join(left)
 
 
 def test_every_repository_path_named_exists():
@@ -50,7 +65,8 @@ def test_every_repository_path_named_exists():
                                  .splitlines(), 1):
             for m in PATH.finditer(line):
                 named = m.group(1).rstrip(".")
-                if named.startswith(INSTALLED) or (REPO / named).exists():
+                pattern = line[m.end():m.end() + 1] in ("*", "{", "<", "[")   # a glob, a template
+                if pattern or named.startswith(INSTALLED) or (REPO / named).exists():
                     continue
                 missing.append(f"{name}:{n}: {named}")
     assert not missing, "\n".join(missing)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 from fmpy.util import write_csv
@@ -159,7 +158,6 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     bar (the plant's DisplayUnit of Pa), pump speed in rpm, flow in L/min, with the relief
     setting drawn at 160 bar; and the rig figures get their caveat."""
     import json
-    from PIL import Image  # noqa: F401  (matplotlib's own dependency)
     from conftest import shortened
     path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 1.0, (0.5, 1.0))
     out = tmp_path / "figs"
@@ -171,7 +169,8 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     assert "plant.load_mass = 25" in json.loads(p.stdout)["rig_caveat"]
     for name in ("pressures", "flow", "pump", "tracking"):
         assert (out / f"{name}.png").is_file(), name
-        from vsphs.study.plots import _shown, _title
+        from vsphs.engine.results import read_result
+    from vsphs.study.plots import _shown, _title
     from vsphs.study.master import simulate
     from vsphs.study.scenario import load_scenario
     res = simulate(load_scenario(path, fmu_dir=fmu_dir, controller="deso",

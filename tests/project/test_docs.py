@@ -156,7 +156,8 @@ def test_leakage_figures_of_the_docs(fmu_dir):
 
 
 def test_docs_figures_of_the_paper_cases_are_current():
-    """docs/figures/case*_*.png are written by `vsphs cases --figures-dir docs/figures` (make
+    """The case figures in docs/figures (case1_tracking.png, ...) are written by
+    `vsphs cases --figures-dir docs/figures` (make
     cases), each stamped with figures_stamp(): the plotting code and the scenario it shows.
     A change of either without regenerating the figures fails here."""
     from PIL import Image
@@ -166,7 +167,7 @@ def test_docs_figures_of_the_paper_cases_are_current():
     for case, names in DOCS_FIGURES.items():
         want = figures_stamp(cases[case])
         for name in names:
-            png = REPO / "docs" / "figures" / f"case{case}_{name}.png"
+            png = REPO / "docs" / "figures" / ("case%d_%s.png" % (case, name))
             assert png.is_file(), f"{png} missing: run make cases"
             got = Image.open(png).text.get(FIGURES_STAMP_KEY)
             assert got == want, f"{png} is stale (stamp {got}, code and scenario {want}):" \

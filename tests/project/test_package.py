@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import subprocess
 import sys
-import sysconfig
 import venv
 import zipfile
 from pathlib import Path

@@ -18,7 +18,7 @@ PYTHON_TREES = ("vsphs", "tests", "bench", "docs/scripts", "docs/examples", "fmu
 PATH = re.compile(r"(?<![\w./-])((?:vsphs|tests|docs|fmu|bench|kernel|scenarios|cmake)"
                   r"/[\w.+-]+(?:/[\w.+-]+)*)")
 #: paths that exist only in an installed wheel (CMakeLists.txt installs them into the package)
-INSTALLED = ("vsphs/fmus", "vsphs/scenarios", "vsphs/vsphs_stepper.so")
+INSTALLED = ("vsphs/fmus", "vsphs/scenarios", "vsphs/references", "vsphs/vsphs_stepper.so")
 TEXT = {".md", ".py", ".c", ".h", ".txt", ".toml", ".def", ".cmake"}
 
 

@@ -1,7 +1,7 @@
 """A shortened closed loop against the oracle: case 2 with DESO-OFRBC and SESO-OFRBC at the
 default settings, once through the FMUs and the project's master, once by a loop written here
 from the documentation alone: the paper's continuous observers integrated by scipy between
-samples (tests/fmu/test_observer_oracle.py: DOP853, y and u held), the dynamic-surface law with
+samples (tests/observer_oracle.py: DOP853, y and u held), the dynamic-surface law with
 exact zero-order-hold filters (docs/controller.md), and the plant integrated by scipy
 (tests/plant_reference.py, docs/model.md).
 

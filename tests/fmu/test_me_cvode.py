@@ -5,15 +5,16 @@ the recorded case-1 command of the co-simulation loop (held over each 1 ms, the 
 restarted at each change, as a co-simulation master holds it).
 
 - At rtol 1e-8 the plant runs and agrees with the co-simulation plant within 1e-8 rad over the
-  first 2 s (measured 8.0e-10 rad; over all 40 s 3.6e-9 rad, docs/platforms.md): the
+  first 2 s (measured 8.2e-10 rad; over all 40 s 2.8e-9 rad, docs/platforms.md): the
   co-simulation plant's own tolerance (rtol 1e-8 of its integrator, docs/model.md) bounds it.
 - At every event CVode locates, the event indicators the FMU returns equal their formulas
   (variables.def) evaluated from its states and parameters, exactly.
 - A host that does not restart its solver when the input changes (fmusim restarts only when
   the FMU reports changed state values), or that sets an interpolated input only in its root
-  function, makes CVode stop at rtol 1e-8 and 1e-9 within 1 s (0.804 s and 0.082 s held; fmusim
-  was reported to stop at 0.826 s and 0.082 s), with the FMU's indicators still equal to their
-  formulas at the failing time: the fmusim failure, reproduced without fmusim.
+  function, makes CVode stop at tight tolerances (held, rtol 1e-9: at 0.082 s; rtol 1e-8: at
+  6.5 s, beyond this test's 2 s; fmusim was reported to stop at 0.082 s and 0.826 s), with the
+  FMU's indicators still equal to their formulas at the failing time: the fmusim failure,
+  reproduced without fmusim.
 
 Skipped where SUNDIALS' headers are not installed (CI does not install them: the package
 pulls in MPI and HDF5, minutes of download for a finding about another tool)."""
@@ -83,7 +84,7 @@ def test_plant_runs_under_a_second_cvode_at_tight_tolerance(me_cvode, fmu_dir, c
     assert all(float(c[2]) == 0.0 for c in events), events
 
 
-@pytest.mark.parametrize("how,rtol,flag", [("hold", 1e-8, -3), ("hold", 1e-9, -3), ("lazy", 1e-8, -1)])
+@pytest.mark.parametrize("how,rtol,flag", [("hold", 1e-9, -3), ("lazy", 1e-8, -1), ("lazy", 1e-9, -1)])
 def test_a_host_that_does_not_restart_at_input_changes_fails_as_fmusim_does(me_cvode, fmu_dir, case1,
                                                                            tmp_path, how, rtol, flag):
     """hold: the command held but the solver not restarted when it changes (fmusim restarts

@@ -17,7 +17,7 @@ up to 100 rad/s, saturation):
   law and filters once (two expm1), and nothing else loops on data (the sample clock's
   correction loops run at most four times each). Counted by valgrind's callgrind per call
   (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
-  (measured: linearly implicit 6611 at 1 sub-step, 15625 at 8; ROS2 129980 at the default 32
+  (measured: linearly implicit 6650 at 1 sub-step, 15654 at 8; ROS2 129980 at the default 32
   sub-steps, DESO, 73662 SESO, 36728 at 8 sub-steps; the spread between samples, 20 %, is
   the math library's argument-dependent paths and the saturation branch). A change that makes a
   sample loop on its inputs (an iteration to convergence), or costs more per sub-step, fails

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from .engine.files import read_text
 from .master import System
 from .errors import UsageError
 from .recording import thin
@@ -108,8 +109,12 @@ def reference_for(directory: str | Path, result: Result) -> Path:
     controller, or the only run. BaselineError when none fits."""
     directory = Path(directory)
     mp = directory / MANIFEST
+    if not mp.exists():
+        raise BaselineError(f"{directory}: not a baseline folder (no {MANIFEST}); write one"
+                            " with `vsphs baseline`")
+    text = read_text(mp, "baseline manifest", BaselineError)
     try:
-        manifest = json.loads(mp.read_text(encoding="utf-8"))
+        manifest = json.loads(text)
         runs = manifest["runs"]
         if not isinstance(runs, list):
             raise TypeError

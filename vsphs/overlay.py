@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+from .engine.files import read_text
 from .scenario import CONTROLLERS, Scenario, ScenarioError, controller_mode, controller_name
 
 __all__ = ["Overlay", "check_overlay", "overlay_parameters", "read_overlay", "write_overlay"]
@@ -39,11 +40,7 @@ class Overlay:
 def read_overlay(path: str | Path) -> Overlay:
     """Read an overlay file; ScenarioError names the file and the key that is wrong."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the parameter file: {exc.strerror or exc}"
-                            ) from None
+    text = read_text(path, "parameter file", ScenarioError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

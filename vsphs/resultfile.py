@@ -18,10 +18,15 @@ from typing import Any
 
 from fmpy.util import read_csv
 
+from .engine.files import checked_file, read_text
 from .errors import UsageError
 from .results import Result, meta_path
 
-__all__ = ["ResultFileError", "load_result", "read_meta"]
+__all__ = ["CSV_LIMIT", "ResultFileError", "load_result", "read_meta"]
+
+#: the largest result CSV read [bytes]: a result of the default in-memory limit (1 GiB) takes
+#: about three times that as text
+CSV_LIMIT = 4 * 2**30
 
 
 class ResultFileError(UsageError):
@@ -61,9 +66,10 @@ def read_meta(path: str | Path) -> dict[str, Any] | None:
     mp = meta_path(path)
     if not mp.is_file():
         return None
+    text = read_text(mp, "result metadata", ResultFileError)
     try:
-        meta = json.loads(mp.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        meta = json.loads(text)
+    except json.JSONDecodeError as exc:
         raise ResultFileError(f"{mp}: not readable JSON: {exc}") from None
     if not isinstance(meta, dict):
         raise ResultFileError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
@@ -81,7 +87,7 @@ def read_meta(path: str | Path) -> dict[str, Any] | None:
 
 def load_result(path: str | Path) -> Result:
     """Read a result CSV and its metadata with the checks of this module."""
-    path = Path(path)
+    path = checked_file(path, "result CSV", CSV_LIMIT, ResultFileError)
     try:
         data = read_csv(str(path))
     except OSError as exc:

@@ -88,6 +88,7 @@ from fmpy.model_description import ModelDescription, ScalarVariable
 from .engine.description import (Connection, DescriptionError, Event, FmuSpec, SystemDescription,
                                  Value, check_value, is_supported, kind_of, parse_start)
 from .engine.execution import COUPLINGS, Grid
+from .engine.files import read_text
 from .engine.manipulators import event_step
 from .engine.ordering import broken_constraints, implied_order
 from .engine.ordering import order_constraints as _constraints
@@ -251,10 +252,7 @@ def load_scenario(path: str | Path, *, controller: str | int | None = None,
     ``controller`` ("deso", "seso", "pid" or 1, 2, 3) sets ``controller.mode``; ``parameters``
     ({"plant.load_mass": 15.0, ...}) override the file's parameters. Raises ScenarioError."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
+    text = read_text(path, "scenario file", ScenarioError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import atexit
 import csv
+import io
 import math
 import multiprocessing
 import os
@@ -58,6 +59,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from .engine.files import read_text
 from .master import SimulationError, System
 from .metrics import metrics_of
 from .scenario import Scenario
@@ -258,13 +260,14 @@ class SweepResult:
                          if r["controller"] == controller and r["completed"]], dtype=float)
 
     def percentiles(self) -> dict[str, dict[str, dict[str, float]]]:
-        """{controller: {"M_e": {"p5": .., "p50": .., "p95": ..}, "sigma_e": {...}}} [deg]."""
+        """{controller: {"M_e": {"p5": .., "p50": .., "p95": ..}, "sigma_e": {...}}} [deg];
+        None for a controller without a completed run (no statistic to give)."""
         out: dict[str, dict[str, dict[str, float]]] = {}
         for c in self.controllers:
             out[c] = {}
             for metric in ("M_e", "sigma_e"):
                 v = self.values(c, metric)
-                out[c][metric] = {f"p{q}": (float(np.percentile(v, q)) if v.size else math.nan)
+                out[c][metric] = {f"p{q}": (float(np.percentile(v, q)) if v.size else None)
                                   for q in PERCENTILES}
         return out
 
@@ -310,6 +313,10 @@ class SweepResult:
             ok = int(self.values(c, "M_e").size)
             n = sum(1 for r in self.rows if r["controller"] == c)
             m, s = pct[c]["M_e"], pct[c]["sigma_e"]
+            if not ok:
+                lines.append(f"{CONTROLLERS[c][1]:<12} {ok:>3}/{n:<3} | no completed run: no"
+                             " statistics")
+                continue
             lines.append(f"{CONTROLLERS[c][1]:<12} {ok:>3}/{n:<3} | {m['p5']:>8.4f}"
                          f" {m['p50']:>8.4f} {m['p95']:>8.4f} | {s['p5']:>10.4f}"
                          f" {s['p50']:>8.4f} {s['p95']:>8.4f}")
@@ -324,7 +331,7 @@ class SweepResult:
                 "parameters": list(self.names), "controllers": list(self.controllers),
                 "runs": self.runs, "failed_runs": len(self.failures),
                 "wall_time": self.wall_time, "workers": self.workers, "backend": self.backend,
-                "samples_per_second": self.samples_per_second,
+                "samples_per_second": self.samples_per_second if self.wall_time > 0 else None,
                 "percentiles_deg": self.percentiles(), "files": self.files}
 
 
@@ -407,27 +414,73 @@ def _cell(x: Any) -> Any:
     return repr(x) if isinstance(x, float) else x
 
 
-def _read_rows(path: Path, names: Sequence[str]) -> list[dict[str, Any]]:
-    """The rows of a samples.csv written by a sweep (ValueError if it is not one)."""
+#: the largest samples.csv (or partial file) read back on --resume [bytes]
+ROWS_FILE_LIMIT = 256 * 2**20
+
+
+def row_problem(row: dict[str, Any], has_energy: bool) -> str | None:
+    """What no row computed by :func:`_run_task` holds, or None: a completed run has finite
+    metrics (M_e and sigma_e >= 0; the energy finite when the scenario scores it, else NaN) and
+    no error; a failed run has NaN metrics and an error message."""
+    if row["completed"] not in (True, False):
+        return f"completed = {row['completed']!r}: expected True or False"
+    for m in METRICS:
+        x = row[m]
+        if row["completed"]:
+            if m == "energy" and not has_energy:
+                if not math.isnan(x):
+                    return f"energy = {x!r}: expected nan (the scenario scores no energy)"
+                continue
+            if not math.isfinite(x) or (m in ("M_e", "sigma_e") and x < 0):
+                what = "a finite number >= 0" if m in ("M_e", "sigma_e") else "a finite number"
+                return f"{m} = {x!r} on a completed run: expected {what}"
+        elif not math.isnan(x):
+            return f"{m} = {x!r} on a failed run: expected nan"
+    if row["completed"] and row["error"]:
+        return f"error = {row['error']!r} on a completed run: expected none"
+    if not row["completed"] and not row["error"]:
+        return "a failed run without an error message"
+    return None
+
+
+def _read_rows(path: Path, names: Sequence[str], has_energy: bool = True
+               ) -> list[dict[str, Any]]:
+    """The rows of a samples.csv written by a sweep (ValueError if it is not one, or if a row
+    holds what no computed row holds: see :func:`row_problem`)."""
     header = ["sample", "controller", *names, *METRICS, "completed", "error"]
-    with path.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        first = next(reader, None)
-        if first != header:
-            raise ValueError(f"{path}: its columns {first} are not this sweep's {header}")
-        rows = []
-        for i, cells in enumerate(reader, start=2):
-            if len(cells) != len(header):
-                continue       # a line cut by the interruption: that run is done again
-            try:
-                row: dict[str, Any] = {"sample": int(cells[0]), "controller": cells[1]}
-                for h, c in zip(header[2:-2], cells[2:-2]):
-                    row[h] = float(c)
-                row["completed"] = cells[-2] == "True"
-                row["error"] = cells[-1]
-            except ValueError:
-                raise ValueError(f"{path}, line {i}: not a sweep row: {cells}") from None
-            rows.append(row)
+    text = read_text(path, "sweep result file", ValueError, limit=ROWS_FILE_LIMIT)
+    reader = csv.reader(io.StringIO(text, newline=""))
+    first = next(reader, None)
+    if first is None:
+        raise ValueError(f"{path}: empty (no header line); expected a sweep's samples.csv"
+                         f" with the columns {', '.join(header)}")
+    if first != header:
+        raise ValueError(f"{path}: its columns {', '.join(first)} are not this sweep's"
+                         f" {', '.join(header)}")
+    rows = []
+    for i, cells in enumerate(reader, start=2):
+        if len(cells) != len(header):
+            continue       # a line cut by the interruption: that run is done again
+        try:
+            row: dict[str, Any] = {"sample": int(cells[0]), "controller": cells[1]}
+            for h, c in zip(header[2:-2], cells[2:-2]):
+                row[h] = float(c)
+            if cells[-2] not in ("True", "False"):
+                raise ValueError
+            row["completed"] = cells[-2] == "True"
+            row["error"] = cells[-1]
+        except ValueError:
+            raise ValueError(f"{path}, line {i}: not a sweep row: {cells}") from None
+        if row["controller"] not in CONTROLLERS:
+            raise ValueError(f"{path}, line {i}: controller {row['controller']!r}: expected one"
+                             f" of {', '.join(CONTROLLERS)}")
+        problem = row_problem(row, has_energy)
+        if problem:
+            raise ValueError(f"{path}, line {i} (sample {row['sample']} {row['controller']}):"
+                             f" {problem}; a computed row never holds it, so the file was"
+                             " edited or is not a sweep's. Correct or delete the line (its run"
+                             " is then done again), or drop --resume")
+        rows.append(row)
     return rows
 
 
@@ -581,7 +634,7 @@ def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | Non
         source = partial if partial.is_file() else out if out.is_file() else None
         if source is not None:
             wanted = {(t.sample, t.controller): t for t in tasks}
-            for r in _read_rows(source, names):
+            for r in _read_rows(source, names, scenario.metrics.energy is not None):
                 t = wanted.get((r["sample"], r["controller"]))
                 if t is None:
                     continue

@@ -1,6 +1,6 @@
 /* Prints the layout of the model's ModelState and its field table (MODEL_STATE_FIELDS), one
  * field a line: "size <sizeof(ModelState)>", then "<name> <offset> <kind> <min> <max>".  The
- * tests forge each field of a serialized FMU state with it (tests/test_forged_states.py), so a
+ * tests forge each field of a serialized FMU state with it (tests/fmu/test_forged_states.py), so a
  * field added to a table is forged without touching the tests. */
 #include <stdio.h>
 

@@ -62,7 +62,7 @@ every = {every}
 
 CHILD = """
 import sys, time
-from vsphs.scenario import load_scenario
+from vsphs.study.scenario import load_scenario
 from vsphs.engine.execution import Simulator
 sc = load_scenario(sys.argv[1])
 cpu = time.process_time()

@@ -96,6 +96,7 @@ const StateField MODEL_STATE_FIELDS[] = {
     F(c.pid.I, SF_REAL, -INFINITY, INFINITY, "rad.s"),
     F(c.pid.e_prev, SF_REAL, -INFINITY, INFINITY, "rad"),
     F(c.u_prev, SF_REAL, -INFINITY, INFINITY, "rad/s"),
+    F(c.u_pending, SF_REAL, -INFINITY, INFINITY, "rad/s"),
     F(c.n_samples, SF_U64, 0.0, CONTROLLER_MAX_SAMPLES, ""),
     F(c.out.pump_speed_cmd, SF_REAL, -INFINITY, INFINITY, "rad/s"),
     F(c.out.x2_hat, SF_REAL, -INFINITY, INFINITY, "rad/s"),

@@ -58,13 +58,17 @@ const StateField MODEL_STATE_FIELDS[] = {
     F(integ.n_rejected, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(integ.last_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(clipping, SF_FLAG, 0.0, 1.0, ""),
+    F(t0, SF_REAL, -INFINITY, INFINITY, "s"),
 };
 #undef F
 const size_t MODEL_N_STATE_FIELDS = sizeof MODEL_STATE_FIELDS / sizeof MODEL_STATE_FIELDS[0];
 
 int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
                       char *msg, size_t len) {
-    (void)time, (void)start_time; /* autonomous */
+    (void)time; /* autonomous but for the encoder noise grid, which counts from t0 */
+    if (s->t0 != start_time)
+        return check_report(msg, len, "t0 = %.16g s: expected the start time %.16g s", s->t0,
+                            start_time);
     const double V1 = v->V01 + v->D_A * s->x[X_PHI], V2 = v->V02 - v->D_A * s->x[X_PHI];
     if (!(V1 > 0.0) || !(V2 > 0.0))
         return check_report(msg, len, "x[X_PHI] = %.16g rad: expected an angle at which both "

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vsphs.engine.execution import KERNEL_CHUNK, Execution, Grid, Simulator, communication_points
-from vsphs.scenario import ScenarioError, load_scenario
+from vsphs.study.scenario import ScenarioError, load_scenario
 
 REFERENCE_ONLY = """name = "long"
 stop_time = {stop}

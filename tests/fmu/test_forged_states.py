@@ -134,6 +134,20 @@ def test_every_field_of_a_forged_model_state_is_checked(name, layouts):
     inst.free()
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_the_state_table_covers_every_word_of_the_model_state(name, layouts):
+    """Each 8-byte word of ModelState belongs to a field of the table (an int flag with its
+    padding fills one): a field added to the state without its line in MODEL_STATE_FIELDS
+    would be restored unchecked, and fails here."""
+    size, fields = layouts[name]
+    width = {SF_REAL: 8, SF_COUNT: 8, SF_U64: 8, SF_FLAG: 4}
+    covered = set()
+    for fname, off, kind, _lo, _hi in fields:
+        covered.update(range(off // 8, (off + width[kind] - 1) // 8 + 1))
+    missing = [8 * w for w in range(size // 8) if w not in covered]
+    assert not missing, f"{name}: bytes at offsets {missing} of ModelState are in no table line"
+
+
 def field(fields, fname):
     return next(f for f in fields if f[0] == fname)
 

@@ -16,8 +16,8 @@ import pytest
 
 from conftest import REPO, shortened
 from fmi_harness import Instance
-from vsphs.master import System
-from vsphs.scenario import controller_mode, load_scenario
+from vsphs.study.master import System
+from vsphs.study.scenario import controller_mode, load_scenario
 
 SIGMA = 1e-3  # rad, a noise std well above the float rounding of phi + noise (1e-16 rad)
 

@@ -18,7 +18,7 @@ import numpy as np
 from .overlay import Overlay, overlay_parameters, read_overlay, write_overlay
 from .scenario import CONTROLLERS, Scenario, controller_mode, controller_name
 from .stats import Interval, bootstrap_mean, ranking
-from .study import SweepParameter, SweepSpec
+from .paper import SweepParameter, SweepSpec
 from .sweep import draw_samples
 from .tune import (Constraints, Objective, Score, TuneResult, TuneUsageError, evaluate,
                    parse_space, plant_samples, plot_convergence, tune)

@@ -288,10 +288,14 @@ def test_interrupted_sweep_keeps_finished_runs_and_resumes(tmp_path, short_sweep
                             workers=0, progress=False, out_csv=out, resume=True)
 
 
-@pytest.mark.parametrize("workers", ["0", "2"])
-def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir, workers):
-    """Ctrl-C in a terminal reaches the whole process group (the worker processes too): the
-    sweep stops at once, keeps the finished runs and leaves no process behind."""
+@pytest.mark.parametrize("workers, sig, code", [("0", signal.SIGINT, 130),
+                                                ("2", signal.SIGINT, 130),
+                                                ("2", signal.SIGTERM, 143)])
+def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir, workers, sig,
+                                                          code):
+    """Ctrl-C in a terminal reaches the whole process group (the worker processes too), and so
+    does a SIGTERM of a CI cancel: the sweep stops at once, keeps the finished runs, exits
+    128 + the signal and leaves no process behind."""
     sweep = shortened(SCENARIOS / "sweep_case1.toml", tmp_path, 1.0, (0.5, 1.0))
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "vsphs", "sweep", str(sweep), "--fmu-dir",
@@ -305,13 +309,13 @@ def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir, wo
         f = out / "samples.partial.csv"
         if f.is_file() and len(f.read_text().splitlines()) > 3:
             break
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, sig)
     try:
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 130, err
+    assert proc.returncode == code, err
     assert not (out / "samples.csv").exists()
     kept = len((out / "samples.partial.csv").read_text().splitlines()) - 1
     assert kept >= 3 and f"{kept} of 4000 runs finished" in err and "--resume" in err

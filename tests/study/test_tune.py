@@ -228,9 +228,11 @@ def test_interrupt_keeps_the_best_so_far(tmp_path, fmu_dir):
                                      if e.admissible)
 
 
-def test_ctrl_c_writes_the_best_result(tmp_path, fmu_dir):
-    """SIGINT (what Ctrl-C sends) to a running `vsphs tune` once a generation is done: exit
-    code 130 and the overlay holds the best values so far."""
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_or_sigterm_writes_the_best_result(tmp_path, fmu_dir, sig, code):
+    """SIGINT (what Ctrl-C sends) or SIGTERM (a timeout, a CI cancel) to a running
+    `vsphs tune` once a generation is done: exit code 130 or 143 (128 + the signal) and the
+    overlay holds the best values so far."""
     sc = short_case2(tmp_path, stop=2.0)
     out = tmp_path / "best.toml"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
@@ -249,10 +251,10 @@ def test_ctrl_c_writes_the_best_result(tmp_path, fmu_dir):
     while b"best " not in seen and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     assert b"best " in seen, seen.decode(errors="replace")
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     rc = proc.wait(timeout=120)
     reader.join(timeout=10)
-    assert rc == 130, seen.decode(errors="replace")
+    assert rc == code, seen.decode(errors="replace")
     o = read_overlay(out)
     assert o.tuned_for == "pid" and set(o.parameters) == {
         "controller.KP", "controller.KI", "controller.KD", "controller.KV"}

@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..engine.errors import UsageError
+from ..engine.errors import Terminated, UsageError, terminate_as_interrupt
 from ..engine.description import DescriptionError
 from ..engine.fmu import LEVELS
 from ..study.master import SimulationError, System
@@ -401,7 +401,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             res.write_csv(out / "samples.csv")
     except SweepInterrupted as exc:
         print(f"vsphs: sweep interrupted: {exc}", file=sys.stderr)
-        return 130
+        return 143 if exc.terminated else 130
     except ValueError as exc:
         raise _UsageError(str(exc))
     except RuntimeError as exc:
@@ -728,7 +728,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with terminate_as_interrupt():
+            return args.func(args)
     except DescriptionError as exc:
         print(f"vsphs: scenario error: {exc}", file=sys.stderr)
         return 2
@@ -741,6 +742,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"vsphs: simulation failed: {exc}", file=sys.stderr)
         return 1
+    except Terminated:
+        print("vsphs: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("vsphs: interrupted", file=sys.stderr)
         return 130

@@ -102,13 +102,13 @@ class Result:
 
 
 class _sigint_held:
-    """Hold SIGINT back (main thread) for the two renames of an atomic write."""
+    """Hold SIGINT and SIGTERM back (main thread) for the two renames of an atomic write."""
 
     def __enter__(self) -> None:
         self.held = (threading.current_thread() is threading.main_thread()
                      and hasattr(signal, "pthread_sigmask"))
         if self.held:
-            self.old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            self.old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
 
     def __exit__(self, *exc: Any) -> None:
         if self.held:

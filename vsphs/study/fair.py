@@ -240,9 +240,10 @@ def _tune_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
                f" ({res.rejected_runs} rejected: {res.rejected_candidates} candidates) in"
                f" {res.wall_time:.1f} s on {res.workers} worker(s) ({res.backend})")
     if res.interrupted:
-        print(f"vsphs: interrupted; {summary}", file=sys.stderr)
+        print(f"vsphs: {'terminated' if res.terminated else 'interrupted'}; {summary}",
+              file=sys.stderr)
         print(f"wrote the best so far to {out} and {plot}", file=sys.stderr)
-        return 130
+        return 143 if res.terminated else 130
     sets_ = {"default": {**base, **{f"controller.{k}": v for k, v in res.start.values.items()},
                          "controller.mode": controller_mode(controller)},
              "tuned": {**base, **res.overlay(), "controller.mode": controller_mode(controller)}}
@@ -421,7 +422,7 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
                       f" rejected, {res.wall_time:.0f} s)", file=sys.stderr)
                 if res.interrupted:
                     print("vsphs: interrupted; wrote the overlays tuned so far", file=sys.stderr)
-                    return 130
+                    return 143 if res.terminated else 130
             # the overlay a user would take: the seed with the lowest tuning objective
             pick = min(tuned[sc.name][c].values(), key=lambda r: (
                 r.best.objective if math.isfinite(r.best.objective) else math.inf, r.seed))

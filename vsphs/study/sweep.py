@@ -59,6 +59,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from ..engine.errors import Terminated
 from ..engine.files import read_text
 from .master import SimulationError, System
 from .metrics import metrics_of
@@ -197,6 +198,7 @@ def _init_local_worker(job: _Job) -> None:
     # stops the workers); a worker that raised KeyboardInterrupt would break the pool
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)   # SIGTERM to the group: the parent's too
     _LOCAL_JOB[:] = [job]
     try:
         _system(job)      # extract and instantiate once, before the first task
@@ -347,8 +349,9 @@ def _tasks(values: np.ndarray, controllers: Sequence[str]) -> list[_Task]:
 class SweepInterrupted(Exception):
     """Ctrl-C during a sweep; the finished runs are in ``csv``."""
 
-    def __init__(self, done: int, total: int, csv: Path | None):
+    def __init__(self, done: int, total: int, csv: Path | None, terminated: bool = False):
         self.done, self.total, self.csv = done, total, csv
+        self.terminated = terminated      # by SIGTERM rather than Ctrl-C
         where = (f"kept in {csv}; add --resume to continue from them" if csv is not None
                  else "not written (no output file)")
         super().__init__(f"{done} of {total} runs finished, {where}")
@@ -520,7 +523,7 @@ def _local(job: _Job, tasks: list[_Task], workers: int, progress: bool | None,
         # an exception on every pending future and raises InvalidStateError (a traceback on
         # stderr) for one that was cancelled meanwhile.
         for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
+            proc.kill()      # they ignore SIGINT and SIGTERM (the parent's to handle)
         pool.shutdown(wait=True)
         raise
     pool.shutdown(wait=True)
@@ -663,9 +666,10 @@ def run_sweep(scenario: Scenario, *, samples: int | None = None, seed: int | Non
             used = (os.cpu_count() or 1) if workers is None else workers
             _local(job, tasks, used, progress, sink, rows)
             backend = "local processes" if used else "this process"
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         sink.close()
-        raise SweepInterrupted(len(rows), total, partial) from None
+        raise SweepInterrupted(len(rows), total, partial,
+                               terminated=isinstance(exc, Terminated)) from None
     finally:
         sink.close()
     wall = _time.perf_counter() - wall

@@ -59,6 +59,7 @@ import numpy as np
 from . import sweep as _sweep
 from .master import SimulationError
 from .metrics import metrics_of
+from ..engine.errors import Terminated
 from ..engine.results import Result
 from .scenario import CONTROLLERS, Scenario, controller_mode, controller_name
 
@@ -347,6 +348,7 @@ def _run_one(job: Any, params: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
 
 def _init_worker(job: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the tuner's, in the main process
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # so is SIGTERM to the process group
     _WORKER_JOB[:] = [job]
     try:
         _sweep._system(job)
@@ -496,6 +498,7 @@ class TuneResult:
     start: Evaluation               # the defaults (scenario + overlays), not counted in budget
     history: list[Evaluation]       # the budget's evaluations, in order
     interrupted: bool = False
+    terminated: bool = False       # interrupted by SIGTERM rather than Ctrl-C
     wall_time: float = 0.0
     workers: int = 0
     backend: str = ""
@@ -694,8 +697,9 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
                                             f" rejected {result.rejected_runs}")
                     if on_generation is not None:
                         on_generation(result)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as exc:
                 result.interrupted = True
+                result.terminated = isinstance(exc, Terminated)
     finally:
         if bar is not None:
             bar.close()

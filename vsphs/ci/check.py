@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..engine.errors import UsageError
+from ..engine.lock import OutputLock
 
 __all__ = ["add_parsers"]
 
@@ -40,9 +41,15 @@ def cmd_baseline(args: argparse.Namespace, parse_sets: Callable[[Any], dict],
 
     def say(what: str) -> None:
         print(f"  running {what}", file=sys.stderr)
-    runs = write_baseline(scenario_path(args.scenario), args.out, controllers=controllers,
-                          parameters=parse_sets(args.set), fmu_dir=args.fmu_dir,
-                          coupling=args.coupling, every=args.every, progress=say)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create the folder: {exc.strerror or exc}") from None
+    with OutputLock(out, folder=True, what="--out", error=UsageError):
+        runs = write_baseline(scenario_path(args.scenario), out, controllers=controllers,
+                              parameters=parse_sets(args.set), fmu_dir=args.fmu_dir,
+                              coupling=args.coupling, every=args.every, progress=say)
     for r in runs:
         print(f"wrote {r.path} ({len(r.result.data)} rows)")
     print(f"wrote {Path(args.out) / 'manifest.json'}")

@@ -7,6 +7,7 @@ bad arguments."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import tomllib
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..engine.errors import Terminated, UsageError, terminate_as_interrupt
+from ..engine.lock import OutputLock
 from ..engine.description import DescriptionError
 from ..engine.fmu import LEVELS
 from ..study.master import SimulationError, System
@@ -177,6 +179,14 @@ def _check_output_file(path: str | Path, scenario: Scenario | None, what: str = 
     return path
 
 
+def _hold(args: argparse.Namespace, target: str | Path, *, folder: bool, what: str) -> None:
+    """Lock an output folder or file for the rest of the command (vsphs.engine.lock): a second
+    vsphs process writing it meanwhile is refused, in one line naming this one."""
+    stack = getattr(args, "output_locks", None)
+    if stack is not None:
+        stack.enter_context(OutputLock(target, folder=folder, what=what, error=_UsageError))
+
+
 def _check_output_dir(folder: str | Path, what: str = "--out-dir",
                       shown: str | Path | None = None) -> Path:
     folder = Path(folder)
@@ -248,6 +258,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = _load(args, args.scenario, _run_controller(args))
     if args.out:
         _check_output_file(args.out, scenario)
+        _hold(args, args.out, folder=False, what="--out")
     for note in scenario.order_notes if args.verbose else ():
         print(f"note: {note}", file=sys.stderr)
     with _system(args, scenario) as system:
@@ -272,8 +283,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     scenario = _load(args, args.scenario)
     needs_controller(scenario, "compare")
     csv_dir = _check_output_dir(args.out_dir) if args.out_dir else None
+    if csv_dir is not None:
+        _hold(args, csv_dir, folder=True, what="--out-dir")
     if args.plot_dir:
         _check_output_dir(args.plot_dir, "--plot-dir")
+        if Path(args.plot_dir).resolve() != (csv_dir.resolve() if csv_dir else None):
+            _hold(args, args.plot_dir, folder=True, what="--plot-dir")
     results, failures = _run_controllers(args, scenario, list(CONTROLLERS), csv_dir)
     if not results:
         return 1
@@ -311,6 +326,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_cases(args: argparse.Namespace) -> int:
     out = _check_output_dir(args.out_dir or _results_dir())
+    _hold(args, out, folder=True, what="--out-dir")
     from ..study.plots import plot_results
     tables_md = list(CASES_HEADER)
     payload = []
@@ -378,6 +394,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     needs_controller(scenario, "sweep")
     out = Path(args.out_dir) if args.out_dir else _results_dir() / "sweep" / scenario.name
     _check_output_dir(out)
+    _hold(args, out, folder=True, what="--out-dir")
     scoped = scoped_controllers(_overlays(args))
     try:
         if not scoped:
@@ -429,6 +446,8 @@ def cmd_references(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"  running {what}", file=sys.stderr)
     if not args.check:
+        _check_output_dir(directory)
+        _hold(args, directory, folder=True, what="--out-dir")
         for path in write_references(directory, fmu_dir=args.fmu_dir, progress=say):
             print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
         print(f"wrote {directory / 'manifest.json'}")
@@ -506,11 +525,16 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from ..study.fair import tune_command
+    if getattr(args, "out", None):
+        _check_output_dir(Path(args.out).parent, "--out", args.out)
+        _hold(args, args.out, folder=False, what="--out")
     return tune_command(args, lambda path: _load(args, path), _parse_sets(args.set))
 
 
 def cmd_fair(args: argparse.Namespace) -> int:
     from ..study.fair import fair_command
+    out = _check_output_dir(args.out_dir or _results_dir() / "fair")
+    _hold(args, out, folder=True, what="--out-dir")
     return fair_command(args, lambda path: _load(args, path), _parse_sets(args.set),
                         _results_dir())
 
@@ -728,7 +752,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with terminate_as_interrupt():
+        with terminate_as_interrupt(), contextlib.ExitStack() as locks:
+            args.output_locks = locks
             return args.func(args)
     except DescriptionError as exc:
         print(f"vsphs: scenario error: {exc}", file=sys.stderr)

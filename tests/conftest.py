@@ -39,6 +39,22 @@ def _sanitizer_subprocesses() -> None:
 
 _sanitizer_subprocesses()
 
+
+def _private_fmu_cache() -> None:
+    """The FMUs the tests build and rebuild are extracted into a cache of this session
+    (vsphs.engine.fmucache), not the user's, and the subprocesses the tests start share it."""
+    if os.environ.get("VSPHS_FMU_CACHE"):
+        return
+    import atexit
+    import shutil
+    import tempfile
+    folder = tempfile.mkdtemp(prefix="vsphs_test_fmu_cache_")
+    os.environ["VSPHS_FMU_CACHE"] = folder
+    atexit.register(shutil.rmtree, folder, True)
+
+
+_private_fmu_cache()
+
 BUILD = Path(os.environ.get("VSPHS_FMU_DIR") or REPO / "build")
 SCENARIOS = REPO / "scenarios"
 FMU_NAMES = ("vsphs_plant.fmu", "vsphs_controller.fmu", "vsphs_reference.fmu")

@@ -43,6 +43,7 @@ from .fmu import (DISCARD, WARNING, Failure, FmuUnit, LogBook, bus_ctype, log_ca
                   status_failure, status_label)
 from .kernel import (FAMILIES, FMI3_FAMILIES, KernelDisabled, KernelError, KernelFmu,
                      KernelPort, KernelRecord, Stepper, function_addresses, load_library)
+from .fmucache import extracted
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
@@ -378,11 +379,16 @@ class Simulator:
                     warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
                                   stacklevel=2)
         self._dirs: dict[Path, str] = {}
+        self._own_dirs: list[str] = []    # extracted outside the cache: removed on close
         self.units: dict[str, FmuUnit] = {}
         try:
             for spec in desc.fmus.values():
                 if spec.path not in self._dirs:
-                    self._dirs[spec.path] = fmpy.extract(spec.path)
+                    folder = extracted(spec.path)
+                    if folder is None:
+                        folder = fmpy.extract(spec.path)
+                        self._own_dirs.append(folder)
+                    self._dirs[spec.path] = folder
                 unit = FmuUnit(spec, self._dirs[spec.path], logging_on=logging_on,
                                echo_log=echo_log, trace=trace)
                 self.units[spec.name] = unit
@@ -411,8 +417,9 @@ class Simulator:
         for unit in self.units.values():
             unit.free()
         self.units = {}
-        for d in self._dirs.values():
+        for d in self._own_dirs:
             shutil.rmtree(d, ignore_errors=True)
+        self._own_dirs = []
         self._dirs = {}
 
     def __del__(self) -> None:  # last resort; close() is the way

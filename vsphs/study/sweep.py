@@ -61,6 +61,7 @@ import numpy as np
 
 from ..engine.errors import Terminated
 from ..engine.files import read_text
+from ..engine.fmucache import cached_fmu_file
 from .master import SimulationError, System
 from .metrics import metrics_of
 from .scenario import Scenario
@@ -134,11 +135,14 @@ def _local_scenario(job: _Job) -> tuple[Scenario, str | None]:
     """The job's scenario with its FMUs written to a temporary folder (remote workers)."""
     if job.fmu_bytes is None:
         return job.scenario, None
-    folder = tempfile.mkdtemp(prefix="vsphs_sweep_")
+    folder = None
     local: dict[str, Path] = {}
     for i, (original, data) in enumerate(job.fmu_bytes.items()):
-        path = Path(folder) / f"{i}_{Path(original).name}"
-        path.write_bytes(data)
+        path = cached_fmu_file(data, Path(original).name)   # shared, never left over
+        if path is None:
+            folder = folder or tempfile.mkdtemp(prefix="vsphs_sweep_")
+            path = Path(folder) / f"{i}_{Path(original).name}"
+            path.write_bytes(data)
         local[original] = path
     fmus = {name: replace(spec, path=local[str(spec.path)])
             for name, spec in job.scenario.fmus.items()}

@@ -225,19 +225,21 @@ def test_events_that_would_never_apply_are_refused(tmp_path, time, ok):
 def test_memory_bound_refuses_at_load_with_the_way_out(tmp_path, monkeypatch):
     """A result larger than VSPHS_MAX_RESULT_MB is refused at load, with its size and the
     [record] every that fits; with that setting it loads and keeps every n-th row."""
-    monkeypatch.setenv("VSPHS_MAX_RESULT_MB", "0.01")          # 10 kB: 2001 x 3 x 8 = 48 kB
+    # 10 kB: 2001 rows x (3 columns + the row index) x 8 bytes = 64 kB, so every 7th row
+    monkeypatch.setenv("VSPHS_MAX_RESULT_MB", "0.01")
     path = alone(tmp_path, 2, "VanDerPol")
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     msg = str(info.value)
-    assert "2001 rows x 3 columns" in msg and "every = 5" in msg
-    path = alone(tmp_path, 2, "VanDerPol", "[record]\nevery = 5\n")
+    assert "2001 rows x 3 columns of 8 bytes and a row index" in msg and "every = 7" in msg, msg
+    path = alone(tmp_path, 2, "VanDerPol", "[record]\nevery = 7\n")
     sc = load_scenario(path)
     res = simulate(sc, progress=False)
     full = simulate(dataclasses.replace(sc, record_every=1), progress=False)
-    assert len(res.data) == 401
+    assert len(res.data) == 2000 // 7 + 2                       # and the last point
     for col in res.columns:
-        assert np.array_equal(res[col], full[col][::5]), col
+        assert np.array_equal(res[col][:-1], full[col][::7]), col
+        assert res[col][-1] == full[col][-1], col
 
 
 def test_record_every_keeps_the_last_point(tmp_path):

@@ -19,7 +19,7 @@ from typing import Any, Mapping, Sequence
 from fmpy.model_description import ModelDescription, ScalarVariable
 
 __all__ = ["Connection", "Event", "FmuSpec", "SystemDescription", "Value", "KIND",
-           "check_value", "declared_range", "enumeration_items", "is_supported", "kind_of",
+           "check_value", "declared_range", "enumeration_items", "is_array", "is_supported", "kind_of",
            "parse_start", "settable_phase"]
 
 Value = bool | int | float
@@ -44,8 +44,15 @@ def kind_of(var: ScalarVariable) -> str | None:
     return KIND.get(var.type)
 
 
+def is_array(var: ScalarVariable) -> bool:
+    """An FMI 3.0 array variable (with Dimension elements)."""
+    return bool(getattr(var, "dimensions", None))
+
+
 def is_supported(var: ScalarVariable) -> bool:
-    return var.type in KIND
+    """A scalar variable of a type the engine exchanges (arrays are not: one value per
+    variable is what it connects, records and sets)."""
+    return var.type in KIND and not is_array(var)
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,8 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription, ScalarVariable
 
 from ..engine.description import (Connection, DescriptionError, Event, FmuSpec, SystemDescription,
-                                 Value, check_value, is_supported, kind_of, parse_start)
+                                 Value, check_value, is_array, is_supported, kind_of,
+                                 parse_start)
 from ..engine.execution import COUPLINGS, Grid
 from ..engine.files import read_text
 from ..engine.manipulators import event_step
@@ -393,6 +394,10 @@ def _names(model: ModelDescription, causalities: tuple[str, ...]) -> str:
 
 
 def _check_settable(r: _Reader, key: str, var: ScalarVariable, value: Any) -> Value:
+    if is_array(var):
+        raise r.fail(key, f"{var.name} is an array variable ({len(var.dimensions)} dimensions,"
+                     " FMI 3.0); expected a scalar parameter or input (the engine sets one"
+                     " value per variable)")
     if var.causality not in ("parameter", "input"):
         raise r.fail(key, f"{var.name} is an {var.causality} (variability {var.variability});"
                      " expected a parameter or an input")
@@ -428,6 +433,10 @@ def _split(r: _Reader, qualified: Any, fmus: dict[str, FmuSpec], key: str
     if var is None:
         raise r.fail(key, f"{qualified}: no variable {var_name!r} in"
                      f" {fmus[fmu_name].path.name}")
+    if is_array(var):
+        raise r.fail(key, f"{qualified}: an array variable ({len(var.dimensions)} dimensions,"
+                     " FMI 3.0); expected a scalar variable (the engine connects, records and"
+                     " sets one value per variable)")
     if not is_supported(var):
         raise r.fail(key, f"{qualified}: type {var.type} is not supported (real, integer,"
                      " enumeration and boolean types are)")
@@ -565,6 +574,13 @@ def _read_record(r: _Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
     raw = r.get(table, "variables", list, "record", "a list of \"fmu.variable\"", default=None)
     if raw is None:
         names = [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
+        for f in fmus.values():
+            arrays = [v for v in f.model.modelVariables if v.causality == "output" and is_array(v)]
+            if arrays:
+                raise r.fail("record", f"{f.name}.{arrays[0].name}: an array output of"
+                             f" {f.path.name} (FMI 3.0), which the default record (every output)"
+                             " would include; expected scalar variables: list the ones to record"
+                             " in [record] variables")
     else:
         names = []
         for i, x in enumerate(raw):

@@ -27,9 +27,10 @@ from vsphs.engine.results import Result, meta_path
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 
 
-def vsphs(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+def vsphs(*args: str, cwd: Path | None = None, timeout: float = 300,
+          env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "vsphs", *args], cwd=cwd or REPO,
-                          capture_output=True, text=True, timeout=timeout, env=ENV)
+                          capture_output=True, text=True, timeout=timeout, env=env or ENV)
 
 
 def one_line_error(p: subprocess.CompletedProcess, *fragments: str) -> None:
@@ -180,12 +181,15 @@ def test_ctrl_c_during_a_run_leaves_previous_files_untouched(tmp_path, fmu_dir):
     out.write_text("previous csv\n")
     meta_path(out).write_text("{\"previous\": true}\n")
     proc = subprocess.Popen([sys.executable, "-m", "vsphs", "run", str(path), "--fmu-dir",
-                             str(fmu_dir), "--out", str(out), "-q"], cwd=REPO, env=ENV,
+                             str(fmu_dir), "--out", str(out), "--progress"], cwd=REPO, env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    seen = ""
+    while "|" not in seen and proc.poll() is None:   # readiness: the bar of a running loop
+        seen += proc.stderr.read(1)
     assert proc.poll() is None, "the run finished before the interrupt"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
+    err = seen + err
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert out.read_text() == "previous csv\n"
@@ -195,17 +199,20 @@ def test_ctrl_c_during_a_run_leaves_previous_files_untouched(tmp_path, fmu_dir):
 # --- output locations -------------------------------------------------------------------------
 
 def test_output_locations_are_checked_before_any_simulation(tmp_path, fmu_dir, case1_short):
+    """Refused before any FMU is even extracted: the commands' FMU cache (a private one,
+    vsphs.engine.fmucache) stays empty."""
     blocker = tmp_path / "F"
     blocker.write_text("a regular file")
-    t0 = time.perf_counter()
+    cache = tmp_path / "cache"
+    env = {**ENV, "VSPHS_FMU_CACHE": str(cache)}
     one_line_error(vsphs("run", str(case1_short), "--fmu-dir", str(fmu_dir), "--out",
-                         str(blocker / "x.csv")), "--out", "F")
+                         str(blocker / "x.csv"), env=env), "--out", "F")
     sweep = shortened(SCENARIOS / "sweep_case1.toml", tmp_path, 1.0, (0.5, 1.0))
     one_line_error(vsphs("sweep", str(sweep), "--fmu-dir", str(fmu_dir), "--out-dir",
-                         str(blocker / "sweep"), "--workers", "0"), "--out-dir")
+                         str(blocker / "sweep"), "--workers", "0", env=env), "--out-dir")
     one_line_error(vsphs("compare", str(case1_short), "--fmu-dir", str(fmu_dir), "--out-dir",
-                         str(blocker / "c")), "--out-dir")
-    assert time.perf_counter() - t0 < 30           # nothing was simulated
+                         str(blocker / "c"), env=env), "--out-dir")
+    assert not cache.exists() or not any(cache.iterdir())   # nothing was extracted, let alone run
     assert blocker.read_text() == "a regular file"
 
 
@@ -300,21 +307,20 @@ def test_ctrl_c_during_a_sweep_exits_130_and_says_how_many(tmp_path, fmu_dir, wo
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "vsphs", "sweep", str(sweep), "--fmu-dir",
                              str(fmu_dir), "--workers", workers, "--samples", "4000",
-                             "--out-dir", str(out), "--no-plot", "--controllers", "deso"],
+                             "--out-dir", str(out), "--no-plot", "--controllers", "deso",
+                             "--progress"],
                             cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        time.sleep(0.5)
-        f = out / "samples.partial.csv"
-        if f.is_file() and len(f.read_text().splitlines()) > 3:
-            break
+    seen = ""
+    while "3/4000" not in seen and proc.poll() is None:   # readiness: 3 runs finished
+        seen += proc.stderr.read(1)
     os.killpg(proc.pid, sig)
     try:
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+    err = seen + err
     assert proc.returncode == code, err
     assert not (out / "samples.csv").exists()
     kept = len((out / "samples.partial.csv").read_text().splitlines()) - 1
@@ -336,6 +342,16 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _wait_for_port(port: int, proc: subprocess.Popen) -> None:
+    """Until something listens on the port (or the process that should has exited)."""
+    while proc.poll() is None:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise AssertionError(f"the scheduler exited ({proc.returncode}) before listening")
 
 
 @pytest.mark.slow
@@ -362,7 +378,7 @@ def test_dask_sweep_with_scheduler_and_workers_as_separate_processes(tmp_path, s
                                str(port), "--no-dashboard"], env=sched_env, cwd=tmp_path,
                               stdout=subprocess.DEVNULL, stderr=open(tmp_path / "s.log", "w"))]
     try:
-        time.sleep(3)
+        _wait_for_port(port, procs[0])    # readiness: the scheduler accepts connections
         procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2",
                                        "--nthreads", "1", "--no-dashboard"], env=ENV,
                                       cwd=tmp_path, stdout=subprocess.DEVNULL,

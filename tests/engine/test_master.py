@@ -34,18 +34,27 @@ def run(path, fmu_dir, controller="deso", **kw):
         return system.run(progress=False, **kw)
 
 
+# M_e [deg] over [1 s, 3 s] of the first 3 s, measured (deterministic runs): case 1 DESO 0.69,
+# SESO 1.18, VF-PID 4.10; case 2 DESO 0.99, SESO 1.70, VF-PID 4.82. The bounds are 1.3 times
+# these: room for a sound change of the observer or integrator numerics, none for a controller
+# that tracks like the next worse one (DESO at SESO's error, SESO at VF-PID's).
+M_E_BOUND = {"case1_slow": {"deso": 0.9, "seso": 1.55, "pid": 5.3},
+             "case2_fast": {"deso": 1.3, "seso": 2.2, "pid": 6.3}}
+
+
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_short_closed_loop_tracks(tmp_path, fmu_dir, case, controller):
-    """Each controller closes the loop on each case: the angle follows the reference within a
-    few degrees over the first 3 s and the metrics are finite."""
+    """Each controller closes the loop on each case: the angle follows the reference over the
+    first 3 s within 1.3 times its measured maximum error (M_E_BOUND) and the metrics are
+    finite."""
     path = shortened(SCENARIOS / f"{case}.toml", tmp_path, 3.0, (1.0, 3.0))
     res = run(path, fmu_dir, controller)
     assert res.completed and len(res.data) == 3001
     assert res.controller == controller
     m = metrics_of(res)
     assert all(math.isfinite(x) for x in (m.M_e, m.mu_e, m.sigma_e, m.energy))
-    assert m.M_e < 5.0, f"{controller} on {case}: M_e = {m.M_e} deg"
+    assert m.M_e < M_E_BOUND[case][controller], f"{controller} on {case}: M_e = {m.M_e} deg"
 
 
 @pytest.fixture(scope="module")

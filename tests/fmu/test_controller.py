@@ -340,8 +340,15 @@ def test_error_dynamics_premises(rest_mode):
         rho = max(abs(np.linalg.eigvals(np.eye(6) + Ts * A)))
         assert (slope > 2) == unstable and (rho > 1) == unstable, (v_s, slope, rho)
     assert abs(lam.imag) == 0 and -0.1 < lam.real < -0.04, lam
-    assert not np.allclose(np.linalg.eigvals(error_matrix(p, REST["x1"], 0.0)[:4, :4]),
-                           -p["omega1"], rtol=0.5)
+    # (c) the ESO block's four poles (here -0.052, -233 and -690 +- 187j 1/s) lie far from
+    # -omega1 = -50: the slowest below omega1/100, the others beyond 4*omega1; the DOB's two
+    # are at -omega2 (a double root, computed to about sqrt(eps) times the matrix norm, ~1e3:
+    # 1e-4 relative is ample)
+    full = error_matrix(p, REST["x1"], 0.0)
+    eso = np.sort(np.abs(np.linalg.eigvals(full[:4, :4])))
+    assert eso[0] < p["omega1"] / 100 and eso[1] > 4 * p["omega1"], eso
+    dob = np.linalg.eigvals(full[4:, 4:])
+    assert np.allclose(dob, -p["omega2"], rtol=1e-4, atol=0), dob
 
 
 def run_rest(T):

@@ -2,7 +2,7 @@
 values, made through fmpy's FMU2Slave as a Python master would, on all three FMUs.
 
 Properties, after every call:
-- no crash and no hang (each call returns within 2 s; the whole test within its budget);
+- no crash and no hang (each call returns within 2 s of CPU time);
 - the status is one an FMU may return here: OK, Warning, Discard (status queries only) or
   Error, never Fatal or Pending;
 - a call the FMI 2.0.x state machine forbids (the table of tests/fmu/test_fmi_matrix.py) returns
@@ -14,6 +14,7 @@ Properties, after every call:
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import pytest
@@ -24,7 +25,13 @@ from fmi_harness import FMU_NAMES, FMICallException, Instance, unzipped
 from test_fmi_matrix import ALLOWED, DONE, ERR, I, INIT, TERM
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
-CALL_TIME_LIMIT = 2.0  # s
+# No call hangs: each returns within 2 s of this process's CPU time (the FMUs run in it). The
+# largest call the strategies make is a step of at most 2 s: 2000 controller samples, about
+# 0.4 ms of CPU time, or a plant step of a few hundred internal steps; the documented worst
+# cases are 0.4 s (the controller's work bound) and a fraction of a second (the plant's step
+# attempts), docs/fmi-interface-rules.md. CPU time, unlike wall time, does not grow with the
+# load of a shared 2-core machine; sanitizer builds run up to about 10 times slower.
+CALL_TIME_LIMIT = 2.0 * (10 if os.environ.get("VSPHS_SANITIZE") else 1)  # s of CPU time
 
 SETTINGS = settings(max_examples=100, deadline=None, derandomize=True, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -176,12 +183,12 @@ def check_one(model: Model, op: tuple) -> None:
     legal = model.state in ALLOWED[fn]
     n = len(model.inst.log.messages)
     model.restored = None
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     try:
         status = model.call(op)
     except FMICallException as exc:
         status = exc.status
-    assert time.perf_counter() - t0 < CALL_TIME_LIMIT, op
+    assert time.process_time() - t0 < CALL_TIME_LIMIT, op
     assert status in (OK, WARNING, DISCARD, ERROR), (op, status)
     new = list(model.inst.log.messages)[n:]
     if status == ERROR:

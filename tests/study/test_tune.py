@@ -247,8 +247,7 @@ def test_ctrl_c_or_sigterm_writes_the_best_result(tmp_path, fmu_dir, sig, code):
             seen.extend(chunk)
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
-    deadline = time.monotonic() + 300
-    while b"best " not in seen and proc.poll() is None and time.monotonic() < deadline:
+    while b"best " not in seen and proc.poll() is None:   # readiness: a generation is done
         time.sleep(0.05)
     assert b"best " in seen, seen.decode(errors="replace")
     proc.send_signal(sig)
@@ -381,3 +380,18 @@ def test_fair_statistics_over_seeds_and_widened_held_out_plants_with_rig_effects
     for f in ("tiny_s/seso_seed1.toml", "tiny_s/seso_seed2.toml", "tiny_s/seso.toml",
               "convergence_tiny_s.png", "fair_M_e.png"):
         assert (out / f).is_file(), f
+
+
+@pytest.mark.parametrize("budget, fragment", [
+    ("100000000000000000000", "--budget 100000000000000000000: expected an integer in"
+                              " [1, 1000000]"),
+    ("0", "--budget 0: expected an integer in [1, 1000000]"),
+    ("1e20", "argument --budget: invalid int value: '1e20'"),
+])
+def test_an_unbounded_budget_is_refused_in_one_line(tmp_path, fmu_dir, budget, fragment):
+    """A budget of 1e20 evaluations would run for ever: refused before any run, as is 0."""
+    sc = short_case2(tmp_path, stop=1.0)
+    r = cli("tune", str(sc), "--controller", "pid", "--budget", budget, "--workers", "0",
+            "--out", str(tmp_path / "t.toml"), "--fmu-dir", str(fmu_dir))
+    assert r.returncode == 2 and fragment in r.stderr, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and not (tmp_path / "t.toml").exists()

@@ -67,6 +67,10 @@ __all__ = ["Constraints", "DEFAULT_SPACES", "Objective", "Param", "RunPool", "Tu
            "TuneUsageError", "evaluate", "parse_bounds", "parse_space", "plot_convergence",
            "tune"]
 
+#: the largest --budget (candidate evaluations): a million runs of the shortest tuning case
+#: already take days on one core
+MAX_BUDGET = 1_000_000
+
 PENALTY = 1e6               # every rejected candidate is worse than any admissible one
 
 
@@ -632,8 +636,9 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
         raise TuneUsageError(f"--robust {robust}: expected an integer >= 0")
     if robust_stat not in ("mean", "max"):
         raise TuneUsageError(f"--robust-stat {robust_stat!r}: expected mean or max")
-    if budget < 1:
-        raise TuneUsageError(f"--budget {budget}: expected an integer >= 1")
+    if not 1 <= budget <= MAX_BUDGET:
+        raise TuneUsageError(f"--budget {budget}: expected an integer in [1, {MAX_BUDGET}]"
+                             " (each evaluation is at least one simulation run)")
     if "controller" not in scenario.fmus:
         raise TuneUsageError(f"{scenario.path}: no FMU instance named 'controller' to tune")
     base = dict(base_parameters or {})

@@ -18,6 +18,8 @@ from typing import Any, Mapping, Sequence
 
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+from .errors import DescriptionError
+
 __all__ = ["Connection", "Event", "FmuSpec", "SystemDescription", "Value", "KIND",
            "check_value", "declared_range", "enumeration_items", "is_array", "is_supported", "kind_of",
            "parse_start", "settable_phase"]
@@ -137,6 +139,30 @@ class SystemDescription:
     path: Path | None = None
     order_explicit: bool = False
     order_notes: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        """Refuse a description whose parts disagree (the derived ones are derived by
+        vsphs.engine.systemfile and vsphs.engine.builder; this catches one built by hand)."""
+        where = self.path or f"system {self.name!r}"
+        span = self.stop_time - self.start_time
+        if not (self.step > 0.0 and span > 0.0):
+            raise DescriptionError(f"{where}: expected step > 0 and stop_time > start_time, got"
+                                   f" step = {self.step!r}, [{self.start_time!r},"
+                                   f" {self.stop_time!r}]")
+        n = round(span / self.step)
+        if self.n_steps != n or abs(n * self.step - span) > 1e-9 * max(self.step, span):
+            raise DescriptionError(f"{where}: n_steps = {self.n_steps} does not match"
+                                   f" (stop_time - start_time)/step = {span:g}/{self.step:g};"
+                                   f" expected a whole number of steps, {n}")
+        if sorted(self.order) != sorted(self.fmus):
+            raise DescriptionError(f"{where}: order {self.order} must name each FMU instance"
+                                   f" ({', '.join(self.fmus)}) exactly once")
+        for qualified in (*self.record, *(c.src for c in self.connections),
+                          *(c.dst for c in self.connections), *(e.variable for e in self.events)):
+            fmu, _, name = qualified.partition(".")
+            if fmu not in self.fmus or name not in self.fmus[fmu].variables:
+                raise DescriptionError(f"{where}: {qualified!r} names no variable of the"
+                                       f" system's FMUs ({', '.join(self.fmus)})")
 
     def variable(self, qualified: str) -> ScalarVariable:
         fmu, name = qualified.split(".", 1)
@@ -263,8 +289,3 @@ def default_record(fmus: Mapping[str, FmuSpec]) -> list[str]:
 
 def connected_inputs(connections: Sequence[Connection]) -> set[str]:
     return {c.dst for c in connections}
-
-
-class DescriptionError(Exception):
-    """A system description (or a run's parameter values) that cannot be used; the message
-    names the file or the key and what was expected."""

@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from ..engine.files import read_text
-from .scenario import CONTROLLERS, Scenario, ScenarioError, controller_mode, controller_name
+from .paper import CONTROLLERS, controller_mode, controller_name
+from .scenario import Scenario, ScenarioError
 
 __all__ = ["Overlay", "check_overlay", "overlay_parameters", "read_overlay", "write_overlay"]
 

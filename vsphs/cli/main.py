@@ -180,7 +180,7 @@ def _hold(args: argparse.Namespace, target: str | Path, *, folder: bool, what: s
     vsphs process writing it meanwhile is refused, in one line naming this one."""
     stack = getattr(args, "output_locks", None)
     if stack is not None:
-        stack.enter_context(OutputLock(target, folder=folder, what=what, error=_UsageError))
+        stack.enter_context(OutputLock(target, folder=folder, what=what, error=UsageError))
 
 
 def _check_output_dir(folder: str | Path, what: str = "--out-dir",

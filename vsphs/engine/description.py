@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fmpy.model_description import ModelDescription, ScalarVariable
 
@@ -139,6 +139,8 @@ class SystemDescription:
     path: Path | None = None
     order_explicit: bool = False
     order_notes: list[str] = field(default_factory=list)
+    #: unconnected Real inputs that follow a time signal (vsphs.engine.signals.InputSignal)
+    signals: list[Any] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         """Refuse a description whose parts disagree (the derived ones are derived by
@@ -222,11 +224,17 @@ def _fmt_range(lo: Any, hi: Any) -> str:
     return f"[{'-inf' if lo is None else repr(lo)}, {'inf' if hi is None else repr(hi)}]"
 
 
-def check_value(var: ScalarVariable, value: Any) -> Value:
+def check_value(var: ScalarVariable, value: Any, unit_definitions: Sequence[Any] = ()) -> Value:
     """Check a value against a variable's type, finiteness, declared min/max and enumeration
-    items; return it converted (real -> float). Raises ValueError saying what was expected."""
+    items; return it converted (real -> float). A Real may be given as text with a unit
+    ("20 deg", "160 bar"), converted to the variable's unit by ``unit_definitions`` (the FMU's
+    modelDescription UnitDefinitions) or pint (vsphs.engine.units). Raises ValueError saying
+    what was expected."""
     kind = kind_of(var)
     if kind == "real":
+        if isinstance(value, str):
+            from .units import parse_quantity
+            value = parse_quantity(value, var, unit_definitions)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"expected a number ({var.type}), got {type(value).__name__}"
                              f" {value!r}")
@@ -274,18 +282,3 @@ def settable_phase(var: ScalarVariable) -> str | None:
     if var.causality in ("parameter", "structuralParameter"):
         return "instantiated" if var.initial in (None, "exact", "approx") else None
     return None
-
-
-def split_name(qualified: Any) -> tuple[str, str]:
-    if not isinstance(qualified, str) or "." not in qualified:
-        raise ValueError(f"expected \"fmu.variable\", got {qualified!r}")
-    a, b = qualified.split(".", 1)
-    return a, b
-
-
-def default_record(fmus: Mapping[str, FmuSpec]) -> list[str]:
-    return [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
-
-
-def connected_inputs(connections: Sequence[Connection]) -> set[str]:
-    return {c.dst for c in connections}

@@ -54,12 +54,13 @@ from .manipulators import event_step
 from .ordering import broken_constraints, implied_order, order_constraints
 
 __all__ = ["DefaultStep", "Reader", "SYSTEM_KEYS", "check_memory", "check_settable",
+           "check_signal", "did_you_mean",
            "connection_constraints", "default_experiment_step", "read_system", "read_system_file",
            "split_variable"]
 
 #: the generic top-level keys
 SYSTEM_KEYS = ("name", "description", "start_time", "stop_time", "step", "coupling", "order",
-               "connections", "fmus", "events", "record")
+               "connections", "fmus", "events", "inputs", "record")
 _FMU_KEYS = ("fmu", "parameters", "substeps")
 _EVENT_KEYS = ("time", "set")
 _RECORD_KEYS = ("variables", "every")
@@ -106,7 +107,8 @@ def read_system(r: "Reader", data: Mapping[str, Any], fmu_dir: Path, *,
     fmus = _read_fmus(r, data, fmu_dir)
     for qualified, value in (overrides or {}).items():
         fmu_name, var = split_variable(r, qualified, fmus, "parameters (override)")
-        fmus[fmu_name].parameters[var.name] = check_settable(r, f"override {qualified}", var, value)
+        fmus[fmu_name].parameters[var.name] = check_settable(r, f"override {qualified}", var,
+                                                             value, fmus[fmu_name].model)
     if prepare is not None:
         prepare(fmus)
 
@@ -120,12 +122,14 @@ def read_system(r: "Reader", data: Mapping[str, Any], fmu_dir: Path, *,
     connections = _read_connections(r, data, fmus)
     order, explicit, notes = _read_order(r, data, fmus, connections)
     events = _read_events(r, data, fmus, connections, start_time, stop_time, step, n_steps)
+    signals = _read_inputs(r, data, fmus, connections, events)
     needed = record_needs(fmus, start_time, stop_time) if record_needs is not None else ()
     record, every = _read_record(r, data, fmus, needed)
     return dict(name=name, description=description, start_time=start_time,
                 stop_time=stop_time, step=step, n_steps=n_steps, coupling=coupling,
                 order=order, order_explicit=explicit, order_notes=notes, fmus=fmus,
-                connections=connections, events=events, record=record, record_every=every)
+                connections=connections, events=events, record=record, record_every=every,
+                signals=signals)
 def connection_constraints(fmus: Mapping[str, FmuSpec], connections: Sequence[Connection]
                       ) -> list[tuple[str, str, str]]:
     """(first, then, reason) pairs for the Gauss-Seidel order (vsphs.engine.ordering)."""
@@ -252,19 +256,30 @@ def _read_fmus(r: Reader, data: dict[str, Any], fmu_dir: Path) -> dict[str, FmuS
             key = f"{where}.parameters.{pname}"
             var = variables.get(pname)
             if var is None:
-                raise r.fail(key, f"no variable {pname!r} in {fmu_path.name}; expected one of"
+                raise r.fail(key, f"no variable {pname!r} in {fmu_path.name}"
+                             f"{did_you_mean(pname, variables)}; expected one of"
                              f" {_names(model, ('parameter', 'input'))}")
-            params[pname] = check_settable(r, key, var, value)
+            params[pname] = check_settable(r, key, var, value, model)
         fmus[inst] = FmuSpec(name=inst, path=fmu_path, parameters=params, model=model,
                              variables=variables, substeps=substeps)
     return fmus
+
+
+def did_you_mean(name: str, candidates: Any) -> str:
+    """"; did you mean X?" for the nearest candidate names (difflib), else ""."""
+    import difflib
+    near = difflib.get_close_matches(name, list(candidates), n=2, cutoff=0.6)
+    return f"; did you mean {' or '.join(near)}?" if near else ""
 
 
 def _names(model: ModelDescription, causalities: tuple[str, ...]) -> str:
     return ", ".join(v.name for v in model.modelVariables if v.causality in causalities)
 
 
-def check_settable(r: Reader, key: str, var: ScalarVariable, value: Any) -> Value:
+def check_settable(r: Reader, key: str, var: ScalarVariable, value: Any,
+                   model: ModelDescription | None = None) -> Value:
+    """``value`` checked for ``var`` (a Real may carry a unit, "20 deg", converted by
+    ``model``'s unit definitions or pint: vsphs.engine.units)."""
     if is_array(var):
         raise r.fail(key, f"{var.name} is an array variable ({len(var.dimensions)} dimensions,"
                      " FMI 3.0); expected a scalar parameter or input (the engine sets one"
@@ -275,7 +290,7 @@ def check_settable(r: Reader, key: str, var: ScalarVariable, value: Any) -> Valu
     if var.causality == "parameter" and var.variability == "constant":
         raise r.fail(key, f"{var.name} is a constant and cannot be set")
     try:
-        return check_value(var, value)
+        return check_value(var, value, model.unitDefinitions if model is not None else ())
     except ValueError as exc:
         raise r.fail(key, str(exc)) from None
 
@@ -299,12 +314,13 @@ def split_variable(r: Reader, qualified: Any, fmus: dict[str, FmuSpec], key: str
         raise r.fail(key, f"expected \"fmu.variable\", got {qualified!r}")
     fmu_name, var_name = qualified.split(".", 1)
     if fmu_name not in fmus:
-        raise r.fail(key, f"{qualified}: unknown FMU {fmu_name!r}; expected one of"
-                     f" {', '.join(fmus)}")
+        raise r.fail(key, f"{qualified}: unknown FMU {fmu_name!r}"
+                     f"{did_you_mean(fmu_name, fmus)}; expected one of {', '.join(fmus)}")
     var = fmus[fmu_name].variables.get(var_name)
     if var is None:
         raise r.fail(key, f"{qualified}: no variable {var_name!r} in"
-                     f" {fmus[fmu_name].path.name}")
+                     f" {fmus[fmu_name].path.name}"
+                     f"{did_you_mean(var_name, fmus[fmu_name].variables)}")
     if is_array(var):
         raise r.fail(key, f"{qualified}: an array variable ({len(var.dimensions)} dimensions,"
                      " FMI 3.0); expected a scalar variable (the engine connects, records and"
@@ -404,7 +420,7 @@ def _read_events(r: Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
                 raise r.fail(key, f"{qualified} is an {var.causality}; expected an unconnected"
                              " input or a tunable parameter")
             try:
-                typed = check_value(var, value)
+                typed = check_value(var, value, fmus[fmu_name].model.unitDefinitions)
             except ValueError as exc:
                 raise r.fail(key, str(exc)) from None
             events.append(Event(time=time, variable=qualified, value=typed))
@@ -412,6 +428,61 @@ def _read_events(r: Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
     return events
 
 
+
+
+def check_signal(r: Reader, qualified: Any, fmus: dict[str, FmuSpec],
+                 connections: Sequence[Connection], events: Sequence[Event], where: str
+                 ) -> tuple[str, ScalarVariable]:
+    """A signal's input: an unconnected Real input that no event sets."""
+    fmu_name, var = split_variable(r, qualified, fmus, f"{where}.variable")
+    if var.causality != "input" or kind_of(var) != "real":
+        raise r.fail(f"{where}.variable", f"{qualified} is a {var.type} {var.causality};"
+                     " expected a Real input")
+    if qualified in {c.dst for c in connections}:
+        raise r.fail(f"{where}.variable", f"{qualified} is a connected input; a signal"
+                     " drives an unconnected one")
+    if qualified in {e.variable for e in events}:
+        raise r.fail(f"{where}.variable", f"{qualified} is also set by [[events]]; give"
+                     " it one or the other (a step source does what an event does)")
+    return fmu_name, var
+
+
+def _read_inputs(r: Reader, data: Mapping[str, Any], fmus: dict[str, FmuSpec],
+                 connections: list[Connection], events: list[Event]) -> list[Any]:
+    """[[inputs]]: time signals on unconnected Real inputs (vsphs.engine.signals); several
+    tables on one input are summed."""
+    from .signals import InputSignal, source_from_table
+    from .units import parse_quantity
+    raw = r.get(data, "inputs", list, "", "an array of tables ([[inputs]])", default=[])
+    by_var: dict[str, list[Any]] = {}
+    base = Path(r.path).parent if r.path else Path.cwd()
+    for i, table in enumerate(raw):
+        where = f"inputs[{i}]"
+        if not isinstance(table, dict):
+            raise r.fail(where, f"expected a table, got {table!r}")
+        qualified = table.get("variable")
+        fmu_name, var = check_signal(r, qualified, fmus, connections, events, where)
+        model = fmus[fmu_name].model
+
+        def number(key: str, value: Any, var: ScalarVariable = var,
+                   model: ModelDescription = model, where: str = where) -> float:
+            if isinstance(value, str):
+                try:
+                    return parse_quantity(value, var, model.unitDefinitions)
+                except ValueError as exc:
+                    raise r.fail(f"{where}.{key}", str(exc)) from None
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise r.fail(f"{where}.{key}", f"expected a finite number (in the unit of"
+                             f" {var.name}, {var.unit or 'none'}) or a number with a unit,"
+                             f" got {value!r}")
+            return float(value)
+        try:
+            source = source_from_table(table, base_dir=base, number=number)
+        except ValueError as exc:
+            raise r.fail(where, str(exc)) from None
+        by_var.setdefault(qualified, []).append(source)
+    return [InputSignal(q, tuple(src)) for q, src in by_var.items()]
 
 
 def _read_record(r: Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],

@@ -19,7 +19,8 @@ class ObserverDiscretization:
     REFERENCE_EULER = 1
     EULER_SUBSTEPS = 2
     LINEARLY_IMPLICIT = 3
-    ITEMS = {1: 'reference_euler', 2: 'euler_substeps', 3: 'linearly_implicit'}
+    ROSENBROCK2 = 4
+    ITEMS = {1: 'reference_euler', 2: 'euler_substeps', 3: 'linearly_implicit', 4: 'rosenbrock2'}
 
 
 class TrajectoryShape:

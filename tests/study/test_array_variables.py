@@ -64,10 +64,11 @@ def test_setting_an_array_parameter_is_refused_naming_it(tmp_path):
 def test_an_fmu_with_arrays_runs_for_its_scalar_variables(tmp_path):
     """Recording nothing of it (only time), the FMU loads, initializes with its own start
     values (the array ones left to it) and steps to the end."""
-    from vsphs.engine.execution import simulate
+    from vsphs.engine.execution import Simulator
     path = tmp_path / "ss.toml"
     path.write_text(f'name = "ss"\nstop_time = 1.0\nstep = 0.1\n[fmus.ss]\nfmu = "{STATE_SPACE}"\n'
                     '[record]\nvariables = []\n')
     sc = load_scenario(path)
-    res = simulate(sc, progress=False)
+    with Simulator(sc) as sim:
+        res = sim.run(progress=False)
     assert res.completed and len(res.data) == 11 and res.data["time"][-1] == 1.0

@@ -11,7 +11,7 @@ from fmpy.util import write_csv
 
 from vsphs.cli.main import main
 from vsphs.study.plots import Event, plot_results
-from vsphs.engine.results import Result, read_result
+from vsphs.engine.results import Result
 from conftest import CLOSED_LOOP, REPO, SCENARIOS
 
 

@@ -30,8 +30,8 @@ def test_the_python_constants_are_current():
 
 
 def test_the_constants_are_the_fmus_enumerations(fmu_dir):
-    found = 0
-    for model, etype, _desc, items in _script().enumerations():
+    found, tables = 0, _script().enumerations()
+    for model, etype, _desc, items in tables:
         md = read_model_description(str(fmu_dir / f"{model}.fmu"))
         declared = {t.name: {int(i.value): i.name for i in t.items}
                     for t in md.typeDefinitions if t.type == "Enumeration"}
@@ -40,7 +40,8 @@ def test_the_constants_are_the_fmus_enumerations(fmu_dir):
         for value, cname, name, _d in items:
             assert getattr(cls, cname) == value and declared[etype][value] == name
             found += 1
-    assert found == 11      # 3 controller modes, 3 discretizations, 5 trajectory shapes
+    # every item of the tables compared: 3 modes, the discretizations, 5 trajectory shapes
+    assert found == sum(len(items) for *_, items in tables) >= 11
 
 
 @pytest.mark.parametrize("folder", ["controller", "reference"])

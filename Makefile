@@ -108,7 +108,11 @@ fair: fmus
 	$(PY) -m vsphs fair $(FAIR_ARGS)
 
 # native loop, FMUs from C, master, libcosim; plant cost per controller; accuracy vs cost; sweep
+# Ecos (ecospy, PyPI) is the benchmark's peer engine, installed into .venv here only (its
+# binary needs Debian's libtbb12; without it the benchmark says so and goes on)
 bench: fmus
+	$(PY) -m pip install --quiet --disable-pip-version-check ecospy==0.7.2 || \
+	  echo "note: ecospy not installed: the benchmark skips Ecos"
 	$(PY) bench/run_all.py
 
 # per-sample execution time of the controller and reference FMUs (docs/realtime.md)

@@ -43,7 +43,7 @@ static void set_outputs(const ModelState *s, Vars *v, double t) {
 }
 
 /* The fields of the state and what a computed one satisfies: the states finite (the chamber
- * volumes positive, below), the integrator's step proposal finite and >= 0, its counters whole
+ * volumes positive, below), the integrator's step proposals finite and >= 0, its counters whole
  * and exact, the clipping flag 0 or 1. */
 #define F(field, kind, lo, hi, unit) {#field, offsetof(ModelState, field), kind, lo, hi, unit}
 const StateField MODEL_STATE_FIELDS[] = {
@@ -54,17 +54,22 @@ const StateField MODEL_STATE_FIELDS[] = {
     F(x[X_WP], SF_REAL, -INFINITY, INFINITY, "rad/s"),
     F(x[X_E], SF_REAL, -INFINITY, INFINITY, "J"),
     F(integ.h_next, SF_REAL, 0.0, INFINITY, "s"),
+    F(integ.h_first, SF_REAL, 0.0, INFINITY, "s"),
     F(integ.n_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(integ.n_rejected, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(integ.last_steps, SF_COUNT, 0.0, CHECK_EXACT_COUNT_MAX, ""),
     F(clipping, SF_FLAG, 0.0, 1.0, ""),
+    F(t0, SF_REAL, -INFINITY, INFINITY, "s"),
 };
 #undef F
 const size_t MODEL_N_STATE_FIELDS = sizeof MODEL_STATE_FIELDS / sizeof MODEL_STATE_FIELDS[0];
 
 int model_check_state(const ModelState *s, const Vars *v, double time, double start_time,
                       char *msg, size_t len) {
-    (void)time, (void)start_time; /* autonomous */
+    (void)time; /* autonomous but for the encoder noise grid, which counts from t0 */
+    if (s->t0 != start_time)
+        return check_report(msg, len, "t0 = %.16g s: expected the start time %.16g s", s->t0,
+                            start_time);
     const double V1 = v->V01 + v->D_A * s->x[X_PHI], V2 = v->V02 - v->D_A * s->x[X_PHI];
     if (!(V1 > 0.0) || !(V2 > 0.0))
         return check_report(msg, len, "x[X_PHI] = %.16g rad: expected an angle at which both "

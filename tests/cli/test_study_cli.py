@@ -11,7 +11,7 @@ from fmpy.util import write_csv
 
 from vsphs.cli.main import main
 from vsphs.study.plots import Event, plot_results
-from vsphs.engine.results import Result, read_result
+from vsphs.engine.results import Result
 from conftest import CLOSED_LOOP, REPO, SCENARIOS
 
 
@@ -158,7 +158,6 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     bar (the plant's DisplayUnit of Pa), pump speed in rpm, flow in L/min, with the relief
     setting drawn at 160 bar; and the rig figures get their caveat."""
     import json
-    from PIL import Image  # noqa: F401  (matplotlib's own dependency)
     from conftest import shortened
     path = shortened(SCENARIOS / "case1_slow.toml", tmp_path, 1.0, (0.5, 1.0))
     out = tmp_path / "figs"
@@ -170,7 +169,8 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     assert "plant.load_mass = 25" in json.loads(p.stdout)["rig_caveat"]
     for name in ("pressures", "flow", "pump", "tracking"):
         assert (out / f"{name}.png").is_file(), name
-        from vsphs.study.plots import _shown, _title
+        from vsphs.engine.results import read_result
+    from vsphs.study.plots import _shown, _title
     from vsphs.study.master import simulate
     from vsphs.study.scenario import load_scenario
     res = simulate(load_scenario(path, fmu_dir=fmu_dir, controller="deso",

@@ -57,7 +57,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import numpy as np
 
 from . import sweep as _sweep
-from ..engine.errors import UsageError
+from ..engine.errors import Terminated, UsageError
 from ..engine.execution import SimulationError
 from .metrics import metrics_of
 from ..engine.results import Result
@@ -67,6 +67,10 @@ from .scenario import Scenario
 __all__ = ["Constraints", "DEFAULT_SPACES", "Objective", "Param", "RunPool", "TuneResult",
            "evaluate", "parse_bounds", "parse_space", "plot_convergence",
            "tune"]
+
+#: the largest --budget (candidate evaluations): a million runs of the shortest tuning case
+#: already take days on one core
+MAX_BUDGET = 1_000_000
 
 PENALTY = 1e6               # every rejected candidate is worse than any admissible one
 
@@ -345,6 +349,7 @@ def _run_one(job: Any, params: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
 
 def _init_worker(job: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the tuner's, in the main process
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # so is SIGTERM to the process group
     _WORKER_JOB[:] = [job]
     try:
         _sweep._system(job)
@@ -494,6 +499,7 @@ class TuneResult:
     start: Evaluation               # the defaults (scenario + overlays), not counted in budget
     history: list[Evaluation]       # the budget's evaluations, in order
     interrupted: bool = False
+    terminated: bool = False       # interrupted by SIGTERM rather than Ctrl-C
     wall_time: float = 0.0
     workers: int = 0
     backend: str = ""
@@ -627,8 +633,9 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
         raise UsageError(f"--robust {robust}: expected an integer >= 0")
     if robust_stat not in ("mean", "max"):
         raise UsageError(f"--robust-stat {robust_stat!r}: expected mean or max")
-    if budget < 1:
-        raise UsageError(f"--budget {budget}: expected an integer >= 1")
+    if not 1 <= budget <= MAX_BUDGET:
+        raise UsageError(f"--budget {budget}: expected an integer in [1, {MAX_BUDGET}]"
+                         " (each evaluation is at least one simulation run)")
     if "controller" not in scenario.fmus:
         raise UsageError(f"{scenario.path}: no FMU instance named 'controller' to tune")
     base = dict(base_parameters or {})
@@ -692,8 +699,9 @@ def tune(scenario: Scenario, controller: str, *, space: Sequence[Param] | None =
                                             f" rejected {result.rejected_runs}")
                     if on_generation is not None:
                         on_generation(result)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as exc:
                 result.interrupted = True
+                result.terminated = isinstance(exc, Terminated)
     finally:
         if bar is not None:
             bar.close()

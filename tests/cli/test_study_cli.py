@@ -169,7 +169,8 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     assert "plant.load_mass = 25" in json.loads(p.stdout)["rig_caveat"]
     for name in ("pressures", "flow", "pump", "tracking"):
         assert (out / f"{name}.png").is_file(), name
-        from vsphs.study.plots import _shown, _title
+        from vsphs.engine.results import read_result
+    from vsphs.study.plots import _shown, _title
     from vsphs.study.master import simulate
     from vsphs.study.scenario import load_scenario
     res = simulate(load_scenario(path, fmu_dir=fmu_dir, controller="deso",

@@ -31,8 +31,14 @@ import numpy as np
 from fmpy.util import read_csv, write_csv
 
 from .errors import UsageError
+from .files import checked_file, read_text
 
-__all__ = ["Result", "ResultFileError", "meta_path", "read_meta", "read_result", "write_mat"]
+__all__ = ["CSV_LIMIT", "Result", "ResultFileError", "meta_path", "read_meta", "read_result",
+           "write_mat"]
+
+#: the largest result CSV read [bytes]: a result of the default in-memory limit (1 GiB) takes
+#: about three times that as text
+CSV_LIMIT = 4 * 2**30
 
 
 class ResultFileError(UsageError):
@@ -129,13 +135,13 @@ class Result:
 
 
 class _sigint_held:
-    """Hold SIGINT back (main thread) for the two renames of an atomic write."""
+    """Hold SIGINT and SIGTERM back (main thread) for the two renames of an atomic write."""
 
     def __enter__(self) -> None:
         self.held = (threading.current_thread() is threading.main_thread()
                      and hasattr(signal, "pthread_sigmask"))
         if self.held:
-            self.old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            self.old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
 
     def __exit__(self, *exc: Any) -> None:
         if self.held:
@@ -233,9 +239,10 @@ def read_meta(path: str | Path) -> dict[str, Any] | None:
     mp = meta_path(path)
     if not mp.is_file():
         return None
+    text = read_text(mp, "result metadata", ResultFileError)
     try:
-        meta = json.loads(mp.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        meta = json.loads(text)
+    except json.JSONDecodeError as exc:
         raise ResultFileError(f"{mp}: not readable JSON: {exc}") from None
     if not isinstance(meta, dict):
         raise ResultFileError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
@@ -254,7 +261,7 @@ def read_meta(path: str | Path) -> dict[str, Any] | None:
 def read_result(path: str | Path) -> Result:
     """Read a result CSV (fmpy's format) and its ``.meta.json`` when there is one (see the
     module docstring), raising :class:`ResultFileError` when either cannot be used."""
-    path = Path(path)
+    path = checked_file(path, "result CSV", CSV_LIMIT, ResultFileError)
     try:
         data = _read_mat(path) if path.suffix.lower() == ".mat" else read_csv(str(path))
     except OSError as exc:

@@ -37,6 +37,7 @@ import c_driver  # noqa: E402
 from vsphs.study.enumerations import ControllerMode, ObserverDiscretization  # noqa: E402
 
 SETTINGS = [
+    ("vsphs_controller", {"mode": ControllerMode.DESO_OFRBC, "discretization": ObserverDiscretization.ROSENBROCK2, "observer_substeps": 0}),
     ("vsphs_controller", {"mode": ControllerMode.DESO_OFRBC, "discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "observer_substeps": 1}),
     ("vsphs_controller", {"mode": ControllerMode.DESO_OFRBC, "discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "observer_substeps": 8}),
     ("vsphs_controller", {"mode": ControllerMode.VF_PID, "discretization": ObserverDiscretization.LINEARLY_IMPLICIT, "observer_substeps": 1}),

@@ -41,6 +41,7 @@ from .description import DescriptionError, SystemDescription, Value, check_value
 from .fmu import WARNING, Failure, FmuUnit, log_callbacks, status_failure
 from .kernel import (FAMILIES, FMI3_FAMILIES, KernelDisabled, KernelError, KernelFmu,
                      KernelPort, KernelRecord, Stepper, function_addresses, load_library)
+from .fmucache import extracted
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
@@ -408,11 +409,16 @@ class Simulator:
                     warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
                                   stacklevel=2)
         self._dirs: dict[Path, str] = {}
+        self._own_dirs: list[str] = []    # extracted outside the cache: removed on close
         self.units: dict[str, FmuUnit] = {}
         try:
             for spec in desc.fmus.values():
                 if spec.path not in self._dirs:
-                    self._dirs[spec.path] = fmpy.extract(spec.path)
+                    folder = extracted(spec.path)
+                    if folder is None:
+                        folder = fmpy.extract(spec.path)
+                        self._own_dirs.append(folder)
+                    self._dirs[spec.path] = folder
                 unit = FmuUnit(spec, self._dirs[spec.path], logging_on=logging_on,
                                echo_log=echo_log, trace=trace)
                 self.units[spec.name] = unit
@@ -436,8 +442,9 @@ class Simulator:
         for unit in self.units.values():
             unit.free()
         self.units = {}
-        for d in self._dirs.values():
+        for d in self._own_dirs:
             shutil.rmtree(d, ignore_errors=True)
+        self._own_dirs = []
         self._dirs = {}
 
     def __del__(self) -> None:  # last resort; close() is the way

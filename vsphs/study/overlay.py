@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+from ..engine.files import read_text
 from .paper import CONTROLLERS, controller_mode, controller_name
 from .scenario import Scenario, ScenarioError
 
@@ -40,11 +41,7 @@ class Overlay:
 def read_overlay(path: str | Path) -> Overlay:
     """Read an overlay file; ScenarioError names the file and the key that is wrong."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the parameter file: {exc.strerror or exc}"
-                            ) from None
+    text = read_text(path, "parameter file", ScenarioError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -14,7 +14,7 @@ each step perturbs a computed quantity by at most k = 4 ulp relative (eps = 2^-5
 stable closed loop such perturbations add up at most linearly over the N communication steps: a
 signal x differs by at most N*k*eps*max|x| (case 1: 40000 steps, 3.6e-11 relative). A difference
 beyond that is not rounding but a real one (another code path, a misread value, a flipped
-encoder step). Measured: angle 9.2e-13 rad against a bound of 4.0e-11 (docs/platforms.md).
+encoder step). Measured: angle 9.1e-13 rad against a bound of 4.0e-11 (docs/platforms.md).
 
 CI installs the cross-compiler and qemu-user (.ci/run); elsewhere the tests are skipped without
 them. Cost: the 40 s of case 1 take about 8 s of CPU under qemu."""

@@ -201,7 +201,7 @@ def test_every_subcommand_runs_from_the_installed_package(installed, tmp_path):
     p = vsphs("references", expect=2)        # the installed references are not overwritten
     assert "--out-dir" in p.stderr and len(p.stderr.strip().splitlines()) == 1
     p = run("bode", "sine_sweep", "--controller", "deso", "--json", "-q", "--out-dir", "bode")
-    assert Path(json.loads(p.stdout)["png"]).is_file()
+    assert (tmp_path / json.loads(p.stdout)["png"]).is_file()   # relative to its cwd
     run("export", "short.toml", "--format", "ssp", "--out", "short.ssp")
     assert (tmp_path / "short.ssp").is_file()
     p = run("libcosim", "short.toml", expect=1)

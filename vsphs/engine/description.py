@@ -14,14 +14,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 from fmpy.model_description import ModelDescription, ScalarVariable
 
 from .errors import DescriptionError
 
 __all__ = ["Connection", "Event", "FmuSpec", "SystemDescription", "Value", "KIND",
-           "check_value", "declared_range", "enumeration_items", "is_supported", "kind_of",
+           "check_value", "declared_range", "enumeration_items", "is_array", "is_supported", "kind_of",
            "parse_start", "settable_phase"]
 
 Value = bool | int | float
@@ -46,8 +46,15 @@ def kind_of(var: ScalarVariable) -> str | None:
     return KIND.get(var.type)
 
 
+def is_array(var: ScalarVariable) -> bool:
+    """An FMI 3.0 array variable (with Dimension elements)."""
+    return bool(getattr(var, "dimensions", None))
+
+
 def is_supported(var: ScalarVariable) -> bool:
-    return var.type in KIND
+    """A scalar variable of a type the engine exchanges (arrays are not: one value per
+    variable is what it connects, records and sets)."""
+    return var.type in KIND and not is_array(var)
 
 
 @dataclass(frozen=True)
@@ -275,18 +282,3 @@ def settable_phase(var: ScalarVariable) -> str | None:
     if var.causality in ("parameter", "structuralParameter"):
         return "instantiated" if var.initial in (None, "exact", "approx") else None
     return None
-
-
-def split_name(qualified: Any) -> tuple[str, str]:
-    if not isinstance(qualified, str) or "." not in qualified:
-        raise ValueError(f"expected \"fmu.variable\", got {qualified!r}")
-    a, b = qualified.split(".", 1)
-    return a, b
-
-
-def default_record(fmus: Mapping[str, FmuSpec]) -> list[str]:
-    return [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
-
-
-def connected_inputs(connections: Sequence[Connection]) -> set[str]:
-    return {c.dst for c in connections}

@@ -47,8 +47,9 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription, ScalarVariable
 
 from .description import (Connection, DescriptionError, Event, FmuSpec, SystemDescription,
-                          Value, check_value, is_supported, kind_of)
+                          Value, check_value, is_array, is_supported, kind_of)
 from .execution import COUPLINGS, Grid
+from .files import read_text
 from .manipulators import event_step
 from .ordering import broken_constraints, implied_order, order_constraints
 
@@ -279,6 +280,10 @@ def check_settable(r: Reader, key: str, var: ScalarVariable, value: Any,
                    model: ModelDescription | None = None) -> Value:
     """``value`` checked for ``var`` (a Real may carry a unit, "20 deg", converted by
     ``model``'s unit definitions or pint: vsphs.engine.units)."""
+    if is_array(var):
+        raise r.fail(key, f"{var.name} is an array variable ({len(var.dimensions)} dimensions,"
+                     " FMI 3.0); expected a scalar parameter or input (the engine sets one"
+                     " value per variable)")
     if var.causality not in ("parameter", "input"):
         raise r.fail(key, f"{var.name} is an {var.causality} (variability {var.variability});"
                      " expected a parameter or an input")
@@ -316,6 +321,10 @@ def split_variable(r: Reader, qualified: Any, fmus: dict[str, FmuSpec], key: str
         raise r.fail(key, f"{qualified}: no variable {var_name!r} in"
                      f" {fmus[fmu_name].path.name}"
                      f"{did_you_mean(var_name, fmus[fmu_name].variables)}")
+    if is_array(var):
+        raise r.fail(key, f"{qualified}: an array variable ({len(var.dimensions)} dimensions,"
+                     " FMI 3.0); expected a scalar variable (the engine connects, records and"
+                     " sets one value per variable)")
     if not is_supported(var):
         raise r.fail(key, f"{qualified}: type {var.type} is not supported (real, integer,"
                      " enumeration and boolean types are)")
@@ -483,6 +492,13 @@ def _read_record(r: Reader, data: dict[str, Any], fmus: dict[str, FmuSpec],
     raw = r.get(table, "variables", list, "record", "a list of \"fmu.variable\"", default=None)
     if raw is None:
         names = [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
+        for f in fmus.values():
+            arrays = [v for v in f.model.modelVariables if v.causality == "output" and is_array(v)]
+            if arrays:
+                raise r.fail("record", f"{f.name}.{arrays[0].name}: an array output of"
+                             f" {f.path.name} (FMI 3.0), which the default record (every output)"
+                             " would include; expected scalar variables: list the ones to record"
+                             " in [record] variables")
     else:
         names = []
         for i, x in enumerate(raw):
@@ -508,9 +524,7 @@ def read_system_file(path: str | Path, fmu_dir: str | Path | None = None) -> Sys
     import tomllib
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise DescriptionError(f"{path}: cannot read the system file: {exc.strerror or exc}") from None
+        data = tomllib.loads(read_text(path, "system file", DescriptionError))
     except tomllib.TOMLDecodeError as exc:
         raise DescriptionError(f"{path}: not valid TOML: {exc}") from None
     r = Reader(path)

@@ -82,6 +82,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..engine.description import Connection, DescriptionError, FmuSpec, SystemDescription
+from ..engine.files import read_text
 from ..engine.systemfile import (SYSTEM_KEYS, Reader, check_memory, check_settable, read_system,
                                  split_variable)
 from .paper import (CONTROLLER_INSTANCE, CONTROLLER_PARAMETER, CONTROLLERS, SWEEP_KINDS,
@@ -136,10 +137,7 @@ def load_scenario(path: str | Path, *, controller: str | int | None = None,
     ``controller`` ("deso", "seso", "pid" or 1, 2, 3) sets ``controller.mode``; ``parameters``
     ({"plant.load_mass": 15.0, ...}) override the file's parameters. Raises ScenarioError."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
+    text = read_text(path, "scenario file", ScenarioError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -75,9 +75,11 @@ test-sanitize: fmus
 cases: fmus
 	$(PY) -m vsphs cases
 
-# all three controllers tuned with the same objective, budget and plant samples on case 1 and
-# case 2, then compared (docs/fair-comparison.md); FAIR_ARGS e.g. "--budget 24 --workers 2"
-FAIR_ARGS ?=
+# all three controllers tuned with the same objective, budget, seeds and plant samples (with
+# the rig-limiting effects), then compared on wider held-out plants with bootstrap intervals
+# (docs/fair-comparison.md: the run committed in docs/fair/, about 60 min on 2 shared cores)
+FAIR_ARGS ?= --cases sweep_case2 --budget 240 --robust 3 --seeds 3 --rig --holdout-samples 12 \
+	--holdout-widen 1.5 --workers 2 --set controller.observer_substeps=8
 fair: fmus
 	$(PY) -m vsphs fair $(FAIR_ARGS)
 

@@ -224,3 +224,19 @@ def test_bad_effect_parameters_are_refused_by_name(fmu_dir, fmu, name, value, ex
     msg = inst.last_error()
     assert expected in msg and "expected" in msg, msg
     assert "\n" not in msg
+
+
+def test_noise_in_model_exchange_is_the_co_simulation_sequence(fmu_dir):
+    """Model Exchange (fmpy's CVode integrates the plant) reads the same noise at the same
+    times: sample k = floor(t/noise_period), a function of the time alone."""
+    from fmpy import simulate_fmu
+    start = {"encoder_ppr": 0, "noise_std": SIGMA, "noise_seed": 4}
+    r = simulate_fmu(str(fmu_dir / "vsphs_plant.fmu"), fmi_type="ModelExchange",
+                     solver="CVode", stop_time=0.05, output_interval=5e-4,
+                     start_values=start, output=["angle", "angle_meas"])
+    t_cs, n_cs = plant_noise([5e-4], 0.05, noise_seed=4)
+    me = {round(float(t), 9): (a - b) / SIGMA
+          for t, a, b in zip(r["time"], r["angle_meas"], r["angle"])}
+    common = [(me[round(float(t), 9)], n) for t, n in zip(t_cs, n_cs) if round(float(t), 9) in me]
+    assert len(common) >= 90
+    assert max(abs(a - b) for a, b in common) < 1e-9

@@ -10,12 +10,15 @@ up to 100 rad/s, saturation):
 - a bounded number of instructions per sample, set by the discretization's settings: per sample
   of h = Ts, at most INSTR_FIXED + INSTR_PER_SUBSTEP * s instructions inside fmiXDoStep, where s
   is the number of observer sub-steps the settings ask for (observer_substeps with
-  discretization 2 or 3, 1 with discretization 1, 0 for VF-PID, which has no observer). The
-  structure behind it: a sample runs each observer sub-step once (fixed 4x4 linear algebra, one
-  tanh), the dynamic-surface law and filters once (two expm1), and nothing else loops on data
-  (the sample clock's correction loops run at most twice). Counted by valgrind's callgrind per
-  call (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
-  (measured: 6487 at the defaults, 15501 at 8 sub-steps; the spread between samples, 20 %, is
+  discretization 2, 3 or 4, the automatic 32 at the defaults, 1 with discretization 1, 0 for
+  VF-PID, which has no observer), and INSTR_PER_SUBSTEP_ROS2 for discretization 4 (the default:
+  a 6x6 LU factorization, two solves, two right-hand sides with two tanh). The structure behind
+  it: a sample runs each observer sub-step once (fixed-size linear algebra), the dynamic-surface
+  law and filters once (two expm1), and nothing else loops on data (the sample clock's
+  correction loops run at most twice). Counted by valgrind's callgrind per call
+  (--dump-after), x86_64. The constants are the measured maxima rounded up by 10-35 %
+  (measured: linearly implicit 6487 at 1 sub-step, 15501 at 8; ROS2 129980 at the default 32
+  sub-steps, DESO, 73662 SESO, 36728 at 8 sub-steps; the spread between samples, 20 %, is
   the math library's argument-dependent paths and the saturation branch). A change that makes a
   sample loop on its inputs (an iteration to convergence), or costs more per sub-step, fails
   here; one that only moves the constants updates them and docs/realtime.md.
@@ -39,14 +42,18 @@ SOURCE = REPO / "tests" / "c" / "realtime.c"
 TS = 1e-3
 INSTR_FIXED = {"vsphs_controller": 7000, "vsphs_reference": 5000}
 INSTR_PER_SUBSTEP = 1500
+INSTR_PER_SUBSTEP_ROS2 = 4500
 # (mode, discretization, observer_substeps): the defaults, more sub-steps, SESO, VF-PID, the
 # reference algorithm, forward-Euler sub-steps
-SETTINGS = [(1, 3, 1), (1, 3, 8), (2, 3, 1), (3, 3, 1), (1, 1, 1), (1, 2, 20)]
+SETTINGS = [(1, 4, 0), (2, 4, 0), (1, 4, 8), (1, 3, 1), (1, 3, 8), (2, 3, 1), (3, 3, 1), (1, 1, 1),
+            (1, 2, 20)]
 
 
 def substeps(mode: int, discretization: int, observer_substeps: int) -> int:
     if mode == 3:
         return 0
+    if observer_substeps == 0:  # automatic: 32 at the defaults (docs/controller.md)
+        return 1 if discretization == 1 else 32
     return 1 if discretization == 1 else observer_substeps
 
 
@@ -138,7 +145,8 @@ def test_instructions_per_sample_within_the_stated_bound(rt, fmus, name, params,
     counts, inputs = _instructions_per_sample(rt, fmus[3][name], 400, params, tmp_path)
     s = substeps(params["mode"], params["discretization"], params["observer_substeps"]) \
         if name == "vsphs_controller" else 0
-    bound = INSTR_FIXED[name] + INSTR_PER_SUBSTEP * s
+    per = INSTR_PER_SUBSTEP_ROS2 if params.get("discretization") == 4 else INSTR_PER_SUBSTEP
+    bound = INSTR_FIXED[name] + per * s
     worst = max(range(len(counts)), key=counts.__getitem__)
     print(f"{name} {params}: instructions per sample min {min(counts)} max {counts[worst]} "
           f"(bound {bound}); worst sample: {inputs[worst]}")

@@ -17,8 +17,8 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 # A wheel build (pip install ., scikit-build-core: VSPHS_WHEEL) puts the FMUs into the build
-# folder and installs them, with the shipped scenarios, into the package (vsphs/fmus,
-# vsphs/scenarios); it takes fmpy's headers through the build environment's Python.
+# folder and installs them, with the shipped scenarios and reference results, into the package
+# (vsphs/fmus, vsphs/scenarios, vsphs/references); it takes fmpy's headers through the build environment's Python.
 option(VSPHS_WHEEL "Install the FMUs and scenarios into the Python package (wheel build)" OFF)
 set(_default_python "python3")
 set(_default_fmu_dir "${CMAKE_CURRENT_SOURCE_DIR}/build")
@@ -90,8 +90,10 @@ set(STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wstrict-prototypes)
 # No contraction of a*b + c into one fused multiply-add: on aarch64 (which has FMA) the results
 # then equal x86_64's (which has none without -march) to the math library's rounding, not to
 # the contraction's (docs/platforms.md measures both).  -std=c11 already implies it for gcc;
-# the flag keeps it so in a GNU dialect and with other compilers.
-set(FP_FLAGS -ffp-contract=off)
+# the flag keeps it so in a GNU dialect and with other compilers. (VSPHS_FP_CONTRACT=fast builds
+# the contracted variant, which tests/ci/test_references.py compares with the references.)
+set(VSPHS_FP_CONTRACT off CACHE STRING "gcc's -ffp-contract for the FMUs: off (the default) or fast")
+set(FP_FLAGS -ffp-contract=${VSPHS_FP_CONTRACT})
 
 # add_fmu(<modelIdentifier> <model folder> <sources...>), the sources relative to fmu/
 # (the model's own, and generic numerics of common/ it needs)
@@ -250,5 +252,8 @@ endif()
 
 if(VSPHS_WHEEL)
   install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/" DESTINATION vsphs/scenarios
-          FILES_MATCHING PATTERN "*.toml" PATTERN "*.md")
+          FILES_MATCHING PATTERN "*.toml" PATTERN "*.md" PATTERN "*.csv")
+  # the stored reference results, which `vsphs check` and `vsphs references --check` compare with
+  install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/tests/references/" DESTINATION vsphs/references
+          FILES_MATCHING PATTERN "*.csv" PATTERN "*.json" PATTERN "*.md")
 endif()

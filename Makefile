@@ -99,7 +99,7 @@ test-sanitize: fmus
 	  $(PY) -m pytest -p no:cacheprovider
 
 cases: fmus
-	$(PY) -m vsphs cases
+	$(PY) -m vsphs cases --figures-dir docs/figures
 
 # all three controllers tuned with the same objective, budget, seeds and plant samples (with
 # the rig-limiting effects), then compared on wider held-out plants with bootstrap intervals
@@ -110,7 +110,11 @@ fair: fmus
 	$(PY) -m vsphs fair $(FAIR_ARGS)
 
 # native loop, FMUs from C, master, libcosim; plant cost per controller; accuracy vs cost; sweep
+# Ecos (ecospy, PyPI) is the benchmark's peer engine, installed into .venv here only (its
+# binary needs Debian's libtbb12; without it the benchmark says so and goes on)
 bench: fmus
+	$(PY) -m pip install --quiet --disable-pip-version-check ecospy==0.7.2 || \
+	  echo "note: ecospy not installed: the benchmark skips Ecos"
 	$(PY) bench/run_all.py
 
 # per-sample execution time of the controller and reference FMUs (docs/realtime.md)
@@ -120,6 +124,6 @@ bench-realtime: fmus
 clean:
 	rm -rf build results
 
-# The fidelity study of docs/fidelity.md (issue 13): tables and figures into docs/fidelity/
+# The fidelity study of docs/fidelity.md: tables and figures into docs/fidelity/
 fidelity: fmus
 	nice $(PY) -m vsphs.study.fidelity --out-dir docs/fidelity

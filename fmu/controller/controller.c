@@ -11,7 +11,7 @@ void controller_reset(ControllerState *s) {
 
 int controller_substeps(const Vars *v) {
     if (v->observer_substeps > 0) return v->observer_substeps;
-    if (v->discretization == DISC_EULER) return 1;
+    if (v->discretization == ObserverDiscretization_REFERENCE_EULER) return 1;
     const double slope = (v->nom_B + v->nom_A_f / v->v_s) / v->nom_J_A; /* [1/s] */
     int n = 1;
     while (n < CONTROLLER_AUTO_SUBSTEPS_MAX && v->Ts * slope > n) n *= 2;
@@ -54,7 +54,7 @@ static int check_observer_steps(const Vars *v, char *msg, size_t len) {
 }
 
 int controller_check_params(const Vars *v, char *msg, size_t len) {
-    if (v->discretization == DISC_EULER && v->observer_substeps > 1)
+    if (v->discretization == ObserverDiscretization_REFERENCE_EULER && v->observer_substeps > 1)
         return check_report(msg, len, "observer_substeps = %d: expected 0 (automatic) or 1 with "
                             "discretization = 1 (the reference single forward-Euler step); "
                             "sub-steps need discretization 2, 3 or 4", v->observer_substeps);
@@ -89,9 +89,9 @@ static int advance_observers(ControllerState *s, const NominalModel *nom, const 
     const ObsModel m = {nom, v->omega1, v->omega2, y, s->u_prev, deso ? 6 : 4};
     for (int i = 0; i < n; i++) {
         const Eso before = s->eso;
-        if (v->discretization == DISC_ROS2) {
+        if (v->discretization == ObserverDiscretization_ROSENBROCK2) {
             if (obs_advance_ros2(&s->eso, &s->dob, &m, dt)) return 1;
-        } else if (v->discretization == DISC_IMPLICIT) {
+        } else if (v->discretization == ObserverDiscretization_LINEARLY_IMPLICIT) {
             double dx[4];
             if (eso_advance_implicit(&s->eso, nom, v->omega1, dt, y, s->u_prev, dx)) return 1;
             if (deso)
@@ -117,7 +117,7 @@ static ControllerStatus sample_ofrbc(ControllerState *s, const Vars *v, int firs
                y, -nom.V01 / nom.D_A, nom.V02 / nom.D_A);
         return CONTROLLER_OUTSIDE_TRAVEL;
     }
-    const int deso = v->mode == 1;
+    const int deso = v->mode == ControllerMode_DESO_OFRBC;
     if (first) s->eso.x1h = y;
     if (advance_observers(s, &nom, v, deso, y)) {
         check_report(msg, len, "the linearly implicit observer step met a singular matrix "
@@ -151,13 +151,14 @@ ControllerStatus controller_sample(ControllerState *s, const Vars *v, double y, 
     const int first = n.n_samples == 0;
     double u = 0.0;
     n.out = (ControllerOutputs){0};
-    if (v->mode == 1 || v->mode == 2) {
+    if (v->mode == ControllerMode_DESO_OFRBC || v->mode == ControllerMode_SESO_OFRBC) {
         const ControllerStatus status = sample_ofrbc(&n, v, first, y, x1d, dx1d, &u, msg, len);
         if (status != CONTROLLER_OK) return status;
-    } else if (v->mode == 3) {
+    } else if (v->mode == ControllerMode_VF_PID) {
         u = pid_law(&n.pid, v, first, y, x1d, dx1d);
     } else {
-        check_report(msg, len, "mode = %d: expected 1, 2 or 3", v->mode);
+        check_report(msg, len, "mode = %d: expected %d, %d or %d", v->mode, ControllerMode_DESO_OFRBC,
+                     ControllerMode_SESO_OFRBC, ControllerMode_VF_PID);
         return CONTROLLER_BAD_INPUT;
     }
     if (isnan(u) || !outputs_finite(&n.out)) {

@@ -14,16 +14,9 @@
 #include "pid.h"
 #include "vartable.h"
 
-/* The values of the parameter discretization (variables.def). */
-enum {
-    DISC_EULER = 1,          /* docs/controller.md: one forward-Euler step of Ts, the reference algorithm */
-    DISC_EULER_SUBSTEPS = 2, /* forward Euler, observer_substeps sub-steps of the observers */
-    DISC_IMPLICIT = 3,       /* linearly implicit observer step, exact ZOH filters */
-    DISC_ROS2 = 4            /* two-stage L-stable Rosenbrock observer step, exact ZOH filters */
-};
-
 /* Discretizations 3 and 4: A-stable observer steps and exact zero-order-hold filters. */
-#define DISC_IS_STIFF(d) ((d) == DISC_IMPLICIT || (d) == DISC_ROS2)
+#define DISC_IS_STIFF(d) \
+    ((d) == ObserverDiscretization_LINEARLY_IMPLICIT || (d) == ObserverDiscretization_ROSENBROCK2)
 
 typedef enum ControllerStatus {
     CONTROLLER_OK = 0,

@@ -141,7 +141,6 @@ def test_parse_tolerance():
 
 
 def test_check_cli_exit_codes(tmp_path, fmu_dir):
-    env = {"VSPHS_FMU_DIR": str(fmu_dir)}
     ref = reference_path("case2_fast", "pid")
     data = read_csv(str(ref))
     same = tmp_path / "same.csv"
@@ -192,7 +191,7 @@ def test_tolerances_absorb_another_rounding(tmp_path):
     py = sys.executable
     subprocess.run(["cmake", "-S", str(REPO), "-B", str(tmp_path / "build"),
                     f"-DVSPHS_PYTHON={py}", f"-DFMU_OUTPUT_DIR={out}",
-                    "-DCMAKE_C_FLAGS=-march=haswell -ffp-contract=fast"],
+                    "-DCMAKE_C_FLAGS=-march=haswell", "-DVSPHS_FP_CONTRACT=fast"],
                    check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(tmp_path / "build"), "-j", "2"], check=True,
                    capture_output=True)

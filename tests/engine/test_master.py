@@ -17,6 +17,7 @@ from vsphs.study.master import System
 from vsphs.study.metrics import metrics_of
 from vsphs.study.scenario import load_scenario
 from vsphs.engine import Event
+from vsphs.study.enumerations import ControllerMode
 
 CONTROLLERS = ("deso", "seso", "pid")
 CASES = ("case1_slow", "case2_fast")
@@ -34,18 +35,27 @@ def run(path, fmu_dir, controller="deso", **kw):
         return system.run(progress=False, **kw)
 
 
+# M_e [deg] over [1 s, 3 s] of the first 3 s, measured (deterministic runs): case 1 DESO 0.69,
+# SESO 1.18, VF-PID 4.10; case 2 DESO 0.99, SESO 1.70, VF-PID 4.82. The bounds are 1.3 times
+# these: room for a sound change of the observer or integrator numerics, none for a controller
+# that tracks like the next worse one (DESO at SESO's error, SESO at VF-PID's).
+M_E_BOUND = {"case1_slow": {"deso": 0.9, "seso": 1.55, "pid": 5.3},
+             "case2_fast": {"deso": 1.3, "seso": 2.2, "pid": 6.3}}
+
+
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_short_closed_loop_tracks(tmp_path, fmu_dir, case, controller):
-    """Each controller closes the loop on each case: the angle follows the reference within a
-    few degrees over the first 3 s and the metrics are finite."""
+    """Each controller closes the loop on each case: the angle follows the reference over the
+    first 3 s within 1.3 times its measured maximum error (M_E_BOUND) and the metrics are
+    finite."""
     path = shortened(SCENARIOS / f"{case}.toml", tmp_path, 3.0, (1.0, 3.0))
     res = run(path, fmu_dir, controller)
     assert res.completed and len(res.data) == 3001
     assert res.controller == controller
     m = metrics_of(res)
     assert all(math.isfinite(x) for x in (m.M_e, m.mu_e, m.sigma_e, m.energy))
-    assert m.M_e < 5.0, f"{controller} on {case}: M_e = {m.M_e} deg"
+    assert m.M_e < M_E_BOUND[case][controller], f"{controller} on {case}: M_e = {m.M_e} deg"
 
 
 @pytest.fixture(scope="module")
@@ -78,12 +88,17 @@ def test_full_case_studies(full_cases, case):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
-def test_deso_tracks_best_as_on_the_rig(full_cases, case):
-    """The paper's finding (Tables 2, 3): DESO-OFRBC has the lowest M_e and sigma_e, and the
-    disturbance observer improves on SESO-OFRBC."""
+def test_ranking_of_the_controllers(full_cases, case):
+    """What the default closed loop shows against the paper's Tables 2 and 3 (README,
+    "Results"): both OFRBC controllers track far better than VF-PID; the disturbance observer
+    lowers the error's spread sigma_e below SESO-OFRBC's (by 19 % and 12 %), as on the rig; the
+    two peak errors M_e agree within 1 % (0.2 % and 0.3 %, below the discretization's own 0.4 %),
+    which is a tie, not the rig's lead for DESO-OFRBC."""
     m = {c: metrics_of(r) for c, r in full_cases(case).items()}
-    assert m["deso"].M_e < m["seso"].M_e and m["deso"].M_e < m["pid"].M_e
-    assert m["deso"].sigma_e < m["seso"].sigma_e and m["deso"].sigma_e < m["pid"].sigma_e
+    for c in ("deso", "seso"):
+        assert 3.0 * m[c].M_e < m["pid"].M_e and 3.0 * m[c].sigma_e < m["pid"].sigma_e, c
+    assert m["deso"].sigma_e < 0.95 * m["seso"].sigma_e
+    assert abs(m["deso"].M_e - m["seso"].M_e) < 0.01 * m["seso"].M_e
 
 
 def test_time_grid_and_row_zero(short_case1, fmu_dir):
@@ -200,7 +215,7 @@ def test_rerun_after_reset_is_identical(short_case1, fmu_dir):
     sc = load_scenario(short_case1, controller="deso", fmu_dir=fmu_dir)
     with System(sc) as system:
         a = system.run(progress=False)
-        b = system.run(progress=False, parameters={"controller.mode": 3,
+        b = system.run(progress=False, parameters={"controller.mode": ControllerMode.VF_PID,
                                                    "plant.load_mass": 15.0})
         c = system.run(progress=False)
     assert b.controller == "pid" and b.parameter("plant.load_mass") == 15.0

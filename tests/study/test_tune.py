@@ -23,8 +23,10 @@ from conftest import REPO, SCENARIOS
 from vsphs.cli.main import main
 from vsphs.study.overlay import check_overlay, overlay_parameters, read_overlay, write_overlay
 from vsphs.study.scenario import ScenarioError, load_scenario
-from vsphs.study.tune import (Constraints, Objective, TuneUsageError, chatter_index, parse_space,
-                        tune, violation)
+from vsphs.study.enumerations import ControllerMode
+from vsphs.engine.errors import UsageError
+from vsphs.study.tune import (Constraints, Objective, chatter_index, parse_space,
+                              tune, violation)
 
 
 def short_case2(tmp_path: Path, name: str = "short_case2", stop: float = 3.0) -> Path:
@@ -73,7 +75,7 @@ def test_default_spaces_are_log_where_gains_span_decades():
     (None, ["k1=10:1"], "LOW < HIGH"),
 ])
 def test_bad_params_and_bounds_are_refused(params, bounds, fragment):
-    with pytest.raises(TuneUsageError, match=re.escape(fragment)):
+    with pytest.raises(UsageError, match=re.escape(fragment)):
         parse_space("deso", params, bounds)
 
 
@@ -82,7 +84,7 @@ def test_objective_expressions():
     assert Objective("M_e + 0.1*sigma_e + 1e-5*energy")(row) == 2.0 + 0.05 + 0.01
     assert Objective("abs(mu_e) + sigma_e**2")(row) == 0.25 + 0.25
     for bad in ("M_e + x", "__import__('os')", "M_e if 1 else 2", "max(M_e, 1)", "M_e +"):
-        with pytest.raises(TuneUsageError, match="--objective"):
+        with pytest.raises(UsageError, match="--objective"):
             Objective(bad)
 
 
@@ -139,7 +141,7 @@ def test_bad_overlays_are_refused(tmp_path, text, fragment):
 def test_overlay_keys_must_be_parameters_of_the_scenario(tmp_path, fake_fmu_dir):
     sc = load_scenario(SCENARIOS / "case2_fast.toml", fmu_dir=fake_fmu_dir)
     for values, fragment in (({"controller.k9": 1.0}, "controller.k9: expected a parameter"),
-                             ({"controller.mode": 1}, "tuned_for or --controller")):
+                             ({"controller.mode": ControllerMode.DESO_OFRBC}, "tuned_for or --controller")):
         o = read_overlay(write_overlay(tmp_path / "o.toml", values))
         with pytest.raises(ScenarioError, match=re.escape(fragment)):
             check_overlay(sc, o)
@@ -228,9 +230,11 @@ def test_interrupt_keeps_the_best_so_far(tmp_path, fmu_dir):
                                      if e.admissible)
 
 
-def test_ctrl_c_writes_the_best_result(tmp_path, fmu_dir):
-    """SIGINT (what Ctrl-C sends) to a running `vsphs tune` once a generation is done: exit
-    code 130 and the overlay holds the best values so far."""
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_or_sigterm_writes_the_best_result(tmp_path, fmu_dir, sig, code):
+    """SIGINT (what Ctrl-C sends) or SIGTERM (a timeout, a CI cancel) to a running
+    `vsphs tune` once a generation is done: exit code 130 or 143 (128 + the signal) and the
+    overlay holds the best values so far."""
     sc = short_case2(tmp_path, stop=2.0)
     out = tmp_path / "best.toml"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
@@ -245,14 +249,13 @@ def test_ctrl_c_writes_the_best_result(tmp_path, fmu_dir):
             seen.extend(chunk)
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
-    deadline = time.monotonic() + 300
-    while b"best " not in seen and proc.poll() is None and time.monotonic() < deadline:
+    while b"best " not in seen and proc.poll() is None:   # readiness: a generation is done
         time.sleep(0.05)
     assert b"best " in seen, seen.decode(errors="replace")
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     rc = proc.wait(timeout=120)
     reader.join(timeout=10)
-    assert rc == 130, seen.decode(errors="replace")
+    assert rc == code, seen.decode(errors="replace")
     o = read_overlay(out)
     assert o.tuned_for == "pid" and set(o.parameters) == {
         "controller.KP", "controller.KI", "controller.KD", "controller.KV"}
@@ -379,3 +382,18 @@ def test_fair_statistics_over_seeds_and_widened_held_out_plants_with_rig_effects
     for f in ("tiny_s/seso_seed1.toml", "tiny_s/seso_seed2.toml", "tiny_s/seso.toml",
               "convergence_tiny_s.png", "fair_M_e.png"):
         assert (out / f).is_file(), f
+
+
+@pytest.mark.parametrize("budget, fragment", [
+    ("100000000000000000000", "--budget 100000000000000000000: expected an integer in"
+                              " [1, 1000000]"),
+    ("0", "--budget 0: expected an integer in [1, 1000000]"),
+    ("1e20", "argument --budget: invalid int value: '1e20'"),
+])
+def test_an_unbounded_budget_is_refused_in_one_line(tmp_path, fmu_dir, budget, fragment):
+    """A budget of 1e20 evaluations would run for ever: refused before any run, as is 0."""
+    sc = short_case2(tmp_path, stop=1.0)
+    r = cli("tune", str(sc), "--controller", "pid", "--budget", budget, "--workers", "0",
+            "--out", str(tmp_path / "t.toml"), "--fmu-dir", str(fmu_dir))
+    assert r.returncode == 2 and fragment in r.stderr, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and not (tmp_path / "t.toml").exists()

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..engine.errors import UsageError
+from ..engine.lock import OutputLock
 
 __all__ = ["add_parsers"]
 
@@ -40,9 +41,15 @@ def cmd_baseline(args: argparse.Namespace, parse_sets: Callable[[Any], dict],
 
     def say(what: str) -> None:
         print(f"  running {what}", file=sys.stderr)
-    runs = write_baseline(scenario_path(args.scenario), args.out, controllers=controllers,
-                          parameters=parse_sets(args.set), fmu_dir=args.fmu_dir,
-                          coupling=args.coupling, every=args.every, progress=say)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create the folder: {exc.strerror or exc}") from None
+    with OutputLock(out, folder=True, what="--out", error=UsageError):
+        runs = write_baseline(scenario_path(args.scenario), out, controllers=controllers,
+                              parameters=parse_sets(args.set), fmu_dir=args.fmu_dir,
+                              coupling=args.coupling, every=args.every, progress=say)
     for r in runs:
         print(f"wrote {r.path} ({len(r.result.data)} rows)")
     print(f"wrote {Path(args.out) / 'manifest.json'}")
@@ -65,8 +72,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     from ..study.compare import (compare_arrays, format_comparison, format_parameter_differences,
                           junit_xml, parameter_differences, parse_tolerance, rename_columns)
     from .references import REFERENCE_DIR, reference_path
-    from ..engine.resultfile import load_result
-    result = load_result(args.result)
+    from ..engine.results import read_result
+    result = read_result(args.result)
     ref_arg = Path(args.reference) if args.reference else None
     if ref_arg is not None and ref_arg.is_dir():
         ref_path = reference_for(ref_arg, result)
@@ -84,7 +91,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         if result.coupling != "gauss-seidel":
             print(f"note: {args.result} is a {result.coupling} run; the shipped references are"
                   " Gauss-Seidel runs", file=sys.stderr)
-    reference = load_result(ref_path)
+    reference = read_result(ref_path)
     ref_names = [n for n in reference.data.dtype.names if n != "time"]
     try:
         data = rename_columns(result.data, prefix=args.prefix or "",

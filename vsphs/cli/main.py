@@ -7,24 +7,28 @@ bad arguments."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import re
 import sys
 import tomllib
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..engine.errors import UsageError
+from ..engine.errors import Terminated, UsageError, terminate_as_interrupt
+from ..engine.lock import OutputLock
 from ..engine.description import DescriptionError
 from ..engine.fmu import LEVELS
-from ..study.master import SimulationError, System
-from ..study.metrics import NoMetrics, has_metrics, metrics_of
+from ..engine.execution import SimulationError
+from ..study.master import System
+from ..study.metrics import has_metrics, metrics_of
 from ..study.report import (CASES_HEADER, compare_results, format_markdown, format_messages,
                      format_text, run_json, run_summary, to_json)
-from ..engine.results import Result, read_result
+from ..engine.results import Result
 from ..study.overlay import Overlay, check_overlay, overlay_parameters, read_overlay, scoped_controllers
-from ..study.scenario import Scenario, ScenarioError, load_scenario
-from ..study.paper import (CONTROLLERS, PAPER_CASES, StudyError, controller_mode, controller_name,
+from ..study.scenario import Scenario, load_scenario
+from ..study.paper import (CONTROLLER_CHOICES, CONTROLLERS, PAPER_CASES, StudyError, controller_mode, controller_name,
                     needs_controller, parse_controller_list)
 
 PACKAGE = Path(__file__).resolve().parents[1]
@@ -33,21 +37,17 @@ REPO = PACKAGE.parent
 
 def _scenario_dir() -> Path:
     """The shipped scenarios: <repo>/scenarios in a checkout, else the installed copy."""
-    checkout = REPO / "scenarios"
-    return checkout if checkout.is_dir() else PACKAGE / "scenarios"
+    from ..ci.references import SCENARIO_DIR as shipped
+    return shipped
 
 
 def _results_dir() -> Path:
     """Default output folder: <repo>/results in a checkout, else ./results."""
-    return REPO / "results" if (REPO / "scenarios").is_dir() and (REPO / "Makefile").is_file() \
-        else Path.cwd() / "results"
+    from ..ci.references import in_checkout
+    return REPO / "results" if in_checkout() else Path.cwd() / "results"
 
 
 SCENARIO_DIR = _scenario_dir()
-
-
-class _UsageError(Exception):
-    pass
 
 
 def _scenario_path(arg: str) -> Path:
@@ -63,7 +63,7 @@ def _scenario_path(arg: str) -> Path:
     names = sorted(f.stem for f in _scenario_dir().glob("*.toml"))
     near = difflib.get_close_matches(p.stem, names, n=3, cutoff=0.5)
     hint = f"; did you mean {' or '.join(near)}?" if near else ""
-    raise _UsageError(f"{arg}: no such scenario file nor shipped scenario{hint} (shipped:"
+    raise UsageError(f"{arg}: no such scenario file nor shipped scenario{hint} (shipped:"
                       f" {', '.join(names)})")
 
 
@@ -71,12 +71,15 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or ():
         if "=" not in item:
-            raise _UsageError(f"--set {item!r}: expected fmu.variable=value")
+            raise UsageError(f"--set {item!r}: expected fmu.variable=value")
         key, raw = item.split("=", 1)
         try:
             out[key.strip()] = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise _UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number, true/false)")
+            if not re.match(r"^\s*[-+.\d]", raw):
+                raise UsageError(f"--set {item!r}: {raw!r} is not a TOML value (number,"
+                                  " true/false) nor a number with a unit (\"160 bar\")")
+            out[key.strip()] = raw.strip()      # a number with a unit: 160bar, "20 deg"
     return out
 
 
@@ -94,7 +97,16 @@ def _load(args: argparse.Namespace, path: str | Path, controller: str | None = N
                              fmu_dir=args.fmu_dir, parameters=params)
     for o in overlays:
         check_overlay(scenario, o)
+    for w in scenario.limit_warnings:
+        print(f"vsphs: warning: {w['message']}", file=sys.stderr)
     return scenario
+
+
+def _report_warnings(res: Result, scenario: Scenario, label: str = "") -> None:
+    """The run's findings (end stops, relief valve) not already reported at load."""
+    for w in res.warnings:
+        if w not in scenario.limit_warnings:
+            print(f"vsphs: warning: {label}{w['message']}", file=sys.stderr)
 
 
 def _scoped(args: argparse.Namespace, controller: str) -> dict[str, Any]:
@@ -133,10 +145,9 @@ def _min_level(args: argparse.Namespace) -> int | None:
 def _system(args: argparse.Namespace, scenario: Scenario) -> System:
     """The System with the logging the arguments ask for: --fmi-log traces every FMI call to
     stderr; --log-level debug/info switches the FMUs' debug logging on."""
-    trace = None
-    if getattr(args, "fmi_log", False):
-        def trace(line: str) -> None:
-            print(f"fmi: {line}", file=sys.stderr)
+    def fmi_line(line: str) -> None:
+        print(f"fmi: {line}", file=sys.stderr)
+    trace = fmi_line if getattr(args, "fmi_log", False) else None
     level = LEVELS[getattr(args, "log_level", None) or "warning"]
     return System(scenario, logging_on=level < 1, trace=trace, message_level=min(level, 4))
 
@@ -169,12 +180,20 @@ def _check_output_file(path: str | Path, scenario: Scenario | None, what: str = 
         inputs = _inputs_of(scenario)
         for candidate in (path, meta_path(path)):
             if candidate.resolve() in inputs:
-                raise _UsageError(f"{what} {path}: that is one of the run's inputs"
+                raise UsageError(f"{what} {path}: that is one of the run's inputs"
                                   f" ({candidate}); choose another output file")
     if path.is_dir():
-        raise _UsageError(f"{what} {path}: is a folder; expected a CSV file name")
+        raise UsageError(f"{what} {path}: is a folder; expected a CSV file name")
     _check_output_dir(path.parent if str(path.parent) else Path("."), what, path)
     return path
+
+
+def _hold(args: argparse.Namespace, target: str | Path, *, folder: bool, what: str) -> None:
+    """Lock an output folder or file for the rest of the command (vsphs.engine.lock): a second
+    vsphs process writing it meanwhile is refused, in one line naming this one."""
+    stack = getattr(args, "output_locks", None)
+    if stack is not None:
+        stack.enter_context(OutputLock(target, folder=folder, what=what, error=UsageError))
 
 
 def _check_output_dir(folder: str | Path, what: str = "--out-dir",
@@ -184,16 +203,16 @@ def _check_output_dir(folder: str | Path, what: str = "--out-dir",
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise _UsageError(f"{what} {shown}: cannot create the folder {folder}:"
+        raise UsageError(f"{what} {shown}: cannot create the folder {folder}:"
                           f" {exc.strerror or exc}")
     if not folder.is_dir():
-        raise _UsageError(f"{what} {shown}: {folder} is not a folder")
+        raise UsageError(f"{what} {shown}: {folder} is not a folder")
     import tempfile
     try:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".vsphs-write-test-"):
             pass
     except OSError as exc:
-        raise _UsageError(f"{what} {shown}: the folder {folder} is not writable:"
+        raise UsageError(f"{what} {shown}: the folder {folder} is not writable:"
                           f" {exc.strerror or exc}")
     return folder
 
@@ -224,6 +243,7 @@ def _run_controllers(args: argparse.Namespace, scenario: Scenario, controllers: 
                 res = err.result
             if res is not None:
                 _report_messages(args, res.messages, f"{ctrl}: ")
+                _report_warnings(res, scenario, f"{ctrl}: ")
     return results, failures
 
 
@@ -236,10 +256,10 @@ def _run_controller(args: argparse.Namespace) -> str | None:
     scoped = scoped_controllers(_overlays(args))
     ctrl = controller_name(controller_mode(args.controller)) if args.controller else None
     if ctrl is None and len(scoped) > 1:
-        raise _UsageError(f"--params-file: overlays tuned for {', '.join(scoped)}; choose one"
+        raise UsageError(f"--params-file: overlays tuned for {', '.join(scoped)}; choose one"
                           " with --controller")
     if ctrl is not None and scoped and ctrl not in scoped:
-        raise _UsageError(f"--params-file: the overlays are tuned for {', '.join(scoped)},"
+        raise UsageError(f"--params-file: the overlays are tuned for {', '.join(scoped)},"
                           f" not for --controller {ctrl}")
     return ctrl or (scoped[0] if scoped else None)
 
@@ -248,6 +268,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = _load(args, args.scenario, _run_controller(args))
     if args.out:
         _check_output_file(args.out, scenario)
+        _hold(args, args.out, folder=False, what="--out")
     for note in scenario.order_notes if args.verbose else ():
         print(f"note: {note}", file=sys.stderr)
     with _system(args, scenario) as system:
@@ -256,8 +277,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         except SimulationError as err:
             if err.result is not None:
                 _report_messages(args, err.result.messages)
+                _report_warnings(err.result, scenario)
             raise
     _report_messages(args, res.messages)
+    _report_warnings(res, scenario)
     m = metrics_of(res) if has_metrics(res) else None
     out = str(args.out) if args.out else None
     if args.json:
@@ -272,16 +295,30 @@ def cmd_compare(args: argparse.Namespace) -> int:
     scenario = _load(args, args.scenario)
     needs_controller(scenario, "compare")
     csv_dir = _check_output_dir(args.out_dir) if args.out_dir else None
+    if csv_dir is not None:
+        _hold(args, csv_dir, folder=True, what="--out-dir")
     if args.plot_dir:
         _check_output_dir(args.plot_dir, "--plot-dir")
+        if Path(args.plot_dir).resolve() != (csv_dir.resolve() if csv_dir else None):
+            _hold(args, args.plot_dir, folder=True, what="--plot-dir")
     results, failures = _run_controllers(args, scenario, list(CONTROLLERS), csv_dir)
     if not results:
         return 1
     cmp = compare_results(results)
+    sets = _parse_sets(getattr(args, "set", None))
+    changed = [f"{k} = {sets[k]!r}" for k in sorted(sets) if k.startswith("plant.")]
+    caveat = None
+    if cmp.paper_case is not None and changed:
+        caveat = (f"the rig figures are the paper's plant; this run changes {', '.join(changed)},"
+                  " so they are not what this plant should reproduce")
     if args.json:
-        print(json.dumps(to_json(cmp), indent=2))
+        payload = to_json(cmp)
+        payload["rig_caveat"] = caveat
+        print(json.dumps(payload, indent=2))
     else:
         print(format_text(cmp))
+        if caveat:
+            print(f"note: {caveat}")
     if args.plot_dir:
         from ..study.plots import plot_results
         files = plot_results(results, args.plot_dir, events=_plot_events(scenario))
@@ -292,17 +329,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from ..study.plots import plot_results
-    from ..engine.resultfile import load_result
-    results = [load_result(p) for p in args.results]
+    from ..engine.results import read_result
+    results = [read_result(p) for p in args.results]
     if args.label and len(args.label) != len(results):
-        raise _UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
+        raise UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
     events = []
     if args.scenario:
         events = _plot_events(load_scenario(_scenario_path(args.scenario), fmu_dir=args.fmu_dir))
     files = plot_results(results, args.out_dir, prefix=args.prefix, labels=args.label,
                          names=[Path(p).stem for p in args.results], events=events)
     if not files:
-        raise _UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
+        raise UsageError(f"nothing to plot: {', '.join(args.results)} have no numeric columns"
                           " besides time")
     for f in files:
         print(f)
@@ -311,6 +348,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_cases(args: argparse.Namespace) -> int:
     out = _check_output_dir(args.out_dir or _results_dir())
+    _hold(args, out, folder=True, what="--out-dir")
     from ..study.plots import plot_results
     tables_md = list(CASES_HEADER)
     payload = []
@@ -329,6 +367,8 @@ def cmd_cases(args: argparse.Namespace) -> int:
             write_every(res, sdir / f"{res.controller or scenario.name}.csv", args.every)
         cmp = compare_results(results)
         plot_results(results, sdir, events=_plot_events(scenario))
+        if args.figures_dir:
+            _docs_figures(results, scenario, Path(args.figures_dir))
         payload.append(to_json(cmp))
         tables_md.append(format_markdown(cmp))
         if not args.json:
@@ -341,6 +381,31 @@ def cmd_cases(args: argparse.Namespace) -> int:
     else:
         print(f"wrote {out / 'summary.md'}")
     return 1 if failed else 0
+
+
+#: the figures of the paper's cases that docs/ shows (README), per paper case
+DOCS_FIGURES = {1: ("tracking", "errors", "disturbances", "pressures"), 2: ("errors",)}
+
+
+def _docs_figures(results: Sequence[Result], scenario: Scenario, folder: Path) -> list[Path]:
+    """cases --figures-dir: the README's figures of a paper case, as <folder>/case<n>_<name>.png,
+    each stamped with what it was made from (a test fails when they are stale)."""
+    import shutil
+    import tempfile
+    from ..study.plots import figures_stamp, plot_results
+    case = scenario.metrics.paper_case
+    if case not in DOCS_FIGURES or scenario.path is None:
+        return []
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    with tempfile.TemporaryDirectory() as tmp:
+        plot_results(results, tmp, events=_plot_events(scenario),
+                     stamp=figures_stamp(scenario.path))
+        for name in DOCS_FIGURES[case]:
+            target = folder / f"case{case}_{name}.png"
+            shutil.copyfile(Path(tmp) / f"{name}.png", target)
+            written.append(target)
+    return written
 
 
 def cmd_describe(args: argparse.Namespace) -> int:
@@ -360,24 +425,25 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         try:
             controllers = parse_controller_list(args.controllers)
         except ValueError as exc:
-            raise _UsageError(str(exc))
+            raise UsageError(str(exc))
     if args.samples is not None and args.samples < 1:
-        raise _UsageError(f"--samples {args.samples}: expected an integer >= 1")
+        raise UsageError(f"--samples {args.samples}: expected an integer >= 1")
     if args.seed is not None and args.seed < 0:
-        raise _UsageError(f"--seed {args.seed}: expected an integer >= 0")
+        raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
     if args.workers is not None and args.workers < 0:
-        raise _UsageError(f"--workers {args.workers}: expected an integer >= 0")
+        raise UsageError(f"--workers {args.workers}: expected an integer >= 0")
     if args.scheduler is not None:
         try:
             scheduler_address(args.scheduler)
         except ValueError as exc:
-            raise _UsageError(f"--scheduler {exc}")
+            raise UsageError(f"--scheduler {exc}")
     scenario = _load(args, args.scenario)
     if scenario.sweep is None:
-        raise _UsageError(f"{scenario.path}: no [sweep] table (see scenarios/README.md)")
+        raise UsageError(f"{scenario.path}: no [sweep] table (see scenarios/README.md)")
     needs_controller(scenario, "sweep")
     out = Path(args.out_dir) if args.out_dir else _results_dir() / "sweep" / scenario.name
     _check_output_dir(out)
+    _hold(args, out, folder=True, what="--out-dir")
     scoped = scoped_controllers(_overlays(args))
     try:
         if not scoped:
@@ -401,9 +467,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             res.write_csv(out / "samples.csv")
     except SweepInterrupted as exc:
         print(f"vsphs: sweep interrupted: {exc}", file=sys.stderr)
-        return 130
+        return 143 if exc.terminated else 130
     except ValueError as exc:
-        raise _UsageError(str(exc))
+        raise UsageError(str(exc))
     except RuntimeError as exc:
         print(f"vsphs: sweep: {exc}", file=sys.stderr)
         return 1
@@ -418,17 +484,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if res.failures else 0
 
 
-# --- exchange with other tools: reference comparison, OSP/SSP export, libcosim (issue 5)
+# --- exchange with other tools: reference comparison, OSP/SSP export, libcosim
 
 
 def cmd_references(args: argparse.Namespace) -> int:
     from ..study.compare import format_comparison
     from ..ci.references import REFERENCE_DIR, check_references, write_references
+    from ..ci.references import in_checkout
+    if not args.check and not args.out_dir and not in_checkout():
+        raise UsageError(f"references: the shipped references ({REFERENCE_DIR}) belong to the"
+                          " installed package; give --out-dir DIR to write new ones")
     directory = Path(args.out_dir) if args.out_dir else REFERENCE_DIR
     def say(what: str) -> None:
         if not args.json:
             print(f"  running {what}", file=sys.stderr)
     if not args.check:
+        _check_output_dir(directory)
+        _hold(args, directory, folder=True, what="--out-dir")
         for path in write_references(directory, fmu_dir=args.fmu_dir, progress=say):
             print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
         print(f"wrote {directory / 'manifest.json'}")
@@ -456,13 +528,15 @@ def cmd_export(args: argparse.Namespace) -> int:
                 print(f"wrote {exported.events} (libcosim scenario with the timed events)")
         else:
             if fmt == "ssp" and out.suffix.lower() != ".ssp":
-                raise _UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
+                raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
             if fmt == "ssd" and out.suffix.lower() == ".ssp":
-                raise _UsageError(f"--out {out}: --format ssd writes a folder; use --format ssp")
+                raise UsageError(f"--out {out}: --format ssd writes a folder; use --format ssp")
             path = export_ssp(scenario, out)
             print(f"wrote {path if fmt == 'ssp' else path / 'SystemStructure.ssd'}")
+    except UsageError:
+        raise
     except ValueError as exc:
-        raise _UsageError(f"{scenario.path}: {exc}")
+        raise UsageError(f"{scenario.path}: {exc}")
     from ..export.structures import not_carried
     for note in not_carried(scenario, fmt):
         print(f"not carried: {note}", file=sys.stderr)
@@ -470,7 +544,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_libcosim(args: argparse.Namespace) -> int:
-    import numpy as np
     from ..export.libcosim import LibcosimError, run_libcosim
     scenario = _load(args, args.scenario, args.controller)
     try:
@@ -504,13 +577,57 @@ def cmd_libcosim(args: argparse.Namespace) -> int:
 
 
 
+def cmd_bode(args: argparse.Namespace) -> int:
+    """The closed loop's frequency response from a chirp scenario: Bode plot, bandwidth and
+    margins (vsphs.study.response)."""
+    import math
+    from ..study.response import plot_bode, run_frequency_response
+    scenario = _load(args, args.scenario, _run_controller(args))
+    out = _check_output_dir(args.out_dir)
+    with _system(args, scenario) as system:
+        res = system.run(coupling=args.coupling, progress=_progress(args))
+    _report_messages(args, res.messages)
+    _report_warnings(res, scenario)
+    f_range = None
+    ref = scenario.fmus.get("reference")
+    if ref is not None and ref.start_value("shape") == 5:       # the linear chirp
+        f_range = (float(ref.start_value("omega")) / (2 * math.pi),
+                   float(ref.start_value("omega_end")) / (2 * math.pi))
+    try:
+        fr = run_frequency_response(res, f_range)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    title = f"{scenario.name}, {res.controller or ''}"
+    png = plot_bode(fr, out / f"{scenario.name}_{res.controller or 'run'}_bode.png", title)
+    summary = {"scenario": scenario.name, "controller": res.controller, "png": str(png),
+               **fr.summary()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        def show(x: float | None, unit: str, at: float | None = None) -> str:
+            if x is None:
+                return "not reached in the trusted band"
+            return f"{x:.3g} {unit}" + (f" at {at:.3g} Hz" if at is not None else "")
+        lo, hi = fr.f_band
+        print(f"{scenario.name} [{res.controller}], {lo:.3g} to {hi:.3g} Hz: bandwidth (-3 dB)"
+              f" {show(fr.bandwidth, 'Hz')}, phase margin"
+              f" {show(fr.phase_margin, 'deg', fr.crossover)}, gain margin"
+              f" {show(fr.gain_margin, 'dB', fr.phase_crossover)}; wrote {png}")
+    return 0 if res.completed else 1
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     from ..study.fair import tune_command
+    if getattr(args, "out", None):
+        _check_output_dir(Path(args.out).parent, "--out", args.out)
+        _hold(args, args.out, folder=False, what="--out")
     return tune_command(args, lambda path: _load(args, path), _parse_sets(args.set))
 
 
 def cmd_fair(args: argparse.Namespace) -> int:
     from ..study.fair import fair_command
+    out = _check_output_dir(args.out_dir or _results_dir() / "fair")
+    _hold(args, out, folder=True, what="--out-dir")
     return fair_command(args, lambda path: _load(args, path), _parse_sets(args.set),
                         _results_dir())
 
@@ -557,7 +674,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("run", help="run one scenario with one controller",
                         description="Run one scenario and print its tracking metrics.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"),
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES,
                     help="controller: deso = 1, seso = 2, pid = 3 (default: the scenario's)")
     sp.add_argument("--out", metavar="CSV", help="write the result as CSV (+ .meta.json)")
     sp.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -599,6 +716,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output directory (default <repo>/results in a checkout, else"
                     " ./results)")
     sp.add_argument("--json", action="store_true", help="print the tables as JSON")
+    sp.add_argument("--figures-dir", metavar="DIR", help="also write the figures the README"
+                    " shows (case1_tracking.png, ...) into DIR, e.g. docs/figures (make cases"
+                    " does)")
     sp.add_argument("--every", type=_positive_int, default=10, metavar="N",
                     help="store every N-th communication point in the CSVs (default 10; the"
                     " metrics and figures always use every point)")
@@ -632,6 +752,20 @@ def build_parser() -> argparse.ArgumentParser:
     common(sp)
     sp.set_defaults(func=cmd_sweep)
 
+    sp = sub.add_parser("bode", help="closed-loop frequency response from a chirp scenario",
+                        description="Run a scenario whose reference sweeps frequencies (a chirp,"
+                        " e.g. sine_sweep) and estimate the closed loop T = y/r and the"
+                        " sensitivity S = e/r with Welch's method (scipy.signal csd/welch,"
+                        " coherence shown); write the Bode plot, print the bandwidth and the"
+                        " margins of L = T/S. See docs/metrics.md.")
+    sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--out-dir", default="results/bode", metavar="DIR",
+                    help="where to write the PNG (default results/bode)")
+    sp.add_argument("--json", action="store_true", help="print the figures as JSON")
+    common(sp)
+    sp.set_defaults(func=cmd_bode)
+
     from ..study.fair import add_fair_arguments, add_tune_arguments
     sp = sub.add_parser("tune", help="tune a controller's gains (CMA-ES, robust over plant"
                         " samples)", description="Tune the controller's parameters on the"
@@ -660,7 +794,7 @@ def build_parser() -> argparse.ArgumentParser:
                         " connections, events, metrics, [sweep] table and every FMU's parameter"
                         " values, each marked --set, scenario or FMU default.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES)
     sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                     help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     common(sp, runs=False)
@@ -676,7 +810,8 @@ def build_parser() -> argparse.ArgumentParser:
                         " a change of the FMUs' numerics. --check compares fresh runs with the"
                         " stored references instead (exit code 1 on a difference).")
     sp.add_argument("--check", action="store_true", help="compare instead of writing")
-    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references)")
+    sp.add_argument("--out-dir", metavar="DIR", help="directory (default tests/references in a"
+                    " checkout, the references installed with the package for --check)")
     sp.add_argument("--json", action="store_true", help="with --check: print JSON")
     common(sp, runs=False)
     sp.set_defaults(func=cmd_references)
@@ -690,7 +825,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--format", choices=("osp", "ssp", "ssd"), default="osp")
     sp.add_argument("--out", metavar="PATH", help="folder (osp, ssd) or .ssp file (default:"
                     " <scenario>_osp, <scenario>.ssp, <scenario>_ssd)")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES)
     sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                     help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     sp.add_argument("--no-copy", action="store_true", help="osp: refer to the FMUs where they"
@@ -704,7 +839,7 @@ def build_parser() -> argparse.ArgumentParser:
                         " the master with coupling = jacobi and exits 1 if a signal differs by"
                         " more than --rtol of its largest magnitude.")
     sp.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    sp.add_argument("--controller", choices=("deso", "seso", "pid", "1", "2", "3"))
+    sp.add_argument("--controller", choices=CONTROLLER_CHOICES)
     sp.add_argument("--set", action="append", metavar="FMU.VAR=VALUE",
                     help="override a parameter, e.g. plant.load_mass=15 (repeatable)")
     sp.add_argument("--via", choices=("osp", "ssp"), default="osp",
@@ -728,27 +863,51 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with terminate_as_interrupt(), contextlib.ExitStack() as locks:
+            args.output_locks = locks
+            return args.func(args)
     except DescriptionError as exc:
         print(f"vsphs: scenario error: {exc}", file=sys.stderr)
         return 2
     except StudyError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
-    except (_UsageError, UsageError) as exc:
+    except UsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:
         print(f"vsphs: simulation failed: {exc}", file=sys.stderr)
         return 1
+    except Terminated:
+        print("vsphs: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("vsphs: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _stdout_closed()
     except OSError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
         return 1
 
 
+def _stdout_closed() -> int:
+    """The reader of stdout went away (``vsphs ... --json | head``): no traceback, and no second
+    error when Python flushes stdout at exit."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 1
+
+
 def entry() -> None:
     """The `vsphs` console script."""
-    sys.exit(main())
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = _stdout_closed()
+    sys.exit(code)

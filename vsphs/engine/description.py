@@ -14,12 +14,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+from .errors import DescriptionError
+
 __all__ = ["Connection", "Event", "FmuSpec", "SystemDescription", "Value", "KIND",
-           "check_value", "declared_range", "enumeration_items", "is_supported", "kind_of",
+           "check_value", "declared_range", "enumeration_items", "is_array", "is_supported", "kind_of",
            "parse_start", "settable_phase"]
 
 Value = bool | int | float
@@ -44,8 +46,15 @@ def kind_of(var: ScalarVariable) -> str | None:
     return KIND.get(var.type)
 
 
+def is_array(var: ScalarVariable) -> bool:
+    """An FMI 3.0 array variable (with Dimension elements)."""
+    return bool(getattr(var, "dimensions", None))
+
+
 def is_supported(var: ScalarVariable) -> bool:
-    return var.type in KIND
+    """A scalar variable of a type the engine exchanges (arrays are not: one value per
+    variable is what it connects, records and sets)."""
+    return var.type in KIND and not is_array(var)
 
 
 @dataclass(frozen=True)
@@ -130,6 +139,32 @@ class SystemDescription:
     path: Path | None = None
     order_explicit: bool = False
     order_notes: list[str] = field(default_factory=list)
+    #: unconnected Real inputs that follow a time signal (vsphs.engine.signals.InputSignal)
+    signals: list[Any] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        """Refuse a description whose parts disagree (the derived ones are derived by
+        vsphs.engine.systemfile and vsphs.engine.builder; this catches one built by hand)."""
+        where = self.path or f"system {self.name!r}"
+        span = self.stop_time - self.start_time
+        if not (self.step > 0.0 and span > 0.0):
+            raise DescriptionError(f"{where}: expected step > 0 and stop_time > start_time, got"
+                                   f" step = {self.step!r}, [{self.start_time!r},"
+                                   f" {self.stop_time!r}]")
+        n = round(span / self.step)
+        if self.n_steps != n or abs(n * self.step - span) > 1e-9 * max(self.step, span):
+            raise DescriptionError(f"{where}: n_steps = {self.n_steps} does not match"
+                                   f" (stop_time - start_time)/step = {span:g}/{self.step:g};"
+                                   f" expected a whole number of steps, {n}")
+        if sorted(self.order) != sorted(self.fmus):
+            raise DescriptionError(f"{where}: order {self.order} must name each FMU instance"
+                                   f" ({', '.join(self.fmus)}) exactly once")
+        for qualified in (*self.record, *(c.src for c in self.connections),
+                          *(c.dst for c in self.connections), *(e.variable for e in self.events)):
+            fmu, _, name = qualified.partition(".")
+            if fmu not in self.fmus or name not in self.fmus[fmu].variables:
+                raise DescriptionError(f"{where}: {qualified!r} names no variable of the"
+                                       f" system's FMUs ({', '.join(self.fmus)})")
 
     def variable(self, qualified: str) -> ScalarVariable:
         fmu, name = qualified.split(".", 1)
@@ -189,11 +224,17 @@ def _fmt_range(lo: Any, hi: Any) -> str:
     return f"[{'-inf' if lo is None else repr(lo)}, {'inf' if hi is None else repr(hi)}]"
 
 
-def check_value(var: ScalarVariable, value: Any) -> Value:
+def check_value(var: ScalarVariable, value: Any, unit_definitions: Sequence[Any] = ()) -> Value:
     """Check a value against a variable's type, finiteness, declared min/max and enumeration
-    items; return it converted (real -> float). Raises ValueError saying what was expected."""
+    items; return it converted (real -> float). A Real may be given as text with a unit
+    ("20 deg", "160 bar"), converted to the variable's unit by ``unit_definitions`` (the FMU's
+    modelDescription UnitDefinitions) or pint (vsphs.engine.units). Raises ValueError saying
+    what was expected."""
     kind = kind_of(var)
     if kind == "real":
+        if isinstance(value, str):
+            from .units import parse_quantity
+            value = parse_quantity(value, var, unit_definitions)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"expected a number ({var.type}), got {type(value).__name__}"
                              f" {value!r}")
@@ -241,23 +282,3 @@ def settable_phase(var: ScalarVariable) -> str | None:
     if var.causality in ("parameter", "structuralParameter"):
         return "instantiated" if var.initial in (None, "exact", "approx") else None
     return None
-
-
-def split_name(qualified: Any) -> tuple[str, str]:
-    if not isinstance(qualified, str) or "." not in qualified:
-        raise ValueError(f"expected \"fmu.variable\", got {qualified!r}")
-    a, b = qualified.split(".", 1)
-    return a, b
-
-
-def default_record(fmus: Mapping[str, FmuSpec]) -> list[str]:
-    return [f"{f.name}.{v}" for f in fmus.values() for v in f.outputs()]
-
-
-def connected_inputs(connections: Sequence[Connection]) -> set[str]:
-    return {c.dst for c in connections}
-
-
-class DescriptionError(Exception):
-    """A system description (or a run's parameter values) that cannot be used; the message
-    names the file or the key and what was expected."""

@@ -27,32 +27,31 @@ from __future__ import annotations
 
 import shutil
 import time as _time
-from ctypes import c_double, c_int
-from dataclasses import dataclass
+from ctypes import c_double
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import fmpy
 
+from .errors import VsphsError
 from .results import Result
 from .algorithms import ALGORITHMS, Algorithm
-from .description import (DescriptionError, FmuSpec, SystemDescription, Value, check_value,
-                          is_supported)
-from .fmu import (DISCARD, WARNING, Failure, FmuUnit, LogBook, bus_ctype, log_callbacks,
-                  status_failure, status_label)
+from .description import DescriptionError, SystemDescription, Value, check_value, is_supported
+from .fmu import WARNING, Failure, FmuUnit, log_callbacks, status_failure
 from .kernel import (FAMILIES, FMI3_FAMILIES, KernelDisabled, KernelError, KernelFmu,
                      KernelPort, KernelRecord, Stepper, function_addresses, load_library)
+from .fmucache import extracted
 from .manipulators import TimedEvents
 from .observers import FiniteCheck, ProgressBar, Recorder
 
 __all__ = ["COUPLINGS", "Execution", "Grid", "Plan", "SimulationError", "Simulator",
-           "communication_points", "simulate"]
+           "communication_points"]
 
 COUPLINGS = tuple(ALGORITHMS)
 
 
-class SimulationError(Exception):
+class SimulationError(VsphsError):
     """An FMU failed during a run. ``result`` holds the rows recorded before the failure."""
 
     def __init__(self, fmu: str, time: float, status: str, function: str,
@@ -147,6 +146,16 @@ class Plan:
         for name, unit in units.items():
             for _, ctype, sel in unit.by_family(fetch[name]):
                 sizes[ctype] = sizes.get(ctype, 0) + len(sel)
+        # signal-driven inputs read from slots after the fetched outputs on the Real bus,
+        # which the execution fills with the signal's value before each step
+        self.signals = list(desc.signals)
+        signal_slot = {}
+        for j, sig in enumerate(self.signals):
+            fmu, var = sig.variable.split(".", 1)
+            inputs[fmu].append(var)
+            signal_slot[sig.variable] = sizes[c_double] + j
+        self.signal_positions = np.array(list(signal_slot.values()), np.intp)
+        sizes[c_double] += len(self.signals)
         self.buses = {t: (t * max(n, 1))() for t, n in sizes.items()}
         self.bus_arrays = {t: np.ctypeslib.as_array(b)[:sizes[t]] for t, b in self.buses.items()}
         offsets = {t: 0 for t in sizes}
@@ -156,11 +165,14 @@ class Plan:
             unit.bind()
 
         def bus_position(qualified: str) -> tuple[type, int]:
+            if qualified in signal_slot:
+                return c_double, signal_slot[qualified]
             fmu, var = qualified.split(".", 1)
             buf = units[fmu].buffer_of(var)
             return buf.ctype, buf.offset + buf.index[var]
 
         sources = {c.dst: c.src for c in desc.connections}
+        sources.update({q: q for q in signal_slot})
         for name, unit in units.items():
             unit.links = []
             for buf in unit.inputs.values():
@@ -233,7 +245,20 @@ class Execution:
         self.k = 0          # the last communication point reached
         self.fmi3_units = [u for u in plan.ordered_units if u.version == 3]
 
+    def signal_values(self, k0: int, k1: int) -> np.ndarray | None:
+        """The input signals at t_{k0} .. t_{k1 - 1}: a C-contiguous (k1 - k0) x n array, row
+        k - k0 = the values set before the step from t_k (None without signals)."""
+        plan = self.plan
+        if not plan.signals:
+            return None
+        t = self.times.chunk(k0, k1)[:-1] if k1 > k0 else self.times.chunk(k0, k0)
+        return np.ascontiguousarray(np.stack([sig.values(t, self.desc.step)
+                                              for sig in plan.signals], axis=1))
+
     def initialize(self, values: Mapping[str, Mapping[str, Value]]) -> None:
+        first = self.signal_values(0, 0)
+        if first is not None:
+            self.plan.real_bus[self.plan.signal_positions] = first[0]
         self.algorithm.initialize(values, self.desc.start_time, self.desc.stop_time)
         for obs in self.step_observers:
             obs.observe(0)
@@ -278,7 +303,8 @@ class Execution:
                        n_rows=rec.flat.shape[0], n_steps=self.desc.n_steps,
                        record_every=rec.every, jacobi=self.jacobi,
                        check_finite=self.finite is not None,
-                       real_bus_size=len(plan.real_bus), library=self.kernel_library)
+                       real_bus_size=len(plan.real_bus), library=self.kernel_library,
+                       source_positions=plan.signal_positions)
 
     def run(self) -> None:
         n = self.desc.n_steps
@@ -304,7 +330,11 @@ class Execution:
         step = self.algorithm.step
         observers = self.step_observers
         fmi3 = self.fmi3_units
+        signals = self.signal_values(k0, k1)
+        bus, slots = self.plan.real_bus, self.plan.signal_positions
         for k in range(k0, k1):
+            if signals is not None:
+                bus[slots] = signals[k - k0]
             step(k)
             self.k = k + 1
             for obs in observers:
@@ -320,7 +350,8 @@ class Execution:
         rec = self.recorder
         for c0 in range(k0, k1, KERNEL_CHUNK):
             c1 = min(c0 + KERNEL_CHUNK, k1)
-            out = self.stepper.run(self.times.chunk(c0, c1), rec.flat, c0, c1, rec.rows)
+            out = self.stepper.run(self.times.chunk(c0, c1), rec.flat, c0, c1, rec.rows,
+                                   sources=self.signal_values(c0, c1))
             self.k = c0 + out.steps_done
             rec.rows += out.rows_done
             if not out.ok:
@@ -349,7 +380,7 @@ class Simulator:
 
         with Simulator(description) as sim:
             result = sim.run()
-            other = sim.run(parameters={"plant.load_mass": 15.0})
+            other = sim.run(parameters={"m.mu": 1.5})
 
     ``logging_on`` passes loggingOn to the FMUs (their debug categories), ``echo_log`` prints
     every FMU message as it arrives, ``trace`` (a callable taking a line, e.g. ``print``) logs
@@ -378,11 +409,16 @@ class Simulator:
                     warnings.warn(f"{exc}; stepping in Python instead", RuntimeWarning,
                                   stacklevel=2)
         self._dirs: dict[Path, str] = {}
+        self._own_dirs: list[str] = []    # extracted outside the cache: removed on close
         self.units: dict[str, FmuUnit] = {}
         try:
             for spec in desc.fmus.values():
                 if spec.path not in self._dirs:
-                    self._dirs[spec.path] = fmpy.extract(spec.path)
+                    folder = extracted(spec.path)
+                    if folder is None:
+                        folder = fmpy.extract(spec.path)
+                        self._own_dirs.append(folder)
+                    self._dirs[spec.path] = folder
                 unit = FmuUnit(spec, self._dirs[spec.path], logging_on=logging_on,
                                echo_log=echo_log, trace=trace)
                 self.units[spec.name] = unit
@@ -396,11 +432,6 @@ class Simulator:
             self.close()
             raise
 
-    # compatibility with the former vsphs.System
-    @property
-    def scenario(self) -> SystemDescription:
-        return self.description
-
     def __enter__(self) -> "Simulator":
         return self
 
@@ -411,8 +442,9 @@ class Simulator:
         for unit in self.units.values():
             unit.free()
         self.units = {}
-        for d in self._dirs.values():
+        for d in self._own_dirs:
             shutil.rmtree(d, ignore_errors=True)
+        self._own_dirs = []
         self._dirs = {}
 
     def __del__(self) -> None:  # last resort; close() is the way
@@ -433,7 +465,7 @@ class Simulator:
             check_finite: bool = True, kernel: bool | None = None) -> Result:
         """One run from start_time to stop_time.
 
-        ``parameters`` ({"plant.load_mass": 12.0}) override the system's for this run only;
+        ``parameters`` ({"m.mu": 1.5}) override the system's for this run only;
         ``coupling`` overrides the system's; ``progress`` None = a bar on long runs in a
         terminal; ``csv`` writes the result (also a partial one on failure); ``check_finite``
         stops the run when a real variable read from an FMU is NaN or infinite; ``kernel``
@@ -471,24 +503,44 @@ class Simulator:
                     unit.terminate(desc.stop_time)
         except Failure as f:
             err = self._fail(f, ex, result, wall)
+            if err.result is not None:
+                self.finish_result(err.result)
             if csv is not None:
                 err.result.write(csv)
             raise err from None
         result.data = ex.recorder.result_data()
         result.wall_time = _time.perf_counter() - wall
         result.messages = self.log_summary()
+        self.finish_result(result)
         if csv is not None:
             result.write(csv)
         return result
+
+    def finish_result(self, result: Result) -> None:
+        """Called with the recorded data in place, before the result is written: a layer above
+        adds its findings (``result.warnings``) in a subclass."""
 
     def new_result(self, ex: Execution, coupling: str, values: dict[str, dict[str, Value]]
                    ) -> Result:
         """The result's metadata (a study layer adds its own in a subclass)."""
         desc = self.description
+        units, descriptions, display = {}, {}, {}
+        for q in desc.record:
+            var = desc.variable(q)
+            unit = var.unit or (var.declaredType.unit if var.declaredType is not None
+                                and hasattr(var.declaredType, "unit") else None)
+            units[q] = unit or ""
+            descriptions[q] = var.description or ""
+            model = desc.fmus[q.split(".", 1)[0]].model
+            definition = next((u for u in model.unitDefinitions if u.name == unit), None)
+            if definition is not None and definition.displayUnits:
+                display[q] = {d.name: [float(d.factor or 1.0), float(d.offset or 0.0)]
+                              for d in definition.displayUnits}
         return Result(scenario=desc.name, data=ex.recorder.data, description=desc.description,
                       coupling=coupling, step=desc.step, start_time=desc.start_time,
                       stop_time=desc.stop_time, parameters=values,
-                      record_every=desc.record_every)
+                      record_every=desc.record_every, units=units, descriptions=descriptions,
+                      display_units=display)
 
     def _reset_units(self) -> None:
         t0 = self.description.start_time
@@ -586,9 +638,3 @@ class Simulator:
             full.update(explicit[name])
             values[name] = full
         return explicit, values
-
-
-def simulate(desc: SystemDescription, **run_options: Any) -> Result:
-    """Run a system once (Simulator + run + close)."""
-    with Simulator(desc) as sim:
-        return sim.run(**run_options)

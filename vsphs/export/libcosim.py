@@ -5,7 +5,7 @@ libcosim's fixed-step algorithm is a Jacobi scheme: every FMU steps from t_k on 
 inputs received at the end of the previous step, so its results are compared with the master's
 ``coupling = "jacobi"`` run. Its times are integer nanoseconds: the step is h_ns =
 round(h * 1e9), t_k = k*h_ns/1e9 and each fmi2DoStep is t_{k+1} - t_k long, the communication
-points of :func:`vsphs.study.master.communication_points`. Initialization: start values and the
+points of :func:`vsphs.engine.execution.communication_points`. Initialization: start values and the
 structure's initial values are set, every connection is propagated once per FMU in
 initialization mode, fmi2ExitInitializationMode, and the outputs then feed the first step,
 as in the master.
@@ -34,13 +34,14 @@ from typing import Sequence
 import numpy as np
 
 from .structures import export_osp, export_ssp, step_in_ns
+from ..engine.errors import VsphsError
 from ..engine.results import Result
-from ..study.scenario import Scenario, controller_name
+from ..study.scenario import Scenario
 
 __all__ = ["LibcosimError", "run_libcosim"]
 
 
-class LibcosimError(RuntimeError):
+class LibcosimError(VsphsError, RuntimeError):
     """libcosim refused the structure or a step failed; the message carries its last error."""
 
 
@@ -52,9 +53,9 @@ def _libcosim():
         from libcosimpy.CosimManipulator import CosimManipulator
         from libcosimpy.CosimObserver import CosimObserver
         from libcosimpy._internal import get_last_error_message
-    except ImportError as exc:  # pragma: no cover - libcosimpy is in requirements.txt
-        raise LibcosimError(f"libcosimpy is not installed ({exc}); pip install -r"
-                            " requirements.txt") from None
+    except ImportError as exc:
+        raise LibcosimError(f"libcosimpy is not installed ({exc}); it comes with the OSP extra:"
+                            " pip install 'vsphs[osp]'") from None
     return (CosimExecution, CosimObserver, CosimManipulator, CosimVariableType, CosimLogLevel,
             log_output_level, get_last_error_message)
 
@@ -161,10 +162,8 @@ def _run(scenario: Scenario, via: str, work_dir, record, log_level: str) -> Resu
     finally:
         if tmp is not None:
             tmp.cleanup()
-    mode = sc.fmus["controller"].start_value("mode") if "controller" in sc.fmus and \
-        "mode" in sc.fmus["controller"].variables else None
     return Result(scenario=sc.name, data=data, description=f"{sc.description} (libcosim, {via})",
-                  controller=controller_name(int(mode)) if mode is not None else None,
+                  controller=sc.controller,
                   coupling="jacobi", step=sc.step, start_time=sc.start_time,
                   stop_time=sc.stop_time, metric_window=sc.metrics.window,
                   metric_error=sc.metrics.error, metric_energy=sc.metrics.energy,

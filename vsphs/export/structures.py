@@ -30,7 +30,8 @@ from pathlib import Path
 from typing import Iterable
 from xml.sax.saxutils import escape, quoteattr
 
-from ..study.scenario import FmuSpec, Scenario, Value
+from ..engine.description import FmuSpec, Value
+from ..study.scenario import Scenario
 
 __all__ = ["OspExport", "OSP_NAMESPACE", "SSP_NAMESPACES", "export_osp", "export_ssp",
            "fmu_file_names", "not_carried", "ssv_document", "ssv_name",
@@ -105,11 +106,19 @@ def not_carried(scenario: Scenario, fmt: str) -> list[str]:
             out.append(f"events: the {len(sc.events)} timed event(s) are in events.json, a"
                        " libcosim scenario file; load it beside the structure (vsphs libcosim"
                        " does), other OSP tools ignore it")
+        if sc.signals:
+            out.append(f"inputs: the signals on {', '.join(g.variable for g in sc.signals)} are"
+                       " not in the structure; libcosim keeps those inputs at their start"
+                       " values")
     else:
         if sc.events:
             out.append(f"events: SSP 1.0 has no timed events; the {len(sc.events)} event(s) are"
                        " only in a vsphs annotation (org.vsphs.scenario) that importers ignore:"
                        " a tool running this .ssp simulates without them")
+        if sc.signals:
+            out.append(f"inputs: the signals on {', '.join(g.variable for g in sc.signals)} are"
+                       " not in the structure; a tool running it keeps those inputs at their"
+                       " start values")
         out.append(f"coupling and step: {sc.coupling}, h = {sc.step:g} s and the order"
                    f" {' -> '.join(sc.order)} are only in the vsphs annotation; each importer"
                    " uses its own master algorithm")

@@ -1,12 +1,7 @@
 """The study's master: :class:`System` is the engine's :class:`~vsphs.engine.Simulator` with
 the study's metadata on each result (controller name, metric window and signals, paper case).
-
-Migration note: the step loop, the FMU plumbing and the coupling algorithms moved to the
-generic engine (:mod:`vsphs.engine`). ``vsphs.System(scenario)`` and ``vsphs.simulate`` keep
-their signatures and results bit for bit; code that runs a system without the study (any FMI
-co-simulation FMU) uses ``vsphs.engine.Simulator`` and ``vsphs.engine.simulate`` directly.
-``LogBook``, ``log_callbacks``, ``SimulationError`` and ``communication_points`` are
-re-exported here from :mod:`vsphs.engine` for old imports.
+A system without the study (any FMI co-simulation FMU) runs in ``vsphs.engine.Simulator`` or
+through ``vsphs.engine.simulate``.
 """
 
 from __future__ import annotations
@@ -14,13 +9,11 @@ from __future__ import annotations
 from typing import Any
 
 from ..engine.description import Value
-from ..engine.execution import (Execution, SimulationError, Simulator, communication_points)
-from ..engine.fmu import LogBook, log_callbacks
+from ..engine.execution import Execution, Simulator
 from ..engine.results import Result
 from .paper import CONTROLLER_INSTANCE, CONTROLLER_PARAMETER, controller_name
 
-__all__ = ["LogBook", "SimulationError", "System", "communication_points", "log_callbacks",
-           "simulate"]
+__all__ = ["System", "simulate"]
 
 
 class System(Simulator):
@@ -46,6 +39,12 @@ class System(Simulator):
             result.metric_energy = metrics.energy
             result.paper_case = metrics.paper_case
         return result
+
+    def finish_result(self, result: Result) -> None:
+        from .limits import run_warnings
+        sc = self.description
+        result.warnings = list(getattr(sc, "limit_warnings", [])) \
+            + (run_warnings(result, sc) if hasattr(sc, "metrics") else [])
 
 
 def simulate(scenario: Any, **run_options: Any) -> Result:

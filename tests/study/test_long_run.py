@@ -81,8 +81,9 @@ def test_tracking_of_the_last_minute_equals_the_second_minute(hour):
     assert 60.0 % PERIOD == 0.0  # whole periods in each window
     M2, mu2, s2 = minute_stats(hour, 60.0)
     ML, muL, sL = minute_stats(hour, T_END - 60.0)
-    # case 2 tracking as in the 20 s run (README: DESO M_e 1.395, sigma_e 0.527 over 5-20 s)
-    assert 0.9 < M2 < 1.9 and 0.35 < s2 < 0.75
+    # case 2 tracking as in the 20 s run (README: DESO M_e 0.9423, sigma_e 0.2456 over 5-20 s),
+    # within about -35 %/+40 % (a minute's window is not the paper's 5-20 s one)
+    assert 0.6 < M2 < 1.3 and 0.16 < s2 < 0.35
     assert abs(ML - M2) <= 0.03 * M2, (M2, ML)
     assert abs(sL - s2) <= 0.01 * s2, (s2, sL)
     assert abs(muL - mu2) <= 0.01 * s2, (mu2, muL)

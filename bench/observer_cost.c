@@ -47,6 +47,6 @@ int main(int argc, char **argv) {
         sink += s.out.pump_speed_cmd;
     }
     const double cpu = (double)(clock() - c0) / CLOCKS_PER_SEC;
-    printf("ns_per_sample %.1f checksum %.6g\n", 1e9 * cpu / (double)n, sink);
+    printf("ns_per_sample %.1f checksum %.17g\n", 1e9 * cpu / (double)n, sink);
     return 0;
 }

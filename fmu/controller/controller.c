@@ -86,12 +86,14 @@ static int advance_observers(ControllerState *s, const NominalModel *nom, const 
                              double y) {
     const int n = controller_substeps(v);
     const double dt = v->Ts / n;
-    const ObsModel m = {nom, v->omega1, v->omega2, y, s->u_prev, deso ? 6 : 4};
+    if (v->discretization == ObserverDiscretization_ROSENBROCK2) {
+        ObsModel m;
+        obs_model_init(&m, nom, v->omega1, v->omega2, y, s->u_prev, deso ? 6 : 4);
+        return obs_advance_ros2(&s->eso, &s->dob, &m, dt, n);
+    }
     for (int i = 0; i < n; i++) {
         const Eso before = s->eso;
-        if (v->discretization == ObserverDiscretization_ROSENBROCK2) {
-            if (obs_advance_ros2(&s->eso, &s->dob, &m, dt)) return 1;
-        } else if (v->discretization == ObserverDiscretization_LINEARLY_IMPLICIT) {
+        if (v->discretization == ObserverDiscretization_LINEARLY_IMPLICIT) {
             double dx[4];
             if (eso_advance_implicit(&s->eso, nom, v->omega1, dt, y, s->u_prev, dx)) return 1;
             if (deso)

@@ -29,6 +29,12 @@ double nominal_df2(const NominalModel *nom, double x2) {
     return -nom->B_J - nom->A_f_J * (1.0 - th * th) / nom->v_s;
 }
 
+double nominal_f2_df2(const NominalModel *nom, double x2, double *df2) {
+    const double th = tanh(x2 / nom->v_s);
+    *df2 = -nom->B_J - nom->A_f_J * (1.0 - th * th) / nom->v_s;
+    return -nom->B_J * x2 - nom->A_f_J * th;
+}
+
 double nominal_G(const NominalModel *nom, double x1) {
     return nom->beta_e / (nom->V01 + nom->D_A * x1) + nom->beta_e / (nom->V02 - nom->D_A * x1);
 }

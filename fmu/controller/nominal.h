@@ -31,6 +31,8 @@ int nominal_volumes_positive(const NominalModel *nom, double x1);
 double nominal_f2(const NominalModel *nom, double x2);
 /* df2/dx2 = -B/J - (A_f/J)*(1 - tanh^2(x2/v_s))/v_s, steepest at x2 = 0. */
 double nominal_df2(const NominalModel *nom, double x2);
+/* f2(x2) and, in *df2, df2/dx2, from one tanh (the same numbers as the two functions above). */
+double nominal_f2_df2(const NominalModel *nom, double x2, double *df2);
 double nominal_G(const NominalModel *nom, double x1);
 double nominal_f3(const NominalModel *nom, double x1, double x2, double x3);
 double nominal_g3(const NominalModel *nom, double x1);

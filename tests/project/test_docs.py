@@ -172,3 +172,59 @@ def test_docs_figures_of_the_paper_cases_are_current():
             got = Image.open(png).text.get(FIGURES_STAMP_KEY)
             assert got == want, f"{png} is stale (stamp {got}, code and scenario {want}):" \
                 " run make cases"
+
+
+#: a number as the docs print it; its last printed digit sets how closely it must match
+DOC_NUMBER = re.compile(r"^-?\d+(?:\.(\d+))?(?:e([+-]?\d+))?$")
+
+
+def _printed_half_unit(text: str) -> float:
+    """Half a unit of the last digit printed: "0.0873" -> 5e-5, "1.25e-5" -> 5e-8, "5000" -> 0.5."""
+    m = DOC_NUMBER.match(text)
+    assert m, f"not a number as printed: {text!r}"
+    decimals = len(m.group(1) or "")
+    exponent = int(m.group(2) or 0)
+    return 0.5 * 10.0 ** (exponent - decimals)
+
+
+def model_parameter_rows() -> list[tuple[list[str], list[str]]]:
+    """docs/model.md's parameter table: per row its parameter names and their printed defaults
+    (the leading number of each comma-separated entry; "true"/"false" as such)."""
+    page = (REPO / "docs" / "model.md").read_text(encoding="utf-8")
+    table = page.split("| name | meaning | default | unit | source |\n", 1)[1].split("\n\n", 1)[0]
+    rows = []
+    for line in table.splitlines()[1:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        names = re.findall(r"`(\w+)`", cells[0])
+        defaults = [d.strip().split(" ", 1)[0] for d in cells[2].split(",")]
+        rows.append((names, defaults))
+    return rows
+
+
+def test_model_parameter_table_matches_the_plant(fmu_dir):
+    """Every default in docs/model.md's parameter table is the plant FMU's start value to the
+    digits printed (a hand-written table goes stale silently otherwise)."""
+    md = read_model_description(str(Path(fmu_dir) / "vsphs_plant.fmu"))
+    start = {v.name: v.start for v in md.modelVariables}
+    rows = model_parameter_rows()
+    assert len(rows) >= 20, "docs/model.md's parameter table not found"
+    checked = 0
+    for names, defaults in rows:
+        assert len(names) == len(defaults), f"docs/model.md: {names} against defaults {defaults}"
+        for name, text in zip(names, defaults):
+            assert name in start, f"docs/model.md names {name}, which the plant does not have"
+            if text in ("true", "false"):
+                assert start[name] == text, (name, text, start[name])
+            else:
+                value = float(start[name])
+                assert abs(value - float(text)) <= _printed_half_unit(text) * (1 + 1e-12), (
+                    f"docs/model.md: {name} = {text}, the plant's start value is {value!r}")
+            checked += 1
+    assert checked >= 30
+
+
+def test_printed_half_unit():
+    assert _printed_half_unit("0.0873") == pytest.approx(5e-5)
+    assert _printed_half_unit("1.25e-5") == pytest.approx(5e-8)
+    assert _printed_half_unit("5000") == 0.5
+    assert _printed_half_unit("-1e5") == pytest.approx(5e4)

@@ -18,6 +18,7 @@ command (bench/plant_replay.c, no FMI layer, the FMU's own sources and flags):
   tests/plant_reference.py) in angle, velocity, chamber pressures and pump energy.
 
     .venv/bin/python bench/plant_matrix.py [--stop S] [--repeat 3] [--callgrind-span 1] [--json]
+        [--valve-regimes]
 """
 from __future__ import annotations
 
@@ -89,12 +90,16 @@ def callgrind_instructions(exe: Path, commands: np.ndarray, parameters: dict[str
 
 
 def cell(replay: Path, profile_exe: Path, plant: dict[str, float], factor: float, mode: int,
-         u: np.ndarray, repeat: int, cg_steps: int, work: Path) -> dict[str, Any]:
+         u: np.ndarray, repeat: int, cg_steps: int, work: Path, valve_regimes: bool = False
+         ) -> dict[str, Any]:
     par = {k: v for k, v in plant.items() if k != "C_t"}
     par["C_e"] = factor * plant["C_t"]
+    par["valve_regimes"] = int(valve_regimes)
     n = len(u)
     rep, x = run_plant_replay(replay, u, 1e-3, par, repeat)
-    _, ref = run_plant_replay(replay, u, 1e-3, {**par, "rtol": REFERENCE_RTOL,
+    # the reference is always the full model (valve_regimes off) at a tight tolerance
+    _, ref = run_plant_replay(replay, u, 1e-3, {**par, "valve_regimes": 0,
+                                                "rtol": REFERENCE_RTOL,
                                                 "atol": REFERENCE_RTOL / 10})
     prof = run_plant_profile(profile_exe, u, 1e-3, par)
     steps = rep["internal_steps"] / n
@@ -130,7 +135,7 @@ def cell(replay: Path, profile_exe: Path, plant: dict[str, float], factor: float
 
 
 def plant_matrix(stop: float | None = None, repeat: int = 3, callgrind_span: float = 1.0,
-                 fmu_dir: str | None = None) -> list[dict[str, Any]]:
+                 fmu_dir: str | None = None, valve_regimes: bool = False) -> list[dict[str, Any]]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -141,7 +146,7 @@ def plant_matrix(stop: float | None = None, repeat: int = 3, callgrind_span: flo
             plant, profiles = command_profiles(case, stop, fmu_dir)
             for (factor, mode), u in profiles.items():
                 row = cell(replay, profile_exe, plant, factor, mode, u, repeat,
-                           min(cg_steps, len(u) // 2), work)
+                           min(cg_steps, len(u) // 2), work, valve_regimes)
                 rows.append({"case": case, **row})
     return rows
 
@@ -155,7 +160,7 @@ def print_matrix(rows: list[dict[str, Any]], repeat: int) -> None:
           f" {GOAL_ANGLE_RAD:g} rad")
     head = (f"{'case':<10} {'C_e/C_t':>7} {'controller':<11} {'CPU us':>7} {'us/int':>6}"
             f" {'Ir/step':>8} {'Ir/int':>6} {'int/step':>8} {'rej':>5} {'LU':>5} {'f':>5}"
-            f" {'f+J':>5} {'corner':>6} {'open':>5} {'fric0':>5} {'angle err':>9}"
+            f" {'f+J':>5} {'held':>5} {'corner':>6} {'open':>5} {'fric0':>5} {'angle err':>9}"
             f" {'p err Pa':>8} {'E err J':>8}")
     print(head)
     for r in rows:
@@ -167,7 +172,8 @@ def print_matrix(rows: list[dict[str, Any]], repeat: int) -> None:
               f" {ir} {iri} {r['integrator_steps_per_macro_step']:8.2f}"
               f" {r['rejected_per_macro_step']:5.2f} {r['lu_per_macro_step']:5.2f}"
               f" {r['f_evals_per_macro_step']:5.1f} {r['f_and_jacobian_evals_per_macro_step']:5.1f}"
-              f" {s['valve_corner']:6.3f} {s['valve_open']:5.3f} {s['friction_zero']:5.3f}"
+              f" {s['valve_held']:5.3f} {s['valve_corner']:6.3f} {s['valve_open']:5.3f}"
+              f" {s['friction_zero']:5.3f}"
               f" {e['angle_rad']:9.2e} {max(e['p1_pa'], e['p2_pa']):8.1f}"
               f" {e['pump_energy_j']:8.2e}")
 
@@ -181,8 +187,12 @@ def main() -> int:
                     help="seconds of each cell counted by callgrind (0: skip)")
     ap.add_argument("--fmu-dir", metavar="DIR", help="directory of the FMUs")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    ap.add_argument("--valve-regimes", action="store_true",
+                    help="the plant with valve_regimes = true (docs/model.md); errors are still"
+                    " against the full model")
     args = ap.parse_args()
-    rows = plant_matrix(args.stop, args.repeat, args.callgrind_span, args.fmu_dir)
+    rows = plant_matrix(args.stop, args.repeat, args.callgrind_span, args.fmu_dir,
+                        args.valve_regimes)
     if args.json:
         print(json.dumps(rows, indent=2))
     else:

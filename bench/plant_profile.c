@@ -15,7 +15,10 @@
  *   valve_open      a check valve open beyond its corner (p <= p_cv - dp_smooth)
  *   relief          a relief valve open (p > p_relief)
  *   friction_zero   |w| < 4 v_s (where tanh(w/v_s) bends; 1 - tanh(4) = 7e-4) or w changing sign
- *   smooth          none of these */
+ *   smooth          none of these
+ * and, with valve_regimes = true, before all of them
+ *   valve_held      a step of the reduced system, a chamber's pressure held quasi-steady
+ *                   (docs/model.md; its vector is one shorter than the full one) */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
@@ -25,12 +28,13 @@
 #include "native/np_models.h"
 #include "rosenbrock.h"
 
-enum { R_STOP, R_CORNER, R_OPEN, R_RELIEF, R_FRICTION, R_SMOOTH, N_REGIMES };
-static const char *const REGIME[N_REGIMES] = {"end_stop", "valve_corner", "valve_open", "relief",
-                                               "friction_zero", "smooth"};
+enum { R_HELD, R_STOP, R_CORNER, R_OPEN, R_RELIEF, R_FRICTION, R_SMOOTH, N_REGIMES };
+static const char *const REGIME[N_REGIMES] = {"valve_held", "end_stop", "valve_corner",
+                                               "valve_open", "relief", "friction_zero", "smooth"};
 
 typedef struct Profile {
     double p_cv, dp_smooth, p_relief, phi_min, phi_max, v_s; /* the plant's parameters */
+    int n_full;             /* length of the full integrated vector (5, or 6 with the motor lag) */
     long f_evals, fj_evals, lu, accepted, rejected;
     long n[N_REGIMES][2];   /* [regime][accepted] attempts */
     double h[N_REGIMES][2]; /* time covered by them [s] */
@@ -75,7 +79,7 @@ void ros_profile_attempt(const RosProblem *p, const double *x, const double *xne
     (void)lu_failed;
     if (accepted) prof.accepted++;
     else prof.rejected++;
-    const int r = regime(x, xnew);
+    const int r = p->n < prof.n_full ? R_HELD : regime(x, xnew);
     prof.n[r][accepted != 0]++;
     prof.h[r][accepted != 0] += h;
 }
@@ -123,6 +127,7 @@ int main(int argc, char **argv) {
     prof.phi_min = param(p, "phi_min");
     prof.phi_max = param(p, "phi_max");
     prof.v_s = param(p, "v_s");
+    prof.n_full = param(p, "tau_m") > 0.0 ? 6 : 5;
     char msg[512];
     np_plant_set(p, "pump_speed_cmd", 0.0);
     if (np_plant_init(p, msg, sizeof msg)) die("plant", msg);

@@ -131,6 +131,7 @@ const char *ros_status_string(RosStatus s) {
     case ROS_STEP_TOO_SMALL: return "step size too small";
     case ROS_NONFINITE: return "non-finite state or derivative";
     case ROS_DOMAIN: return "state outside the model's domain";
+    case ROS_STOPPED: return "stopped at the end of a model regime";
     default: return "unknown status";
     }
 }
@@ -291,6 +292,13 @@ RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosSte
             h = hs * step_factor(err);
             continue;
         }
+        const RosCheckAction act = p->check ? p->check(p->ctx, w.xnew) : ROS_CHECK_GO;
+        if (act == ROS_CHECK_REJECT) {
+            res->rejected++;
+            after_reject = 1;
+            h = 0.5 * hs;
+            continue;
+        }
         for (int i = 0; i < p->n; i++) x[i] = w.xnew[i];
         t = last ? span : t + hs;
         res->steps++;
@@ -300,6 +308,10 @@ RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosSte
          * proposal after it (no growth if it needed rejections) */
         if (res->steps == 1) h_first = last ? fmin(h, hs * step_factor(err)) : h;
         after_reject = 0;
+        if (act == ROS_CHECK_STOP && !last) {
+            st = ROS_STOPPED;
+            break;
+        }
         if (!last) st = eval_at(p, x, &w);
     }
     mem->h_next = h;

@@ -10,6 +10,12 @@
  * Returns 0, or nonzero if x lies outside the domain of f (the step is then retried smaller). */
 typedef int (*RosFun)(const void *ctx, const double *x, double *f, double *jac);
 
+/* What to do with a step whose result x_new passed the error test: go on, take it and stop the
+ * integration there (a regime of the model ends near x_new), or reject it and try half the step
+ * (x_new lies beyond where the model's current form holds). */
+typedef enum { ROS_CHECK_GO = 0, ROS_CHECK_STOP, ROS_CHECK_REJECT } RosCheckAction;
+typedef RosCheckAction (*RosCheck)(const void *ctx, const double *x_new);
+
 typedef struct RosProblem {
     RosFun fun;
     const void *ctx;
@@ -21,6 +27,7 @@ typedef struct RosProblem {
     const double *scale;  /* nominal magnitude of each component: its absolute tolerance is atol*scale[i] */
     double rtol, atol;    /* error weight of component i: atol*scale[i] + rtol*|x_i| */
     long max_steps;       /* step attempts (accepted + rejected) allowed in one ros_integrate call */
+    RosCheck check;       /* NULL, or called on each step that passed the error test (ctx as fun's) */
 } RosProblem;
 
 typedef enum {
@@ -29,7 +36,8 @@ typedef enum {
     ROS_MAX_STEPS,        /* max_steps attempts did not reach the end of the span */
     ROS_STEP_TOO_SMALL,   /* the step size fell below 10 eps * span */
     ROS_NONFINITE,        /* the state, f or the Jacobian is not finite */
-    ROS_DOMAIN            /* f refused an accepted state */
+    ROS_DOMAIN,           /* f refused an accepted state */
+    ROS_STOPPED           /* check stopped the integration at res->t_reached < span (not an error) */
 } RosStatus;
 
 typedef struct RosResult {

@@ -331,6 +331,121 @@ static void unpack(const PlantCoeffs *c, const double *y, double *x) {
     x[X_E] = y[c->n - 1];
 }
 
+/* ---- valve regimes (valve_regimes = true, co-simulation only) ----
+ *
+ * A chamber whose check valve is open has the pressure equation
+ *   dp_i/dt = k_i*(K_cv*ramp(x) + a*x - q_i),   x = p_cv - p_i,  a = C_i + C_e,
+ * in which q_i collects the other flows (pump, cross-port leakage to the other chamber's
+ * pressure, drain to p_tank, displacement) and does not depend on p_i:
+ *   q_1 = a*p_cv - (D_P*w_p + C_i*p2 + C_e*p_tank - D_A*w)
+ *   q_2 = a*p_cv - (-D_P*w_p + C_i*p1 + C_e*p_tank + D_A*w).
+ * Its time constant 1/(k_i*(K_cv*s + a)), s = ramp'(x) the valve's slope, is about 8 us/s at the
+ * defaults: while the valve is open with s >= HELD_SLOPE the pressure follows its quasi-steady
+ * value x_q (the root of K_cv*ramp(x) + a*x = q_i, unique since the left side increases) within
+ * well under a millisecond.  In the held regime p_i = p_cv - x_q is taken as algebraic (the
+ * leading order of the singular perturbation; its error is that time constant times the rate of
+ * p_q), so the command's jump at each communication point moves p_i at once instead of
+ * starting a transient the integrator has to resolve.  One chamber at a time is held: the one
+ * whose valve is open further.  The regime is entered at the start of a communication step when
+ * the valve is open with slope >= HELD_SLOPE and x_q >= HELD_MARGIN times the x of that slope;
+ * the integration stops where x_q falls below that, a step that would take x_q below the slope
+ * is cut, and the rest of the communication step runs the full model from p_i = p_cv - x_q. */
+
+static const double HELD_SLOPE = 0.1;  /* the valve's smallest slope ramp'(x) in the regime */
+static const double HELD_MARGIN = 1.2; /* entry and stop, in units of that x */
+
+typedef struct Reduced {
+    const PlantCoeffs *c;
+    int held;              /* X_P1 or X_P2: the held pressure's index */
+    double x_min;          /* x at the slope HELD_SLOPE [Pa] */
+    int n;                 /* length of the reduced vector */
+    int full_of[ROS_NMAX]; /* reduced index -> index in the packed full vector */
+} Reduced;
+
+/* The valve's opening x_q of the held chamber at packed state y, with dx_q/dq in *dxdq; the held
+ * entry of y is set to p_cv - x_q.  x_q <= 0 (valve shut) is returned as is. */
+static double held_opening(const Reduced *r, double *y, double *dxdq) {
+    const PlantCoeffs *c = r->c;
+    const int full = c->n == PLANT_NX;
+    const double w = y[X_W], wp = full ? y[X_WP] : c->u_sat, a = c->C_i + c->C_e;
+    const double q = r->held == X_P1
+        ? a * c->p_cv - (c->D_P * wp + c->C_i * y[X_P2] + c->C_e * c->p_tank - c->D_A * w)
+        : a * c->p_cv - (-c->D_P * wp + c->C_i * y[X_P1] + c->C_e * c->p_tank + c->D_A * w);
+    const double kd = c->K_cv * c->inv_dp_smooth; /* the corner's K_cv*x^2/(2*dp_smooth) */
+    double x, slope;
+    if (q >= c->K_cv * 0.5 * c->dp_smooth + a * c->dp_smooth) { /* beyond the corner */
+        x = (q + 0.5 * c->K_cv * c->dp_smooth) / (c->K_cv + a);
+        slope = 1.0;
+    } else if (q > 0.0) { /* in the corner: kd/2*x^2 + a*x = q */
+        x = 2.0 * q / (a + sqrt(a * a + 2.0 * kd * q));
+        slope = x * c->inv_dp_smooth;
+    } else {
+        x = q / (a > 0.0 ? a : 1.0);
+        slope = 0.0;
+    }
+    *dxdq = 1.0 / (c->K_cv * slope + a);
+    y[r->held] = c->p_cv - x;
+    return x;
+}
+
+static void expand(const Reduced *r, const double *z, double *y) {
+    y[r->held] = 0.0;
+    for (int k = 0; k < r->n; k++) y[r->full_of[k]] = z[k];
+}
+
+/* The RosFun of the reduced system: f and J of the full model at the held pressure, its row
+ * dropped and its column folded in by the chain rule, dp/dy_j = -dx_q/dq * dq/dy_j. */
+static int reduced_eval(const void *ctx, const double *z, double *fz, double *jz) {
+    const Reduced *r = ctx;
+    const PlantCoeffs *c = r->c;
+    const int nf = c->n, h = r->held, other = h == X_P1 ? X_P2 : X_P1;
+    double y[ROS_NMAX], f[ROS_NMAX], jac[ROS_NMAX * ROS_NMAX], dxdq;
+    expand(r, z, y);
+    if (!(held_opening(r, y, &dxdq) >= r->x_min) || !(y[h] > c->p_cav)) return 1;
+    if (plant_eval(c, y, f, jz ? jac : NULL) != 0) return 1;
+    for (int a = 0; a < r->n; a++) fz[a] = f[r->full_of[a]];
+    if (!jz) return 0;
+    const double sgn = h == X_P1 ? 1.0 : -1.0; /* dq/dw = sgn*D_A, dq/dw_p = -sgn*D_P */
+    for (int a = 0; a < r->n; a++) {
+        const int ia = r->full_of[a];
+        for (int k = 0; k < r->n; k++) {
+            const int jk = r->full_of[k];
+            double dq = 0.0;
+            if (jk == X_W) dq = sgn * c->D_A;
+            else if (nf == PLANT_NX && jk == X_WP) dq = -sgn * c->D_P;
+            else if (jk == other) dq = -c->C_i;
+            jz[a * r->n + k] = jac[ia * nf + jk] - jac[ia * nf + h] * dxdq * dq;
+        }
+    }
+    return 0;
+}
+
+static RosCheckAction reduced_check(const void *ctx, const double *z) {
+    const Reduced *r = ctx;
+    double y[ROS_NMAX], dxdq;
+    expand(r, z, y);
+    const double x = held_opening(r, y, &dxdq);
+    if (!(x >= r->x_min) || !(y[r->held] > r->c->p_cav)) return ROS_CHECK_REJECT;
+    return x >= HELD_MARGIN * r->x_min ? ROS_CHECK_GO : ROS_CHECK_STOP;
+}
+
+/* Whether a chamber starts the step held, from the packed state y with the step's input. */
+static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r) {
+    r->c = c;
+    r->x_min = HELD_SLOPE * c->dp_smooth;
+    const double x1 = c->p_cv - y[X_P1], x2 = c->p_cv - y[X_P2];
+    if (!(fmax(x1, x2) >= r->x_min)) return 0;
+    r->held = x1 >= x2 ? X_P1 : X_P2;
+    double t[ROS_NMAX], dxdq;
+    for (int i = 0; i < c->n; i++) t[i] = y[i];
+    if (!(held_opening(r, t, &dxdq) >= HELD_MARGIN * r->x_min) || !(t[r->held] > c->p_cav))
+        return 0;
+    r->n = 0;
+    for (int i = 0; i < c->n; i++)
+        if (i != r->held) r->full_of[r->n++] = i;
+    return 1;
+}
+
 int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *integ, char *msg, size_t len) {
     static const double scale[PLANT_NX] = {PLANT_SCALE_PHI, PLANT_SCALE_W, PLANT_SCALE_P,
                                            PLANT_SCALE_P, PLANT_SCALE_WP, 1.0};
@@ -342,12 +457,39 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     if (v->tau_m <= 0.0) c.n = PLANT_NX - 1;
     double y[PLANT_NX];
     int n = pack(&c, x, y);
-    /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
-    RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol,
-                    PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1.0))};
-    RosResult r;
+    const long max_steps = PLANT_MAX_STEPS_BASE + (long)(PLANT_MAX_STEPS_PER_S * fmin(h, 1.0));
     RosStepMemory mem = {integ->h_next, integ->h_first};
-    RosStatus st = ros_integrate_from(&p, y, h, &mem, &r);
+    RosResult r = {0, 0, 0.0};
+    RosStatus st = ROS_OK;
+    double done = 0.0;
+    Reduced red;
+    if (v->valve_regimes && choose_held(&c, y, &red)) {
+        double z[ROS_NMAX], zscale[ROS_NMAX], dxdq;
+        for (int k = 0; k < red.n; k++) {
+            z[k] = y[red.full_of[k]];
+            zscale[k] = scale[red.full_of[k] == c.n - 1 ? PLANT_NX - 1 : red.full_of[k]];
+        }
+        RosProblem p = {reduced_eval, &red, red.n, red.n - 1, 1, zscale, v->rtol, v->atol,
+                        max_steps, reduced_check};
+        st = ros_integrate_from(&p, z, h, &mem, &r);
+        expand(&red, z, y);
+        held_opening(&red, y, &dxdq);
+        done = r.t_reached;
+        if (st == ROS_STOPPED) { st = ROS_OK; mem.h_next = 0.0; }
+    }
+    if (st == ROS_OK && done < h) {
+        /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
+        RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol, max_steps, NULL};
+        RosResult r2;
+        /* after a held stretch the full model's step control starts afresh */
+        RosStepMemory m2 = done == 0.0 ? mem : (RosStepMemory){0.0, 0.0};
+        st = ros_integrate_from(&p, y, h - done, &m2, &r2);
+        if (done == 0.0) mem = m2;
+        else mem.h_next = m2.h_next;
+        r.steps += r2.steps;
+        r.rejected += r2.rejected;
+        r.t_reached = done + r2.t_reached;
+    }
     unpack(&c, y, x);
     integ->h_next = (mem.h_next > 0.0 && isfinite(mem.h_next)) ? mem.h_next : 0.0;
     integ->h_first = (mem.h_first > 0.0 && isfinite(mem.h_first)) ? mem.h_first : 0.0;

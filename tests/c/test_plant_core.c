@@ -79,8 +79,8 @@ static void fixed_steps(RosProblem *p, double *x, double h, int n) {
 
 static void test_order(Tally *t) {
     const double scale[3] = {1.0, 1.0, 1.0};
-    RosProblem p = {f_smooth, NULL, 3, 2, 1, scale, 1e30, 1e30, 10};
-    RosProblem full = {f_smooth, NULL, 3, 2, 0, scale, 1e30, 1e30, 10};
+    RosProblem p = {f_smooth, NULL, 3, 2, 1, scale, 1e30, 1e30, 10, NULL};
+    RosProblem full = {f_smooth, NULL, 3, 2, 0, scale, 1e30, 1e30, 10, NULL};
     double err[5], quad_vs_full = 0.0;
     for (int j = 0; j < 5; j++) {
         int n = 10 << j;
@@ -97,9 +97,41 @@ static void test_order(Tally *t) {
     check(t, quad_vs_full < 1e-14, "quadrature rows solved explicitly = full LU solve", quad_vs_full);
 }
 
+/* The check hook: x' = 1 from 0, a regime that holds for x <= 1 and is left within 0.9 < x:
+ * the integration stops at the first accepted state past 0.9 and never takes one past 1. */
+static int f_unit(const void *ctx, const double *x, double *f, double *jac) {
+    (void)ctx;
+    (void)x;
+    f[0] = 1.0;
+    if (jac) jac[0] = 0.0;
+    return 0;
+}
+
+static RosCheckAction check_unit(const void *ctx, const double *x) {
+    (void)ctx;
+    return x[0] > 1.0 ? ROS_CHECK_REJECT : (x[0] > 0.9 ? ROS_CHECK_STOP : ROS_CHECK_GO);
+}
+
+static void test_check_hook(Tally *t) {
+    const double scale[1] = {1.0};
+    RosProblem p = {f_unit, NULL, 1, 1, 0, scale, 1e-6, 1e-8, 1000, check_unit};
+    double x[1] = {0.0};
+    RosStepMemory mem = {0.3, 0.0};
+    RosResult r;
+    RosStatus st = ros_integrate_from(&p, x, 5.0, &mem, &r);
+    check(t, st == ROS_STOPPED && x[0] > 0.9 && x[0] <= 1.0 && r.t_reached == x[0],
+          "check hook: stopped in (0.9, 1] at t_reached = x", x[0]);
+    check(t, r.rejected >= 1, "check hook: a step past 1 was rejected and halved", (double)r.rejected);
+    p.check = NULL;
+    x[0] = 0.0;
+    mem = (RosStepMemory){0.3, 0.0};
+    st = ros_integrate_from(&p, x, 5.0, &mem, &r);
+    check(t, st == ROS_OK && fabs(x[0] - 5.0) < 1e-12, "without the hook: the whole span", x[0]);
+}
+
 static void test_stiff(Tally *t) {
     const double lam = 1e8, scale[2] = {1.0, 1.0};
-    RosProblem p = {f_stiff, &lam, 2, 1, 0, scale, 1e30, 1e30, 10};
+    RosProblem p = {f_stiff, &lam, 2, 1, 0, scale, 1e30, 1e30, 10, NULL};
     double x[2] = {0.0, 0.0}, worst = 0.0; /* y(0) = 0, far from the slow manifold y = cos t */
     fixed_steps(&p, x, 0.1, 1);
     double first = fabs(x[0] - cos(x[1]));
@@ -524,6 +556,7 @@ int main(int argc, char **argv) {
     test_lu(&t);
     test_order(&t);
     test_stiff(&t);
+    test_check_hook(&t);
     test_jacobian(&t);
     test_params(&t);
     test_initial_and_outputs(&t);

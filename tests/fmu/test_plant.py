@@ -195,6 +195,43 @@ def test_external_leakage_agrees_with_independent_solution(reference):
         assert diff > 100 * tolerance("p2", ref["p2"], 1e-6, 1e-7), (c_e, diff)
 
 
+@pytest.mark.parametrize("c_e", [DEFAULT_PARAMS["C_e"], 0.1 * 4.267e-12, 4.267e-12])
+def test_valve_regimes_agree_with_the_independent_solution(c_e):
+    """valve_regimes = true (docs/model.md, "Valve regimes"): a chamber held open by its check
+    valve has its pressure quasi-steady.  The independent solution integrates the full model, in
+    which the pressure follows that value with the valve's time constant (at most 0.22 ms at
+    the regime's smallest valve slope 0.1, V02 + D_A*phi_max, and a few us beyond the corner);
+    the profile's samples lie 10 ms after each command change, so the only difference left is
+    that time constant times the rate of the quasi-steady pressure, far below the tolerance.
+    The bound is therefore the full model's own, atol*scale + rtol*|x|.  And the regime is taken:
+    fewer integrator steps than the full model on the same profile."""
+    ref = simulate_reference({"C_e": c_e}, GRID, U)
+    fmu = run_profile(1e-3, C_e=c_e, valve_regimes=True)
+    for signal in SCALE:
+        err = np.abs(fmu[signal] - ref[signal]).max()
+        assert err <= tolerance(signal, ref[signal], 1e-6, 1e-7), (c_e, signal, err)
+    assert steps_on_profile(C_e=c_e, valve_regimes=True) < 0.9 * steps_on_profile(C_e=c_e)
+
+
+def steps_on_profile(**params) -> int:
+    """Accepted integrator steps over the profile at h = 1 ms."""
+    params = {**NO_CE, **params}
+    inst = Instance("vsphs_plant")
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.set(pump_speed_cmd=U[0], **params)
+    inst.slave.enterInitializationMode()
+    inst.slave.exitInitializationMode()
+    t = 0.0
+    for k in range(len(GRID) - 1):
+        inst.set(pump_speed_cmd=U[k])
+        for j in range(10):
+            inst.slave.doStep(t, 1e-3)
+            t = GRID[k] + (j + 1) * 1e-3
+    n = inst.get("integrator_steps")
+    inst.free()
+    return n
+
+
 def test_external_leakage_drains_the_mean_pressure():
     """With the pump stopped and both chambers at 5 MPa, the external leakage alone empties
     them towards the tank: the mean pressure decays with the time constant V_i/(beta_e*C_e),

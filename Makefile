@@ -104,7 +104,7 @@ cases: fmus
 # all three controllers tuned with the same objective, budget, seeds and plant samples (with
 # the rig-limiting effects), then compared on wider held-out plants with bootstrap intervals
 # (docs/fair-comparison.md: the run committed in docs/fair/, about 40 min on 2 shared cores under load 12)
-FAIR_ARGS ?= --cases sweep_case2 --budget 64 --robust 2 --seeds 3 --rig --holdout-samples 12 \
+FAIR_ARGS ?= --cases sweep_case2 --budget 480 --robust 2 --seeds 3 --rig --holdout-samples 12 \
 	--holdout-widen 1.5 --workers 2
 fair: fmus
 	$(PY) -m vsphs fair $(FAIR_ARGS)

@@ -228,3 +228,21 @@ def test_printed_half_unit():
     assert _printed_half_unit("1.25e-5") == pytest.approx(5e-8)
     assert _printed_half_unit("5000") == 0.5
     assert _printed_half_unit("-1e5") == pytest.approx(5e4)
+
+
+def test_fair_comparison_quotes_its_committed_report():
+    """docs/fair-comparison.md's result tables are the committed output of the command it names
+    (docs/fair/fair.md, docs/fair/paired.md): every row of a table of controllers, tunings or
+    paired differences appears there verbatim, so the verdict cannot drift from its run."""
+    page = (REPO / "docs" / "fair-comparison.md").read_text(encoding="utf-8")
+    report = (REPO / "docs" / "fair" / "fair.md").read_text(encoding="utf-8")
+    rows = [line for line in page.splitlines()
+            if re.match(r"\| (DESO-OFRBC|SESO-OFRBC|VF-PID|sweep_case\d) \|", line)]
+    assert len(rows) >= 9, "docs/fair-comparison.md has no result tables"
+    missing = [r for r in rows if r not in report.splitlines()]
+    assert not missing, f"rows of docs/fair-comparison.md not in docs/fair/fair.md: {missing[:3]}"
+    paired = (REPO / "docs" / "fair" / "paired.md").read_text(encoding="utf-8").splitlines()
+    diffs = [line for line in page.splitlines()
+             if re.match(r"\| (DESO-OFRBC|SESO-OFRBC|VF-PID) - ", line)]
+    assert len(diffs) == 3, "docs/fair-comparison.md has no table of paired differences"
+    assert all(d in paired for d in diffs), "paired differences not from docs/fair/paired.md"

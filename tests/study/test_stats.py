@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from vsphs.study.stats import Interval, bootstrap_mean, ranking, separated
+from vsphs.study.stats import (Interval, bootstrap_mean, bootstrap_paired_difference, ranking,
+                               separated)
 
 
 @pytest.mark.parametrize("draw", ["normal", "lognormal"])
@@ -76,3 +77,40 @@ def test_separation_and_ranking_claim_only_separated_pairs():
     # touching intervals are not separated
     d = Interval(1.3, 1.1, 1.5, 0.95, 3, 12)
     assert separated(a, d) == 0
+
+
+def test_paired_difference_sees_through_the_common_plant_spread():
+    """Two controllers on the same 12 plants: b = a + 0.1 with small noise, while the plants
+    spread by 1. The two means' own intervals overlap (each carries the plant spread), the
+    paired difference's interval is narrow, excludes 0, and contains the true -0.1."""
+    rng = np.random.default_rng(7)
+    plants = rng.normal(2.0, 1.0, 12)
+    a = np.tile(plants, (3, 1)) + rng.normal(0.0, 0.01, (3, 12))
+    b = np.tile(plants, (3, 1)) + 0.1 + rng.normal(0.0, 0.01, (3, 12))
+    assert separated(bootstrap_mean(a, seed=1), bootstrap_mean(b, seed=2)) == 0
+    d = bootstrap_paired_difference(a, b, seed=3)
+    assert d.high < 0.0 and d.low <= -0.1 <= d.high and d.high - d.low < 0.05
+    assert d.mean == pytest.approx(a.mean() - b.mean(), rel=1e-12)
+
+
+def test_paired_difference_covers_the_true_difference_at_about_the_nominal_rate():
+    """400 data sets of 12 paired plants (one seed each) whose per-plant differences are normal
+    (mean 0.2, sd 0.3): the 95 % interval of the paired difference should cover 0.2 at the
+    percentile bootstrap's rate for a mean of 12 normal values, 0.913 (the test above), within
+    3.5 binomial standard deviations."""
+    from scipy.stats import t as student
+    rng = np.random.default_rng(11)
+    n, trials, hits = 12, 400, 0
+    for i in range(trials):
+        plants = rng.normal(1.0, 1.0, n)
+        a = plants + rng.normal(0.2, 0.3, n)
+        hits += (lambda d: d.low <= 0.2 <= d.high)(
+            bootstrap_paired_difference(a, plants, resamples=2000, seed=i))
+    expect = 2 * student.cdf(1.959964 * math.sqrt((n - 1) / n), n - 1) - 1
+    rate = hits / trials
+    assert abs(rate - expect) <= 3.5 * math.sqrt(expect * (1 - expect) / trials), (rate, expect)
+
+
+def test_paired_difference_refuses_different_plants():
+    with pytest.raises(ValueError, match="same plants"):
+        bootstrap_paired_difference(np.ones((3, 12)), np.ones((3, 11)))

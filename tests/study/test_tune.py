@@ -380,8 +380,21 @@ def test_fair_statistics_over_seeds_and_widened_held_out_plants_with_rig_effects
     md = (out / "fair.md").read_text()
     assert "Ranking of the tuned controllers" in md and "95 %" in md
     for f in ("tiny_s/seso_seed1.toml", "tiny_s/seso_seed2.toml", "tiny_s/seso.toml",
-              "convergence_tiny_s.png", "fair_M_e.png"):
+              "convergence_tiny_s.png", "fair_M_e.png", "paired.md"):
         assert (out / f).is_file(), f
+    # the paired difference: its mean is the difference of the two controllers' plain means
+    # on the same plants, and --from-json recomputes the same report from fair.json alone
+    d = data["paired"][where]["seso - pid"]
+    pid = [data["scores"][where][f"pid tuned on tiny_s seed {s}"]["M_e_runs"] for s in (1, 2)]
+    assert d["mean"] == pytest.approx(np.mean(runs) - np.mean(pid), rel=1e-9, abs=1e-15)
+    assert d["low"] <= d["mean"] <= d["high"] and (d["n_seeds"], d["n_plants"]) == (4, 3)
+    first = (out / "paired.md").read_text()
+    (out / "paired.md").unlink()
+    again = cli("fair", "--from-json", str(out / "fair.json"), "--bootstrap", "500")
+    assert again.returncode == 0, again.stderr
+    assert (out / "paired.md").read_text() == first and "SESO-OFRBC - VF-PID" in first
+    bad = cli("fair", "--from-json", str(out / "paired.md"))
+    assert bad.returncode == 2 and "--from-json" in bad.stderr and "Traceback" not in bad.stderr
 
 
 @pytest.mark.parametrize("budget, fragment", [

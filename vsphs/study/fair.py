@@ -20,7 +20,7 @@ from .overlay import Overlay, overlay_parameters, read_overlay, write_overlay
 from .paper import (CONTROLLER_CHOICES, CONTROLLERS, SweepParameter, SweepSpec, controller_mode,
                     controller_name)
 from .scenario import Scenario
-from .stats import Interval, bootstrap_mean, ranking
+from .stats import Interval, bootstrap_mean, bootstrap_paired_difference, ranking
 from .sweep import draw_samples
 from .tune import (Constraints, Objective, Score, TuneResult, evaluate,
                    parse_space, plant_samples, plot_convergence, tune)
@@ -125,6 +125,9 @@ def add_fair_arguments(sp: argparse.ArgumentParser) -> None:
                     " half-width (a normal's std) times F around its centre (default 1)")
     sp.add_argument("--bootstrap", type=int, default=10000, metavar="B",
                     help="bootstrap resamples of the confidence intervals (default 10000)")
+    sp.add_argument("--from-json", metavar="FAIR_JSON", default=None,
+                    help="simulate nothing: recompute the paired differences of a finished run"
+                    " from its fair.json and write paired.md beside it")
     _common_tuning(sp, budget=32, robust=3, objective=FAIR_OBJECTIVE)
 
 
@@ -288,6 +291,8 @@ def fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any]
                  results: Path) -> int:
     """``results``: the default output folder's parent (<repo>/results in a checkout)."""
     try:
+        if args.from_json:
+            return _paired_from_json(Path(args.from_json), args.bootstrap)
         return _fair_command(args, load, sets, results)
     except UsageError as exc:
         print(f"vsphs: {exc}", file=sys.stderr)
@@ -483,14 +488,106 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
                "scores": {w: {k: asdict(sc) for k, sc in by.items()} for w, by in scores.items()},
                "intervals": {w: {k: asdict(iv) if isinstance(iv, Interval) else iv
                                  for k, iv in by.items()} for w, by in intervals.items()}}
+    payload["paired"] = paired_differences(payload, resamples=args.bootstrap)
     (out / "fair.json").write_text(json.dumps(payload, indent=2), encoding="utf-8")
+    (out / "paired.md").write_text(paired_markdown(payload["paired"], payload), encoding="utf-8")
     _plot_intervals(out / "fair_M_e.png", controllers, intervals)
     if args.json:
         print(json.dumps(payload["intervals"], indent=2))
     else:
         print(text)
-        print(f"wrote {out / 'fair.md'}, {out / 'fair.json'}, {out / 'fair_M_e.png'} and the"
-              f" overlays and convergence plots in {out}")
+        print(paired_markdown(payload["paired"], payload))
+        print(f"wrote {out / 'fair.md'}, {out / 'paired.md'}, {out / 'fair.json'},"
+              f" {out / 'fair_M_e.png'} and the overlays and convergence plots in {out}")
+    return 0
+
+
+PAIRED_METRICS = (("M_e", "M_e_runs"), ("sigma_e", "sigma_e_runs"))
+
+
+def paired_differences(payload: Mapping[str, Any], resamples: int = 10000
+                       ) -> dict[str, dict[str, Any]]:
+    """Per held-out place of a fair run (its fair.json ``payload``): for every pair of
+    controllers and each metric, the paired bootstrap interval of the difference of the tuned
+    means on the same plants (:func:`~vsphs.study.stats.bootstrap_paired_difference`), or why
+    there is none. Works on the JSON alone, so a committed run can be re-read."""
+    seeds = list(payload["seeds"])
+    out: dict[str, dict[str, Any]] = {}
+    for place, case in _held_places(payload):
+        by = payload["scores"][place]
+        names = [c for c in CONTROLLERS if all(
+            f"{c} tuned on {case} seed {sd}" in by for sd in seeds)]
+        res: dict[str, Any] = {}
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                for metric, attr in PAIRED_METRICS:
+                    key = f"{a} - {b}" + ("" if metric == "M_e" else " sigma_e")
+                    rows = [[by[f"{c} tuned on {case} seed {sd}"][attr] for sd in seeds]
+                            for c in (a, b)]
+                    try:
+                        res[key] = asdict(bootstrap_paired_difference(
+                            np.array(rows[0]), np.array(rows[1]), resamples=resamples,
+                            seed=1000 + len(res)))
+                    except ValueError as exc:
+                        res[key] = f"no interval: {exc}"
+        out[place] = res
+    return out
+
+
+def _held_places(payload: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """(place scored, tuning case) of every held-out sweep in a fair.json."""
+    out = []
+    for place in payload["scores"]:
+        case = place.split(" held-out", 1)[0]
+        if " held-out" in place and case in payload.get("holdout_samples", {}):
+            out.append((place, case))
+    return out
+
+
+def paired_markdown(paired: Mapping[str, Mapping[str, Any]], payload: Mapping[str, Any]) -> str:
+    """The paired differences as a markdown section, with the ranking they support."""
+    lines = ["## Paired differences of the tuned controllers on the same held-out plants", "",
+             "Difference of the means, A - B [deg], and its 95 % interval: the plants resampled"
+             " together for both controllers, each one's seeds on their own"
+             f" ({payload.get('bootstrap', 10000)} resamples). A negative interval: A has the"
+             " lower error on these plants; an interval containing 0: no ranking.", ""]
+    for place, res in paired.items():
+        lines += [f"### {place}", "", "| A - B | M_e | sigma_e | M_e ranking |",
+                  "|---|---|---|---|"]
+        verdicts = []
+        for key, iv in res.items():
+            if key.endswith(" sigma_e"):
+                continue
+            sig = res.get(f"{key} sigma_e")
+            a, b = key.split(" - ")
+            na, nb = CONTROLLERS[a][1], CONTROLLERS[b][1]
+            if isinstance(iv, Mapping):
+                word = (f"{na} < {nb}" if iv["high"] < 0 else f"{nb} < {na}" if iv["low"] > 0
+                        else f"{na} ~ {nb}")
+                verdicts.append(word)
+                m_text = Interval(**iv).text()
+            else:
+                word, m_text = "-", str(iv)
+            s_text = Interval(**sig).text() if isinstance(sig, Mapping) else str(sig)
+            lines.append(f"| {na} - {nb} | {m_text} | {s_text} | {word} |")
+        lines += ["", "Ranking by M_e (`<`: the paired interval excludes 0; `~`: it does not): "
+                  + "; ".join(verdicts) + ".", ""]
+    return "\n".join(lines)
+
+
+def _paired_from_json(path: Path, resamples: int) -> int:
+    try:
+        payload = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"--from-json {path}: {exc}") from None
+    if not isinstance(payload, dict) or not {"seeds", "scores"} <= payload.keys():
+        raise UsageError(f"--from-json {path}: expected the fair.json of a `vsphs fair` run"
+                         " (with 'seeds' and 'scores')")
+    paired = paired_differences(payload, resamples=resamples)
+    text = paired_markdown(paired, {**payload, "bootstrap": resamples})
+    (path.parent / "paired.md").write_text(text, encoding="utf-8")
+    print(text)
+    print(f"wrote {path.parent / 'paired.md'}")
     return 0
 
 

@@ -1,6 +1,8 @@
 """Statistics of the fair comparison: percentile-bootstrap confidence intervals of a mean over a
-crossed design (tuning seeds x held-out plants), and a ranking stated only where intervals
-separate. numpy only; every resampling draws from a seeded ``numpy.random.Generator``."""
+crossed design (tuning seeds x held-out plants), of the difference of two such means on the same
+plants (paired), and a ranking stated only where intervals separate (or a paired difference's
+interval excludes 0). numpy only; every resampling draws from a seeded
+``numpy.random.Generator``."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["Interval", "bootstrap_mean", "ranking", "separated"]
+__all__ = ["Interval", "bootstrap_mean", "bootstrap_paired_difference", "ranking", "separated"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,53 @@ def bootstrap_mean(values: np.ndarray | Sequence[Sequence[float]], *, resamples:
     alpha = (1.0 - level) / 2.0
     low, high = np.quantile(means, [alpha, 1.0 - alpha])
     return Interval(float(x.mean()), float(low), float(high), level, s, p)
+
+
+def _checked(values, name: str) -> np.ndarray:
+    x = np.asarray(values, dtype=float)
+    if x.ndim == 1:
+        x = x[None, :]
+    if x.ndim != 2 or x.size == 0:
+        raise ValueError(f"{name} of shape {x.shape}: expected (seeds, plants) with both >= 1")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contain NaN or inf: expected the metrics of completed runs")
+    return x
+
+
+def bootstrap_paired_difference(a: np.ndarray | Sequence[Sequence[float]],
+                                b: np.ndarray | Sequence[Sequence[float]], *,
+                                resamples: int = 10000, level: float = 0.95,
+                                seed: int = 0) -> Interval:
+    """Percentile-bootstrap interval of mean(a) - mean(b), where ``a[seed, plant]`` and
+    ``b[seed, plant]`` are two controllers' metrics on the same plants (columns).
+
+    Each resample draws one set of plants with replacement for both (the pairing: a plant that
+    is hard for one controller is hard for the other, and that common part cancels in the
+    difference) and each controller's seeds independently (its tuning runs are its own). So the
+    interval is of the difference a user of the procedure would see on plants from the same
+    distribution; it excludes 0 where the data rank the two."""
+    x, y = _checked(a, "a"), _checked(b, "b")
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"a has {x.shape[1]} plants and b {y.shape[1]}: expected the same plants")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level = {level}: expected a number in (0, 1)")
+    if resamples < 100:
+        raise ValueError(f"resamples = {resamples}: expected >= 100")
+    sa, p = x.shape
+    sb = y.shape[0]
+    rng = np.random.default_rng(seed)
+    diffs = np.empty(resamples)
+    chunk = max(1, 2_000_000 // (max(sa, sb) * p))
+    for b0 in range(0, resamples, chunk):
+        n = min(chunk, resamples - b0)
+        cols = rng.integers(0, p, size=(n, p))
+        ra = rng.integers(0, sa, size=(n, sa))
+        rb = rng.integers(0, sb, size=(n, sb))
+        diffs[b0:b0 + n] = (x[ra[:, :, None], cols[:, None, :]].mean(axis=(1, 2))
+                            - y[rb[:, :, None], cols[:, None, :]].mean(axis=(1, 2)))
+    alpha = (1.0 - level) / 2.0
+    low, high = np.quantile(diffs, [alpha, 1.0 - alpha])
+    return Interval(float(x.mean() - y.mean()), float(low), float(high), level, sa + sb, p)
 
 
 def separated(a: Interval, b: Interval) -> int:

@@ -433,6 +433,7 @@ static RosCheckAction reduced_check(const void *ctx, const double *z) {
 static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r) {
     r->c = c;
     r->x_min = HELD_SLOPE * c->dp_smooth;
+    if (!(c->K_cv > 0.0)) return 0; /* no check valve to hold a chamber */
     const double x1 = c->p_cv - y[X_P1], x2 = c->p_cv - y[X_P2];
     if (!(fmax(x1, x2) >= r->x_min)) return 0;
     r->held = x1 >= x2 ? X_P1 : X_P2;

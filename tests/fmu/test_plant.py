@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fmi_harness import FMICallException, Instance
-from plant_reference import DEFAULT_PARAMS, simulate_reference
+from plant_reference import DEFAULT_PARAMS, HydraulicPlant, simulate_reference
 
 # The pump-speed profile: reverses direction (800 +- 3000 rad/s), so chamber 2 is sucked below
 # the check valve's cracking pressure on the way down; held constant over 10 ms intervals so
@@ -195,22 +195,45 @@ def test_external_leakage_agrees_with_independent_solution(reference):
         assert diff > 100 * tolerance("p2", ref["p2"], 1e-6, 1e-7), (c_e, diff)
 
 
-@pytest.mark.parametrize("c_e", [DEFAULT_PARAMS["C_e"], 0.1 * 4.267e-12, 4.267e-12])
-def test_valve_regimes_agree_with_the_independent_solution(c_e):
+@pytest.mark.parametrize("c_e, tau_m", [(DEFAULT_PARAMS["C_e"], 0.0), (0.1 * 4.267e-12, 0.0),
+                                        (4.267e-12, 0.0), (0.1 * 4.267e-12, 5e-3)])
+def test_valve_regimes_agree_with_the_independent_solution(c_e, tau_m):
     """valve_regimes = true (docs/model.md, "Valve regimes"): a chamber held open by its check
-    valve has its pressure quasi-steady.  The independent solution integrates the full model, in
-    which the pressure follows that value with the valve's time constant (at most 0.22 ms at
-    the regime's smallest valve slope 0.1, V02 + D_A*phi_max, and a few us beyond the corner);
-    the profile's samples lie 10 ms after each command change, so the only difference left is
-    that time constant times the rate of the quasi-steady pressure, far below the tolerance.
-    The bound is therefore the full model's own, atol*scale + rtol*|x|.  And the regime is taken:
-    fewer integrator steps than the full model on the same profile."""
-    ref = simulate_reference({"C_e": c_e}, GRID, U)
-    fmu = run_profile(1e-3, C_e=c_e, valve_regimes=True)
+    valve has its pressure quasi-steady, where the full model (the independent solution)
+    follows that value with the valve's time constant tau = V/(beta_e*(K_cv*s + C_i + C_e)).
+    The held pressure therefore differs from the full model's by about tau times the pressure's
+    rate while the valve is open, and a chamber whose valve closes keeps that difference (its
+    own leakage time constant is seconds). Bound for p1, p2: the full model's tolerance
+    atol*scale + rtol*|x| plus tau at the regime's smallest slope 0.1 and the largest chamber
+    volume (205 us), times the largest |dp/dt| of the reference at a sample with that valve
+    open. Angle and velocity: the full model's tolerance alone (the torque of a few pascals is
+    far below it). And the regime is taken: fewer integrator steps than the full model on the
+    same profile with the ideal motor; with the motor lag (whose state w_p enters the held
+    pressure) the pump speed does not jump, and the regime saves nothing."""
+    P = {**DEFAULT_PARAMS, "C_e": c_e, "tau_m": tau_m}
+    ref = simulate_reference(P, GRID, U)
+    fmu = run_profile(1e-3, C_e=c_e, tau_m=tau_m, valve_regimes=True)
+    p_cv = P["p_tank"] - P["p_crack"]
+    v_max = max(P["V01"] + P["D_A"] * P["phi_max"], P["V02"] - P["D_A"] * P["phi_min"])
+    tau = v_max / (P["beta_e"] * (P["K_cv"] * 0.1 + P["C_t"] + 0.5 * P["C_e"]))
+    rate = 0.0
+    for k in range(1, len(GRID)):
+        x = np.array([ref[n][k] for n in ("phi", "w", "p1", "p2", "wp", "E")])
+        dx = HydraulicPlant(P, U[k - 1], 0.0).rhs(GRID[k], x)
+        for i in (2, 3):
+            if x[i] < p_cv:
+                rate = max(rate, abs(dx[i]))
     for signal in SCALE:
         err = np.abs(fmu[signal] - ref[signal]).max()
-        assert err <= tolerance(signal, ref[signal], 1e-6, 1e-7), (c_e, signal, err)
-    assert steps_on_profile(C_e=c_e, valve_regimes=True) < 0.9 * steps_on_profile(C_e=c_e)
+        bound = tolerance(signal, ref[signal], 1e-6, 1e-7) + (tau * rate if signal[0] == "p"
+                                                              else 0.0)
+        assert err <= bound, (c_e, tau_m, signal, err, bound)
+    held = steps_on_profile(C_e=c_e, tau_m=tau_m, valve_regimes=True)
+    full = steps_on_profile(C_e=c_e, tau_m=tau_m)
+    if tau_m == 0.0:
+        assert held < 0.9 * full, (held, full)
+    else:  # the motor lag smooths the pump speed: no jump, no transient to save (8002 vs 7816)
+        assert held < 1.1 * full, (held, full)
 
 
 def steps_on_profile(**params) -> int:

@@ -43,7 +43,7 @@ SOURCE = REPO / "tests" / "c" / "realtime.c"
 TS = 1e-3
 INSTR_FIXED = {"vsphs_controller": 7000, "vsphs_reference": 5000}
 INSTR_PER_SUBSTEP = 1500
-INSTR_PER_SUBSTEP_ROS2 = 4500
+INSTR_PER_SUBSTEP_ROS2 = 2500
 # (mode, discretization, observer_substeps): the defaults, more sub-steps, SESO, VF-PID, the
 # reference algorithm, forward-Euler sub-steps
 SETTINGS = [(1, 4, 0), (2, 4, 0), (1, 4, 8), (1, 3, 1), (1, 3, 8), (2, 3, 1), (3, 3, 1), (1, 1, 1),

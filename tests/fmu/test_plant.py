@@ -31,13 +31,18 @@ def reference():
     return simulate_reference(NO_CE, GRID, U)
 
 
-def run_profile(h: float, **params) -> dict[str, np.ndarray]:
-    params = {**NO_CE, **params}
+def start_plant(**params) -> Instance:
+    """The plant FMU initialized with NO_CE and params, at the profile's first command."""
     inst = Instance("vsphs_plant")
     inst.slave.setupExperiment(startTime=0.0)
-    inst.set(pump_speed_cmd=U[0], **params)
+    inst.set(pump_speed_cmd=U[0], **{**NO_CE, **params})
     inst.slave.enterInitializationMode()
     inst.slave.exitInitializationMode()
+    return inst
+
+
+def run_profile(h: float, **params) -> dict[str, np.ndarray]:
+    inst = start_plant(**params)
     n = int(round(HOLD / h))
     rows = [inst.get_reals(SIGNALS)]
     t = 0.0
@@ -238,12 +243,7 @@ def test_valve_regimes_agree_with_the_independent_solution(c_e, tau_m):
 
 def steps_on_profile(**params) -> int:
     """Accepted integrator steps over the profile at h = 1 ms."""
-    params = {**NO_CE, **params}
-    inst = Instance("vsphs_plant")
-    inst.slave.setupExperiment(startTime=0.0)
-    inst.set(pump_speed_cmd=U[0], **params)
-    inst.slave.enterInitializationMode()
-    inst.slave.exitInitializationMode()
+    inst = start_plant(**params)
     t = 0.0
     for k in range(len(GRID) - 1):
         inst.set(pump_speed_cmd=U[k])

@@ -29,6 +29,24 @@ class Interval:
         return (f"{self.mean:.{digits}g} [{self.low:.{digits}g}, {self.high:.{digits}g}]")
 
 
+def _checked(values, name: str) -> np.ndarray:
+    x = np.asarray(values, dtype=float)
+    if x.ndim == 1:
+        x = x[None, :]
+    if x.ndim != 2 or x.size == 0:
+        raise ValueError(f"{name} of shape {x.shape}: expected (seeds, plants) with both >= 1")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contain NaN or inf: expected the metrics of completed runs")
+    return x
+
+
+def _check_options(level: float, resamples: int) -> None:
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level = {level}: expected a number in (0, 1)")
+    if resamples < 100:
+        raise ValueError(f"resamples = {resamples}: expected >= 100")
+
+
 def bootstrap_mean(values: np.ndarray | Sequence[Sequence[float]], *, resamples: int = 10000,
                    level: float = 0.95, seed: int = 0) -> Interval:
     """Percentile-bootstrap interval of the grand mean of ``values[seed, plant]``.
@@ -37,17 +55,8 @@ def bootstrap_mean(values: np.ndarray | Sequence[Sequence[float]], *, resamples:
     independently, and takes the mean of the resampled matrix, so that the interval carries
     both sources of spread: which tuning run (seed) a controller's gains came from and which
     plant it met. A 1-D array is one seed. NaN is refused (a failed run has no metric)."""
-    x = np.asarray(values, dtype=float)
-    if x.ndim == 1:
-        x = x[None, :]
-    if x.ndim != 2 or x.size == 0:
-        raise ValueError(f"values of shape {x.shape}: expected (seeds, plants) with both >= 1")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("values contain NaN or inf: expected the metrics of completed runs")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level = {level}: expected a number in (0, 1)")
-    if resamples < 100:
-        raise ValueError(f"resamples = {resamples}: expected >= 100")
+    x = _checked(values, "values")
+    _check_options(level, resamples)
     s, p = x.shape
     rng = np.random.default_rng(seed)
     means = np.empty(resamples)
@@ -60,17 +69,6 @@ def bootstrap_mean(values: np.ndarray | Sequence[Sequence[float]], *, resamples:
     alpha = (1.0 - level) / 2.0
     low, high = np.quantile(means, [alpha, 1.0 - alpha])
     return Interval(float(x.mean()), float(low), float(high), level, s, p)
-
-
-def _checked(values, name: str) -> np.ndarray:
-    x = np.asarray(values, dtype=float)
-    if x.ndim == 1:
-        x = x[None, :]
-    if x.ndim != 2 or x.size == 0:
-        raise ValueError(f"{name} of shape {x.shape}: expected (seeds, plants) with both >= 1")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} contain NaN or inf: expected the metrics of completed runs")
-    return x
 
 
 def bootstrap_paired_difference(a: np.ndarray | Sequence[Sequence[float]],
@@ -88,10 +86,7 @@ def bootstrap_paired_difference(a: np.ndarray | Sequence[Sequence[float]],
     x, y = _checked(a, "a"), _checked(b, "b")
     if x.shape[1] != y.shape[1]:
         raise ValueError(f"a has {x.shape[1]} plants and b {y.shape[1]}: expected the same plants")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level = {level}: expected a number in (0, 1)")
-    if resamples < 100:
-        raise ValueError(f"resamples = {resamples}: expected >= 100")
+    _check_options(level, resamples)
     sa, p = x.shape
     sb = y.shape[0]
     rng = np.random.default_rng(seed)

@@ -380,7 +380,7 @@ def test_fair_statistics_over_seeds_and_widened_held_out_plants_with_rig_effects
     md = (out / "fair.md").read_text()
     assert "Ranking of the tuned controllers" in md and "95 %" in md
     for f in ("tiny_s/seso_seed1.toml", "tiny_s/seso_seed2.toml", "tiny_s/seso.toml",
-              "convergence_tiny_s.png", "fair_M_e.png", "paired.md"):
+              "convergence_tiny_s.png", "fair_M_e.png", "paired.md", "fair_paired.png"):
         assert (out / f).is_file(), f
     # the paired difference: its mean is the difference of the two controllers' plain means
     # on the same plants, and --from-json recomputes the same report from fair.json alone

@@ -9,6 +9,7 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -127,7 +128,8 @@ def add_fair_arguments(sp: argparse.ArgumentParser) -> None:
                     help="bootstrap resamples of the confidence intervals (default 10000)")
     sp.add_argument("--from-json", metavar="FAIR_JSON", default=None,
                     help="simulate nothing: recompute the paired differences of a finished run"
-                    " from its fair.json and write paired.md beside it")
+                    " from its fair.json and write paired.md, fair_paired.png and fair_M_e.png"
+                    " beside it")
     _common_tuning(sp, budget=32, robust=3, objective=FAIR_OBJECTIVE)
 
 
@@ -492,13 +494,15 @@ def _fair_command(args: argparse.Namespace, load: Loader, sets: Mapping[str, Any
     (out / "fair.json").write_text(json.dumps(payload, indent=2), encoding="utf-8")
     (out / "paired.md").write_text(paired_markdown(payload["paired"], payload), encoding="utf-8")
     _plot_intervals(out / "fair_M_e.png", controllers, intervals)
+    _plot_paired(out / "fair_paired.png", payload["paired"])
     if args.json:
         print(json.dumps(payload["intervals"], indent=2))
     else:
         print(text)
         print(paired_markdown(payload["paired"], payload))
         print(f"wrote {out / 'fair.md'}, {out / 'paired.md'}, {out / 'fair.json'},"
-              f" {out / 'fair_M_e.png'} and the overlays and convergence plots in {out}")
+              f" {out / 'fair_M_e.png'}, {out / 'fair_paired.png'} and the overlays and"
+              f" convergence plots in {out}")
     return 0
 
 
@@ -586,8 +590,15 @@ def _paired_from_json(path: Path, resamples: int) -> int:
     paired = paired_differences(payload, resamples=resamples)
     text = paired_markdown(paired, {**payload, "bootstrap": resamples})
     (path.parent / "paired.md").write_text(text, encoding="utf-8")
+    _plot_paired(path.parent / "fair_paired.png", paired)
+    intervals = {w: {k: Interval(**iv) if isinstance(iv, Mapping) else iv for k, iv in by.items()}
+                 for w, by in payload.get("intervals", {}).items()}
+    controllers = [c for c in CONTROLLERS
+                   if any(k.startswith(f"{c} ") for by in intervals.values() for k in by)]
+    _plot_intervals(path.parent / "fair_M_e.png", controllers, intervals)
     print(text)
-    print(f"wrote {path.parent / 'paired.md'}")
+    print(f"wrote {path.parent / 'paired.md'}, {path.parent / 'fair_paired.png'} and"
+          f" {path.parent / 'fair_M_e.png'}")
     return 0
 
 
@@ -783,10 +794,36 @@ def _plot_intervals(path: Path, controllers: Sequence[str],
         ax.set_xticks(range(len(controllers)), [CONTROLLERS[c][1] for c in controllers],
                       fontsize=8)
         ax.set_yscale("log")
-        ax.set(ylabel="M_e [deg], mean and 95 % interval", title=w)
+        ax.set(ylabel="M_e [deg], mean and 95 % interval", title=textwrap.fill(w, 48))
         ax.title.set_fontsize(7)
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _plot_paired(path: Path, paired: Mapping[str, Mapping[str, Any]]) -> Path:
+    """The paired differences of M_e (A - B) with their 95 % intervals and the zero line, one
+    panel per held-out place: an interval clear of the line ranks the pair."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(5.0 * max(len(paired), 1), 3.2))
+    for i, (w, res) in enumerate(paired.items()):
+        ax = fig.add_subplot(1, max(len(paired), 1), i + 1)
+        pairs = [(k, iv) for k, iv in res.items()
+                 if not k.endswith(" sigma_e") and isinstance(iv, Mapping)]
+        for y, (key, iv) in enumerate(pairs):
+            a, b = key.split(" - ")
+            ax.errorbar([iv["mean"]], [y], xerr=[[iv["mean"] - iv["low"]], [iv["high"] - iv["mean"]]],
+                        fmt="o", capsize=3, color="tab:blue")
+        ax.axvline(0.0, color="0.4", lw=0.8)
+        ax.set_yticks(range(len(pairs)), [" - ".join(CONTROLLERS[c][1] for c in k.split(" - "))
+                                          for k, _ in pairs], fontsize=8)
+        ax.set(xlabel="mean M_e, A - B [deg], and 95 % interval",
+               title=textwrap.fill(w, 60))
+        ax.title.set_fontsize(7)
+        ax.grid(alpha=0.3, axis="x")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -128,8 +128,8 @@ def add_fair_arguments(sp: argparse.ArgumentParser) -> None:
                     help="bootstrap resamples of the confidence intervals (default 10000)")
     sp.add_argument("--from-json", metavar="FAIR_JSON", default=None,
                     help="simulate nothing: recompute the paired differences of a finished run"
-                    " from its fair.json and write paired.md, fair_paired.png and fair_M_e.png"
-                    " beside it")
+                    " from its fair.json (and store them there) and write paired.md,"
+                    " fair_paired.png and fair_M_e.png beside it")
     _common_tuning(sp, budget=32, robust=3, objective=FAIR_OBJECTIVE)
 
 
@@ -590,6 +590,8 @@ def _paired_from_json(path: Path, resamples: int) -> int:
     paired = paired_differences(payload, resamples=resamples)
     text = paired_markdown(paired, {**payload, "bootstrap": resamples})
     (path.parent / "paired.md").write_text(text, encoding="utf-8")
+    if payload.get("paired") != paired:  # a run made before the paired differences, or resampled
+        path.write_text(json.dumps({**payload, "paired": paired}, indent=2), encoding="utf-8")
     _plot_paired(path.parent / "fair_paired.png", paired)
     intervals = {w: {k: Interval(**iv) if isinstance(iv, Mapping) else iv for k, iv in by.items()}
                  for w, by in payload.get("intervals", {}).items()}

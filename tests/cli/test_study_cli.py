@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 from fmpy.util import write_csv
@@ -185,3 +186,29 @@ def test_hydraulic_figures_in_display_units_with_the_runs_load(tmp_path, fmu_dir
     assert unit == "L/min"
     res.write(tmp_path / "r.csv")                  # the display units travel in .meta.json
     assert _shown(read_result(tmp_path / "r.csv"), "plant.p1", ("bar",))[1] == "bar"
+
+
+def test_plot_takes_the_units_of_a_plain_csv_from_an_fmu(tmp_path, monkeypatch, capsys, fmu_dir):
+    """A plain fmpy CSV of the plant (no .meta.json) gets its columns' units from the plant
+    FMU's modelDescription (--units-from, by path or by name in the FMU directory); a column
+    the FMU does not declare keeps none; a file that is not an FMU is a one-line usage error."""
+    import vsphs.study.plots as plots
+    seen = {}
+    orig = plots._save
+    monkeypatch.setattr(plots, "_save", lambda fig, path, stamp=None:
+                        seen.setdefault(path.name, fig) and orig(fig, path, stamp))
+    plain = np.zeros(50, dtype=[("time", float), ("angle", float), ("p1", float),
+                                ("other", float)])
+    plain["time"] = np.linspace(0, 1, 50)
+    write_csv(str(tmp_path / "plain.csv"), plain)
+    for how in (str(Path(fmu_dir) / "vsphs_plant.fmu"), "vsphs_plant"):
+        seen.clear()
+        assert main(["plot", str(tmp_path / "plain.csv"), "--units-from", how, "--fmu-dir",
+                     str(fmu_dir), "--out-dir", str(tmp_path / "f")]) == 0
+        labels = [ax.get_ylabel() for ax in seen["signals.png"].axes]
+        assert labels == ["angle [rad]", "p1 [Pa]", "other"], labels
+    capsys.readouterr()
+    assert main(["plot", str(tmp_path / "plain.csv"), "--units-from",
+                 str(tmp_path / "plain.csv"), "--out-dir", str(tmp_path / "g")]) == 2
+    err = capsys.readouterr().err
+    assert "--units-from" in err and "is not an FMU" in err and "Traceback" not in err

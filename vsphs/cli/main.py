@@ -327,10 +327,33 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
+def _annotate_units(results: list, fmu: str, fmu_dir: str | None) -> None:
+    """--units-from: the units of a plain result's columns from an FMU's modelDescription (a
+    path to an .fmu, or the name of one in the FMU directory, e.g. vsphs_plant)."""
+    from fmpy import read_model_description
+    from ..engine.results import annotate_from_model
+    path = Path(fmu)
+    if not path.is_file():
+        from ..study.paper import default_fmu_dir
+        name = fmu if fmu.endswith(".fmu") else f"{fmu}.fmu"
+        path = Path(fmu_dir or default_fmu_dir()) / name
+    if not path.is_file():
+        raise UsageError(f"--units-from {fmu}: expected an .fmu file or the name of one in"
+                         f" {path.parent}")
+    try:
+        model = read_model_description(str(path))
+    except Exception as exc:  # fmpy raises several types for a file that is not an FMU
+        raise UsageError(f"--units-from {fmu}: {path} is not an FMU ({exc})") from None
+    for res in results:
+        annotate_from_model(res, model, prefix=path.stem)
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from ..study.plots import plot_results
     from ..engine.results import read_result
     results = [read_result(p) for p in args.results]
+    for fmu in args.units_from or ():
+        _annotate_units(results, fmu, args.fmu_dir)
     if args.label and len(args.label) != len(results):
         raise UsageError(f"--label given {len(args.label)} times for {len(results)} result files")
     events = []
@@ -703,7 +726,11 @@ def build_parser() -> argparse.ArgumentParser:
                     " file name where two would look alike)")
     sp.add_argument("--scenario", metavar="SCENARIO", help="mark the timed events of this"
                     " scenario (file or shipped name) in the figures")
-    sp.add_argument("--fmu-dir", metavar="DIR", help="with --scenario: directory of the FMUs")
+    sp.add_argument("--units-from", action="append", metavar="FMU", help="units of the columns"
+                    " of a plain result (an fmpy CSV without .meta.json) from this FMU's"
+                    " modelDescription: an .fmu path or a name in the FMU directory (repeatable)")
+    sp.add_argument("--fmu-dir", metavar="DIR", help="with --scenario or --units-from: directory"
+                    " of the FMUs")
     sp.set_defaults(func=cmd_plot)
 
     sp = sub.add_parser("cases", help="both paper case studies, all controllers, all outputs",

@@ -33,8 +33,8 @@ from fmpy.util import read_csv, write_csv
 from .errors import UsageError
 from .files import checked_file, read_text
 
-__all__ = ["CSV_LIMIT", "Result", "ResultFileError", "meta_path", "read_meta", "read_result",
-           "write_mat"]
+__all__ = ["CSV_LIMIT", "Result", "ResultFileError", "annotate_from_model", "meta_path",
+           "read_meta", "read_result", "write_mat"]
 
 #: the largest result CSV read [bytes]: a result of the default in-memory limit (1 GiB) takes
 #: about three times that as text
@@ -256,6 +256,30 @@ def read_meta(path: str | Path) -> dict[str, Any] | None:
     meta["metric_window"] = _pair(meta, "metric_window", mp, numbers=True)
     meta["metric_error"] = _pair(meta, "metric_error", mp, numbers=False)
     return meta
+
+
+def annotate_from_model(result: Result, model: Any, prefix: str | None = None) -> list[str]:
+    """Give the columns of ``result`` that ``model`` (an fmpy ModelDescription) declares their
+    unit, description and display units, for a result read without metadata (a plain fmpy CSV).
+    A column matches a variable by its name, or by ``<prefix>.<name>``; what the result already
+    has is kept. Returns the columns annotated."""
+    by_name = {v.name: v for v in model.modelVariables}
+    done = []
+    for col in result.columns[1:]:
+        name = col[len(prefix) + 1:] if prefix and col.startswith(prefix + ".") else col
+        var = by_name.get(name)
+        if var is None or col in result.units:
+            continue
+        unit = var.unit or (getattr(var.declaredType, "unit", None) if var.declaredType else None)
+        result.units[col] = unit or ""
+        result.descriptions.setdefault(col, var.description or "")
+        definition = next((u for u in model.unitDefinitions if u.name == unit), None)
+        if definition is not None and definition.displayUnits:
+            result.display_units.setdefault(col, {
+                d.name: [float(d.factor or 1.0), float(d.offset or 0.0)]
+                for d in definition.displayUnits})
+        done.append(col)
+    return done
 
 
 def read_result(path: str | Path) -> Result:

@@ -9,7 +9,8 @@ titles name the scenario and the load the run actually had (``--set plant.load_m
 shows 25 kg); timed events are marked by dotted red lines, the first end-stop contact and
 relief-valve opening of each run (its warnings) by dashed lines. A CSV without the vsphs column
 names (a plain fmpy result) is drawn column by column (``signals.png``), with units where its
-metadata has them."""
+metadata has them (or ``vsphs plot --units-from FMU`` takes them from the FMU,
+:func:`vsphs.engine.results.annotate_from_model`)."""
 
 from __future__ import annotations
 

@@ -35,7 +35,7 @@ import numpy as np
 import fmpy
 
 from .errors import VsphsError
-from .results import Result
+from .results import Result, variable_units
 from .algorithms import ALGORITHMS, Algorithm
 from .description import DescriptionError, SystemDescription, Value, check_value, is_supported
 from .fmu import WARNING, Failure, FmuUnit, log_callbacks, status_failure
@@ -527,15 +527,10 @@ class Simulator:
         units, descriptions, display = {}, {}, {}
         for q in desc.record:
             var = desc.variable(q)
-            unit = var.unit or (var.declaredType.unit if var.declaredType is not None
-                                and hasattr(var.declaredType, "unit") else None)
-            units[q] = unit or ""
+            units[q], shown = variable_units(desc.fmus[q.split(".", 1)[0]].model, var)
             descriptions[q] = var.description or ""
-            model = desc.fmus[q.split(".", 1)[0]].model
-            definition = next((u for u in model.unitDefinitions if u.name == unit), None)
-            if definition is not None and definition.displayUnits:
-                display[q] = {d.name: [float(d.factor or 1.0), float(d.offset or 0.0)]
-                              for d in definition.displayUnits}
+            if shown:
+                display[q] = shown
         return Result(scenario=desc.name, data=ex.recorder.data, description=desc.description,
                       coupling=coupling, step=desc.step, start_time=desc.start_time,
                       stop_time=desc.stop_time, parameters=values,

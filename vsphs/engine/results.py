@@ -34,7 +34,7 @@ from .errors import UsageError
 from .files import checked_file, read_text
 
 __all__ = ["CSV_LIMIT", "Result", "ResultFileError", "annotate_from_model", "meta_path",
-           "read_meta", "read_result", "write_mat"]
+           "read_meta", "read_result", "variable_units", "write_mat"]
 
 #: the largest result CSV read [bytes]: a result of the default in-memory limit (1 GiB) takes
 #: about three times that as text
@@ -258,6 +258,17 @@ def read_meta(path: str | Path) -> dict[str, Any] | None:
     return meta
 
 
+def variable_units(model: Any, var: Any) -> tuple[str, dict[str, list[float]]]:
+    """The unit of ``var`` (its own, else its declared type's; "" for none) and the display units
+    ``model`` (an fmpy ModelDescription) defines for it, name -> [factor, offset]."""
+    unit = var.unit or (getattr(var.declaredType, "unit", None) if var.declaredType else None)
+    definition = next((u for u in model.unitDefinitions if u.name == unit), None)
+    display = ({d.name: [float(d.factor or 1.0), float(d.offset or 0.0)]
+                for d in definition.displayUnits}
+               if definition is not None and definition.displayUnits else {})
+    return unit or "", display
+
+
 def annotate_from_model(result: Result, model: Any, prefix: str | None = None) -> list[str]:
     """Give the columns of ``result`` that ``model`` (an fmpy ModelDescription) declares their
     unit, description and display units, for a result read without metadata (a plain fmpy CSV).
@@ -270,14 +281,10 @@ def annotate_from_model(result: Result, model: Any, prefix: str | None = None) -
         var = by_name.get(name)
         if var is None or col in result.units:
             continue
-        unit = var.unit or (getattr(var.declaredType, "unit", None) if var.declaredType else None)
-        result.units[col] = unit or ""
+        result.units[col], display = variable_units(model, var)
         result.descriptions.setdefault(col, var.description or "")
-        definition = next((u for u in model.unitDefinitions if u.name == unit), None)
-        if definition is not None and definition.displayUnits:
-            result.display_units.setdefault(col, {
-                d.name: [float(d.factor or 1.0), float(d.offset or 0.0)]
-                for d in definition.displayUnits})
+        if display:
+            result.display_units.setdefault(col, display)
         done.append(col)
     return done
 

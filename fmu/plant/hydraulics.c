@@ -339,8 +339,8 @@ static void unpack(const PlantCoeffs *c, const double *y, double *x) {
  * pressure, drain to p_tank, displacement) and does not depend on p_i:
  *   q_1 = a*p_cv - (D_P*w_p + C_i*p2 + C_e*p_tank - D_A*w)
  *   q_2 = a*p_cv - (-D_P*w_p + C_i*p1 + C_e*p_tank + D_A*w).
- * Its time constant 1/(k_i*(K_cv*s + a)), s = ramp'(x) the valve's slope, is about 8 us/s at the
- * defaults: while the valve is open with s >= HELD_SLOPE the pressure follows its quasi-steady
+ * Its time constant 1/(k_i*(K_cv*s + a)), s = ramp'(x) the valve's slope, is about 8 us divided
+ * by s at the defaults: while the valve is open with s >= HELD_SLOPE the pressure follows its quasi-steady
  * value x_q (the root of K_cv*ramp(x) + a*x = q_i, unique since the left side increases) within
  * well under a millisecond.  In the held regime p_i = p_cv - x_q is taken as algebraic (the
  * leading order of the singular perturbation; its error is that time constant times the rate of
@@ -388,6 +388,11 @@ static double held_opening(const Reduced *r, double *y, double *dxdq) {
     return x;
 }
 
+/* The held regime holds at opening x and held pressure p: slope >= HELD_SLOPE, above p_cav. */
+static int held_holds(const Reduced *r, double x, double p) {
+    return x >= r->x_min && p > r->c->p_cav;
+}
+
 static void expand(const Reduced *r, const double *z, double *y) {
     y[r->held] = 0.0;
     for (int k = 0; k < r->n; k++) y[r->full_of[k]] = z[k];
@@ -401,7 +406,7 @@ static int reduced_eval(const void *ctx, const double *z, double *fz, double *jz
     const int nf = c->n, h = r->held, other = h == X_P1 ? X_P2 : X_P1;
     double y[ROS_NMAX], f[ROS_NMAX], jac[ROS_NMAX * ROS_NMAX], dxdq;
     expand(r, z, y);
-    if (!(held_opening(r, y, &dxdq) >= r->x_min) || !(y[h] > c->p_cav)) return 1;
+    if (!held_holds(r, held_opening(r, y, &dxdq), y[h])) return 1;
     if (plant_eval(c, y, f, jz ? jac : NULL) != 0) return 1;
     for (int a = 0; a < r->n; a++) fz[a] = f[r->full_of[a]];
     if (!jz) return 0;
@@ -425,7 +430,7 @@ static RosCheckAction reduced_check(const void *ctx, const double *z) {
     double y[ROS_NMAX], dxdq;
     expand(r, z, y);
     const double x = held_opening(r, y, &dxdq);
-    if (!(x >= r->x_min) || !(y[r->held] > r->c->p_cav)) return ROS_CHECK_REJECT;
+    if (!held_holds(r, x, y[r->held])) return ROS_CHECK_REJECT;
     return x >= HELD_MARGIN * r->x_min ? ROS_CHECK_GO : ROS_CHECK_STOP;
 }
 
@@ -439,8 +444,8 @@ static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r) {
     r->held = x1 >= x2 ? X_P1 : X_P2;
     double t[ROS_NMAX], dxdq;
     for (int i = 0; i < c->n; i++) t[i] = y[i];
-    if (!(held_opening(r, t, &dxdq) >= HELD_MARGIN * r->x_min) || !(t[r->held] > c->p_cav))
-        return 0;
+    const double xq = held_opening(r, t, &dxdq);
+    if (!held_holds(r, xq, t[r->held]) || !(xq >= HELD_MARGIN * r->x_min)) return 0;
     r->n = 0;
     for (int i = 0; i < c->n; i++)
         if (i != r->held) r->full_of[r->n++] = i;
@@ -465,10 +470,11 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     double done = 0.0;
     Reduced red;
     if (v->valve_regimes && choose_held(&c, y, &red)) {
-        double z[ROS_NMAX], zscale[ROS_NMAX], dxdq;
+        double z[ROS_NMAX], pscale[PLANT_NX], zscale[ROS_NMAX], dxdq;
+        pack(&c, scale, pscale);
         for (int k = 0; k < red.n; k++) {
             z[k] = y[red.full_of[k]];
-            zscale[k] = scale[red.full_of[k] == c.n - 1 ? PLANT_NX - 1 : red.full_of[k]];
+            zscale[k] = pscale[red.full_of[k]];
         }
         RosProblem p = {reduced_eval, &red, red.n, red.n - 1, 1, zscale, v->rtol, v->atol,
                         max_steps, reduced_check};
@@ -476,7 +482,7 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
         expand(&red, z, y);
         held_opening(&red, y, &dxdq);
         done = r.t_reached;
-        if (st == ROS_STOPPED) { st = ROS_OK; mem.h_next = 0.0; }
+        if (st == ROS_STOPPED) st = ROS_OK;
     }
     if (st == ROS_OK && done < h) {
         /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */

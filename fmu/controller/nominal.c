@@ -39,8 +39,12 @@ double nominal_G(const NominalModel *nom, double x1) {
     return nom->beta_e / (nom->V01 + nom->D_A * x1) + nom->beta_e / (nom->V02 - nom->D_A * x1);
 }
 
+double nominal_f3_of_G(const NominalModel *nom, double G, double x2, double x3) {
+    return -G * (nom->C_t * x3 + nom->D_A2_J * x2);
+}
+
 double nominal_f3(const NominalModel *nom, double x1, double x2, double x3) {
-    return -nominal_G(nom, x1) * (nom->C_t * x3 + nom->D_A2_J * x2);
+    return nominal_f3_of_G(nom, nominal_G(nom, x1), x2, x3);
 }
 
 double nominal_g3(const NominalModel *nom, double x1) {

@@ -35,6 +35,8 @@ double nominal_df2(const NominalModel *nom, double x2);
 double nominal_f2_df2(const NominalModel *nom, double x2, double *df2);
 double nominal_G(const NominalModel *nom, double x1);
 double nominal_f3(const NominalModel *nom, double x1, double x2, double x3);
+/* f3 with G = G(x1) given (a caller that holds x1 over many evaluations computes G once). */
+double nominal_f3_of_G(const NominalModel *nom, double G, double x2, double x3);
 double nominal_g3(const NominalModel *nom, double x1);
 
 #endif

@@ -23,7 +23,7 @@ static inline void rhs_f2(const ObsModel *m, const double x[OBS_MAX], double f2,
     const double e_o = m->y - x[0];
     f[0] = x[1] + m->l1 * e_o;
     f[1] = x[2] + f2 + m->l2 * e_o;
-    f[2] = m->g3u - m->G * (nom->C_t * x[2] + nom->D_A2_J * x[1]) + x[3] + m->l3 * e_o;
+    f[2] = m->g3u + nominal_f3_of_G(nom, m->G, x[1], x[2]) + x[3] + m->l3 * e_o;
     f[3] = m->l4 * e_o;
     if (m->n == 6) {
         const double r = x[1] - x[4];

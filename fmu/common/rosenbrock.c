@@ -32,6 +32,14 @@ static const double ERR_FAC_MAX = 0.003375, ERR_FAC_MIN = 91.125; /* (SAFETY/FAC
 /* a31 = a41 = 2, a43 = 1 (others 0); c21 = 4, c31 = 1, c32 = -1, c41 = 1, c42 = -1, c43 = -8/3;
  * m = (2, 0, 1, 1); e = (0, 0, 0, 1). */
 static const double C43 = -8.0 / 3.0;
+/* Breakpoint landing (RosProblem.locate): a step whose first crossing lies before LAND_DONE of
+ * it is retried with LAND_PAST of it beyond the crossing, at most LAND_TRIES times in a row
+ * (the interpolated crossing can fall short of a curved path); the error of a step over a C1
+ * corner falls with the square of its length beyond the corner, which the embedded estimate
+ * does not see.  Measured on the plant (docs/benchmarks.md): 0.002, 0.01 and 0.05 beyond give
+ * the same step counts within 1 %. */
+static const double LAND_DONE = 0.98, LAND_PAST = 0.01;
+static const int LAND_TRIES = 2;
 
 /* Benchmark builds only (bench/plant_profile.c defines ROS_PROFILE and the two hooks; the
  * FMUs are built without them, at no cost): each evaluation of f (with or without the
@@ -250,7 +258,7 @@ static double attempt(const RosProblem *p, const double *x, RosWork *w, double h
     }
     double err = step(p, x, w, hs) != 0 || !all_finite(p->n, w->xnew) ? INFINITY
                  : wrms(p, w->k4, x, w->xnew);
-    PROFILE_ATTEMPT(p, x, w->xnew, hs, err, err <= 1.0, 0);
+    if (!(err <= 1.0)) PROFILE_ATTEMPT(p, x, w->xnew, hs, err, 0, 0);
     return err;
 }
 
@@ -279,7 +287,7 @@ RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosSte
     /* a proposal below this span's floor comes from a much shorter earlier span (the step
      * after fmi2DoStep(t, 1e-19)): it says nothing about this one, so estimate afresh */
     if (!(h >= h_min) || !isfinite(h)) h = initial_step(p, x, &w, span);
-    int after_reject = 0;
+    int after_reject = 0, landing = 0;
     double h_first = 0.0;
     for (long n_try = 0; n_try < p->max_steps && st == ROS_OK && t < span; n_try++) {
         if (h < h_min) { st = ROS_STEP_TOO_SMALL; break; }
@@ -292,7 +300,18 @@ RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosSte
             h = hs * step_factor(err);
             continue;
         }
+        if (p->locate && landing < LAND_TRIES) {
+            const double th = p->locate(p->ctx, x, w.xnew);
+            if (th < LAND_DONE) {
+                PROFILE_ATTEMPT(p, x, w.xnew, hs, err, 0, 0);
+                res->rejected++;
+                landing++;
+                h = hs * (th + LAND_PAST);
+                continue;
+            }
+        }
         const RosCheckAction act = p->check ? p->check(p->ctx, w.xnew) : ROS_CHECK_GO;
+        PROFILE_ATTEMPT(p, x, w.xnew, hs, err, act != ROS_CHECK_REJECT, 0);
         if (act == ROS_CHECK_REJECT) {
             res->rejected++;
             after_reject = 1;
@@ -308,6 +327,7 @@ RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosSte
          * proposal after it (no growth if it needed rejections) */
         if (res->steps == 1) h_first = last ? fmin(h, hs * step_factor(err)) : h;
         after_reject = 0;
+        landing = 0;
         if (act == ROS_CHECK_STOP && !last) {
             st = ROS_STOPPED;
             break;

@@ -16,6 +16,11 @@ typedef int (*RosFun)(const void *ctx, const double *x, double *f, double *jac);
 typedef enum { ROS_CHECK_GO = 0, ROS_CHECK_STOP, ROS_CHECK_REJECT } RosCheckAction;
 typedef RosCheckAction (*RosCheck)(const void *ctx, const double *x_new);
 
+/* Where, as a fraction in (0, 1] of a step from x to x_new, f's first breakpoint between them
+ * lies (a surface on which f is only C1, such as the corner of a smoothed valve law), from a
+ * linear interpolation of the state; 1 if the step crosses none. */
+typedef double (*RosLocate)(const void *ctx, const double *x, const double *x_new);
+
 typedef struct RosProblem {
     RosFun fun;
     const void *ctx;
@@ -28,6 +33,9 @@ typedef struct RosProblem {
     double rtol, atol;    /* error weight of component i: atol*scale[i] + rtol*|x_i| */
     long max_steps;       /* step attempts (accepted + rejected) allowed in one ros_integrate call */
     RosCheck check;       /* NULL, or called on each step that passed the error test (ctx as fun's) */
+    RosLocate locate;     /* NULL, or f's breakpoints (ctx as fun's): a step that passed the error
+                           * test but crosses one before 98 % of its length is retried to end 1 %
+                           * of its length past it (at most twice), so no step spans a corner */
 } RosProblem;
 
 typedef enum {

@@ -207,6 +207,45 @@ static int plant_eval(const void *ctx, const double *x, double *f, double *jac) 
     return 0;
 }
 
+/* The smaller of th and the fraction of the step at which the argument g of a ramp of width w
+ * (linear in the state: g0 at the start, g1 at the end) crosses one of its breakpoints 0 and w;
+ * a step that starts on a breakpoint lies in one piece and crosses nothing there. */
+static inline double ramp_crossing(double g0, double g1, double w, double th) {
+    for (int k = 0; k < 2; k++) {
+        const double b = k ? w : 0.0;
+        if ((g0 <= b) != (g1 <= b) && g0 != b) {
+            const double t = (b - g0) / (g1 - g0);
+            if (t < th) th = t;
+        }
+    }
+    return th;
+}
+
+/* The RosLocate of the plant (ctx a PlantCoeffs, x0 and x1 packed states): the breakpoints of
+ * its ramps, each a plane in the state: the corners of the check, relief and vapour-release laws
+ * in p1 and p2 and of the end-stop springs in phi.  The friction's tanh is smooth, and the
+ * stop damper's ramp in w acts only within a stop's onset (its corners are not located). */
+static double plant_locate(const void *ctx, const double *x0, const double *x1) {
+    const PlantCoeffs *c = ctx;
+    double th = 1.0;
+    const double a1 = x0[X_P1], b1 = x1[X_P1], a2 = x0[X_P2], b2 = x1[X_P2];
+    if (c->K_cv > 0.0) {
+        th = ramp_crossing(c->p_cv - a1, c->p_cv - b1, c->dp_smooth, th);
+        th = ramp_crossing(c->p_cv - a2, c->p_cv - b2, c->dp_smooth, th);
+    }
+    if (c->K_rv > 0.0) {
+        th = ramp_crossing(a1 - c->p_relief, b1 - c->p_relief, c->dp_smooth, th);
+        th = ramp_crossing(a2 - c->p_relief, b2 - c->p_relief, c->dp_smooth, th);
+    }
+    if (c->K_cav > 0.0) {
+        th = ramp_crossing(c->p_cav - a1, c->p_cav - b1, c->dp_smooth, th);
+        th = ramp_crossing(c->p_cav - a2, c->p_cav - b2, c->dp_smooth, th);
+    }
+    th = ramp_crossing(c->phi_min - x0[X_PHI], c->phi_min - x1[X_PHI], c->stop_smooth, th);
+    th = ramp_crossing(x0[X_PHI] - c->phi_max, x1[X_PHI] - c->phi_max, c->stop_smooth, th);
+    return th;
+}
+
 void plant_rhs(const Vars *v, const double x[PLANT_NX], double dx[PLANT_NX]) {
     PlantCoeffs c;
     coeffs_from_vars(v, &c);
@@ -425,6 +464,17 @@ static int reduced_eval(const void *ctx, const double *z, double *fz, double *jz
     return 0;
 }
 
+/* The breakpoints of the reduced system: the full model's at the held pressures. */
+static double reduced_locate(const void *ctx, const double *z0, const double *z1) {
+    const Reduced *r = ctx;
+    double y0[ROS_NMAX], y1[ROS_NMAX], d;
+    expand(r, z0, y0);
+    expand(r, z1, y1);
+    held_opening(r, y0, &d);
+    held_opening(r, y1, &d);
+    return plant_locate(r->c, y0, y1);
+}
+
 static RosCheckAction reduced_check(const void *ctx, const double *z) {
     const Reduced *r = ctx;
     double y[ROS_NMAX], dxdq;
@@ -477,7 +527,7 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
             zscale[k] = pscale[red.full_of[k]];
         }
         RosProblem p = {reduced_eval, &red, red.n, red.n - 1, 1, zscale, v->rtol, v->atol,
-                        max_steps, reduced_check};
+                        max_steps, reduced_check, reduced_locate};
         st = ros_integrate_from(&p, z, h, &mem, &r);
         expand(&red, z, y);
         held_opening(&red, y, &dxdq);
@@ -486,7 +536,8 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     }
     if (st == ROS_OK && done < h) {
         /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
-        RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol, max_steps, NULL};
+        RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol, max_steps, NULL,
+                        plant_locate};
         RosResult r2;
         /* after a held stretch the full model's step control starts afresh */
         RosStepMemory m2 = done == 0.0 ? mem : (RosStepMemory){0.0, 0.0};

@@ -386,9 +386,10 @@ static void unpack(const PlantCoeffs *c, const double *y, double *x) {
  * p_q), so the command's jump at each communication point moves p_i at once instead of
  * starting a transient the integrator has to resolve.  One chamber at a time is held: the one
  * whose valve is open further.  The regime is entered at the start of a communication step when
- * the valve is open with slope >= HELD_SLOPE and x_q >= HELD_MARGIN times the x of that slope;
- * the integration stops where x_q falls below that, a step that would take x_q below the slope
- * is cut, and the rest of the communication step runs the full model from p_i = p_cv - x_q. */
+ * the valve is open with slope >= HELD_SLOPE, x_q >= HELD_MARGIN times the x of that slope and
+ * p_i at least dp_smooth above p_cav (the vapour release's corner); the integration stops where
+ * either margin is lost, a step that would take x_q below the slope or p_i below p_cav is cut,
+ * and the rest of the communication step runs the full model from p_i = p_cv - x_q. */
 
 static const double HELD_SLOPE = 0.1;  /* the valve's smallest slope ramp'(x) in the regime */
 static const double HELD_MARGIN = 1.2; /* entry and stop, in units of that x */
@@ -430,6 +431,13 @@ static double held_opening(const Reduced *r, double *y, double *dxdq) {
 /* The held regime holds at opening x and held pressure p: slope >= HELD_SLOPE, above p_cav. */
 static int held_holds(const Reduced *r, double x, double p) {
     return x >= r->x_min && p > r->c->p_cav;
+}
+
+/* ... and is entered or continued only with the margins: x_q >= HELD_MARGIN*x_min, p_i >= p_cav
+ * + dp_smooth (a regime that ends within these stops there instead of being approached by ever
+ * shorter steps). */
+static int held_within_margins(const Reduced *r, double x, double p) {
+    return x >= HELD_MARGIN * r->x_min && p >= r->c->p_cav + r->c->dp_smooth;
 }
 
 static void expand(const Reduced *r, const double *z, double *y) {
@@ -481,7 +489,7 @@ static RosCheckAction reduced_check(const void *ctx, const double *z) {
     expand(r, z, y);
     const double x = held_opening(r, y, &dxdq);
     if (!held_holds(r, x, y[r->held])) return ROS_CHECK_REJECT;
-    return x >= HELD_MARGIN * r->x_min ? ROS_CHECK_GO : ROS_CHECK_STOP;
+    return held_within_margins(r, x, y[r->held]) ? ROS_CHECK_GO : ROS_CHECK_STOP;
 }
 
 /* Whether a chamber starts the step held, from the packed state y with the step's input. */
@@ -495,7 +503,7 @@ static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r) {
     double t[ROS_NMAX], dxdq;
     for (int i = 0; i < c->n; i++) t[i] = y[i];
     const double xq = held_opening(r, t, &dxdq);
-    if (!held_holds(r, xq, t[r->held]) || !(xq >= HELD_MARGIN * r->x_min)) return 0;
+    if (!held_holds(r, xq, t[r->held]) || !held_within_margins(r, xq, t[r->held])) return 0;
     r->n = 0;
     for (int i = 0; i < c->n; i++)
         if (i != r->held) r->full_of[r->n++] = i;

@@ -79,8 +79,8 @@ static void fixed_steps(RosProblem *p, double *x, double h, int n) {
 
 static void test_order(Tally *t) {
     const double scale[3] = {1.0, 1.0, 1.0};
-    RosProblem p = {f_smooth, NULL, 3, 2, 1, scale, 1e30, 1e30, 10, NULL};
-    RosProblem full = {f_smooth, NULL, 3, 2, 0, scale, 1e30, 1e30, 10, NULL};
+    RosProblem p = {f_smooth, NULL, 3, 2, 1, scale, 1e30, 1e30, 10, NULL, NULL};
+    RosProblem full = {f_smooth, NULL, 3, 2, 0, scale, 1e30, 1e30, 10, NULL, NULL};
     double err[5], quad_vs_full = 0.0;
     for (int j = 0; j < 5; j++) {
         int n = 10 << j;
@@ -114,7 +114,7 @@ static RosCheckAction check_unit(const void *ctx, const double *x) {
 
 static void test_check_hook(Tally *t) {
     const double scale[1] = {1.0};
-    RosProblem p = {f_unit, NULL, 1, 1, 0, scale, 1e-6, 1e-8, 1000, check_unit};
+    RosProblem p = {f_unit, NULL, 1, 1, 0, scale, 1e-6, 1e-8, 1000, check_unit, NULL};
     double x[1] = {0.0};
     RosStepMemory mem = {0.3, 0.0};
     RosResult r;
@@ -129,9 +129,74 @@ static void test_check_hook(Tally *t) {
     check(t, st == ROS_OK && fabs(x[0] - 5.0) < 1e-12, "without the hook: the whole span", x[0]);
 }
 
+/* Breakpoint landing: y' = 1, z' = ramp(y - B) with the C1 ramp of width W (the plant's valve
+ * corner: 0, (y-B)^2/(2W), y - B - W/2), from (0, 0) to t = 1, exact z at s = 1 - B >= W:
+ * W^2/6 + (s^2 - s*W)/2.  With the locate hook every step that reaches a corner ends within
+ * the landing margin past it, and the error at the same tolerance is far smaller. */
+static const double RAMP_B = 0.3, RAMP_W = 0.01;
+
+static int f_ramp(const void *ctx, const double *x, double *f, double *jac) {
+    (void)ctx;
+    const double g = x[0] - RAMP_B;
+    f[0] = 1.0;
+    f[1] = g <= 0.0 ? 0.0 : (g < RAMP_W ? 0.5 * g * g / RAMP_W : g - 0.5 * RAMP_W);
+    if (jac) {
+        jac[0] = jac[1] = jac[3] = 0.0;
+        jac[2] = g <= 0.0 ? 0.0 : (g < RAMP_W ? g / RAMP_W : 1.0);
+    }
+    return 0;
+}
+
+static double locate_ramp(const void *ctx, const double *x0, const double *x1) {
+    (void)ctx;
+    double th = 1.0;
+    for (int k = 0; k < 2; k++) {
+        const double b = RAMP_B + (k ? RAMP_W : 0.0);
+        if ((x0[0] <= b) != (x1[0] <= b) && x0[0] != b) th = fmin(th, (b - x0[0]) / (x1[0] - x0[0]));
+    }
+    return th;
+}
+
+/* Records how close an accepted step came past each corner (as a check hook: always go). */
+static double ramp_past[2] = {INFINITY, INFINITY}, ramp_last = 0.0;
+static RosCheckAction record_ramp(const void *ctx, const double *x) {
+    (void)ctx;
+    for (int k = 0; k < 2; k++) {
+        const double b = RAMP_B + (k ? RAMP_W : 0.0);
+        if (ramp_last <= b && x[0] > b) ramp_past[k] = x[0] - b;
+    }
+    ramp_last = x[0];
+    return ROS_CHECK_GO;
+}
+
+static double ramp_error(RosLocate locate, long *steps) {
+    const double scale[2] = {1.0, 1.0}, s = 1.0 - RAMP_B;
+    RosProblem p = {f_ramp, NULL, 2, 2, 0, scale, 1e-6, 1e-7, 10000, record_ramp, locate};
+    double x[2] = {0.0, 0.0};
+    RosStepMemory mem = {0.05, 0.0};
+    RosResult r;
+    ramp_last = 0.0;
+    ramp_past[0] = ramp_past[1] = INFINITY;
+    RosStatus st = ros_integrate_from(&p, x, 1.0, &mem, &r);
+    *steps = r.steps + r.rejected;
+    if (st != ROS_OK) return INFINITY;
+    return fabs(x[1] - (RAMP_W * RAMP_W / 6.0 + 0.5 * (s * s - s * RAMP_W)));
+}
+
+static void test_locate_hook(Tally *t) {
+    long n_plain, n_land;
+    const double plain = ramp_error(NULL, &n_plain);
+    const double land = ramp_error(locate_ramp, &n_land);
+    const double past = fmax(ramp_past[0], ramp_past[1]);
+    printf("      corner: error %.3e without locate (%ld attempts), %.3e with (%ld)\n", plain,
+           n_plain, land, n_land);
+    check(t, past < 0.05 * RAMP_W, "locate: accepted steps end just past both corners", past);
+    check(t, land < 0.1 * plain, "locate: error over a C1 corner 10x smaller", land / plain);
+}
+
 static void test_stiff(Tally *t) {
     const double lam = 1e8, scale[2] = {1.0, 1.0};
-    RosProblem p = {f_stiff, &lam, 2, 1, 0, scale, 1e30, 1e30, 10, NULL};
+    RosProblem p = {f_stiff, &lam, 2, 1, 0, scale, 1e30, 1e30, 10, NULL, NULL};
     double x[2] = {0.0, 0.0}, worst = 0.0; /* y(0) = 0, far from the slow manifold y = cos t */
     fixed_steps(&p, x, 0.1, 1);
     double first = fabs(x[0] - cos(x[1]));
@@ -344,14 +409,17 @@ static RunStats run_case1(Vars *v, double Ts, double h, double T, FILE *out) {
  * jump of the command, which starts a fast pressure transient in a chamber held at the check
  * valve's opening (eigenvalue about -beta_e*K_cv/V).  Starting from the step that the last
  * call's first step allowed, instead of the last call's final proposal, avoids most rejected
- * steps; the accepted steps and the result stay as accurate (same error control). */
+ * steps; the accepted steps and the result stay as accurate (same error control).  Measured
+ * with the full valve law (valve_regimes = 0), in which that transient is integrated. */
 static void test_step_memory(Tally *t) {
     Vars v;
     RunStats with, without;
     defaults(&v);
+    v.valve_regimes = 0; /* the full valve law: the held regime has no such transient */
     with = run_case1_with(&v, 1e-3, 1e-3, 10.0, NULL, 0);
     const double phi_with = v.angle;
     defaults(&v);
+    v.valve_regimes = 0;
     without = run_case1_with(&v, 1e-3, 1e-3, 10.0, NULL, 1);
     const double phi_without = v.angle;
     printf("      case 1 / VF-PID, 10 s at h = 1 ms: rejected per call %.3f with the memory, %.3f "
@@ -362,9 +430,9 @@ static void test_step_memory(Tally *t) {
     check(t, with.steps + with.rejected < without.steps + without.rejected,
           "first-step memory: step attempts with / without",
           (with.steps + with.rejected) / (without.steps + without.rejected));
-    /* both runs meet the same tolerance: they agree to the angle's error weight (atol 1e-7 x
-     * 1 rad plus rtol 1e-6 x |phi|) times 10, the spread of the global error over 10 s */
-    check(t, fabs(phi_with - phi_without) < 10.0 * (1e-7 + 1e-6 * fabs(phi_with)),
+    /* both runs meet the same tolerance: they agree to the angle's error weight (atol x 1 rad
+     * plus rtol x |phi|) times 10, the spread of the global error over 10 s */
+    check(t, fabs(phi_with - phi_without) < 10.0 * (v.atol + v.rtol * fabs(phi_with)),
           "first-step memory: angle at 10 s with minus without [rad]", fabs(phi_with - phi_without));
 }
 
@@ -385,13 +453,16 @@ static double time_case1(double rtol, double atol, RunStats *best) {
     return 1e6 * best->wall / best->calls;
 }
 
+/* For information (performance figures are make bench's, docs/benchmarks.md): the defaults
+ * and a tolerance 3 times tighter; both runs must succeed. */
 static void test_timing(Tally *t) {
     RunStats s;
     Vars v;
     defaults(&v);
-    time_case1(v.rtol, v.atol, &s); /* the variables.def defaults, for information */
-    double us = time_case1(1e-6, 1e-7, &s);
-    check(t, s.rc == 0 && us < 5.0, "case 1 closed loop, rtol 1e-6 atol 1e-7: wall time per 1 ms step [us]", us);
+    time_case1(v.rtol, v.atol, &s);
+    check(t, s.rc == 0, "case 1 closed loop at the default tolerances runs", (double)s.rc);
+    time_case1(v.rtol / 3.0, v.atol / 3.0, &s);
+    check(t, s.rc == 0, "case 1 closed loop at a third of them runs", (double)s.rc);
 }
 
 typedef struct Profile { int rc; double pmin, pmax, steps_per_ms, phi; } Profile;
@@ -557,6 +628,7 @@ int main(int argc, char **argv) {
     test_order(&t);
     test_stiff(&t);
     test_check_hook(&t);
+    test_locate_hook(&t);
     test_jacobian(&t);
     test_params(&t);
     test_initial_and_outputs(&t);

@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from fmi_harness import FMICallException, Instance
+from fmpy import read_model_description
+
+from fmi_harness import FMICallException, Instance, fmu_path
 from plant_reference import DEFAULT_PARAMS, HydraulicPlant, simulate_reference
 
 # The pump-speed profile: reverses direction (800 +- 3000 rad/s), so chamber 2 is sucked below
@@ -23,6 +25,9 @@ SIGNALS = ("angle", "velocity", "p1", "p2", "pump_energy")
 NO_CE = {"C_e": 0.0}
 # nominal magnitudes of the integrator's error weights (fmu/plant/hydraulics.h)
 SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
+# the plant's default tolerances (fmu/plant/variables.def; test_default_tolerances holds them to
+# the FMU's start values)
+RTOL, ATOL = 3e-6, 3e-7
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +67,13 @@ def tolerance(signal: str, ref: np.ndarray, rtol: float, atol: float) -> float:
     return atol * SCALE[signal] + rtol * np.abs(ref).max()
 
 
+def test_default_tolerances():
+    md = read_model_description(str(fmu_path("vsphs_plant")))
+    start = {v.name: v.start for v in md.modelVariables}
+    assert (float(start["rtol"]), float(start["atol"])) == (RTOL, ATOL)
+    assert start["valve_regimes"] == "true"
+
+
 def test_profile_exercises_reversal_and_check_valve(reference):
     """The comparison below is only meaningful if the profile moves both ways and opens V6."""
     w = reference["velocity"]
@@ -71,20 +83,22 @@ def test_profile_exercises_reversal_and_check_valve(reference):
 
 @pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
 def test_agrees_with_independent_solution_within_its_tolerance(reference, h):
-    """Angle, velocity and pressures agree with the reference within the tolerance the FMU
-    was given (default rtol 1e-6, atol 1e-7 on the scaled states), at every step size."""
-    fmu = run_profile(h)
+    """Angle, velocity and pressures of the full valve law (valve_regimes off) agree with the
+    reference within the tolerance the FMU was given (its defaults RTOL, ATOL on the scaled
+    states), at every step size; the default with the valve regimes has its own test below."""
+    fmu = run_profile(h, valve_regimes=False)
     for signal in SCALE:
         err = np.abs(fmu[signal] - reference[signal]).max()
-        assert err <= tolerance(signal, reference[signal], 1e-6, 1e-7), (signal, err)
+        assert err <= tolerance(signal, reference[signal], RTOL, ATOL), (signal, err)
     # docs/model.md's requirement on the defaults: the angle right to 1e-7 rad
     assert np.abs(fmu["angle"] - reference["angle"]).max() < 1e-7
 
 
 def test_error_shrinks_with_the_tolerance(reference):
     """At rtol 1e-9 the errors fall below that tolerance too: the agreement above is limited by
-    the FMU's tolerance, not by a modelling difference."""
-    fmu = run_profile(1e-3, rtol=1e-9, atol=1e-10)
+    the FMU's tolerance, not by a modelling difference (the full valve law: the held regime's
+    quasi-steady pressure is a model of its own, bounded in its test below)."""
+    fmu = run_profile(1e-3, rtol=1e-9, atol=1e-10, valve_regimes=False)
     for signal in SCALE:
         err = np.abs(fmu[signal] - reference[signal]).max()
         assert err <= tolerance(signal, reference[signal], 1e-9, 1e-10), (signal, err)
@@ -100,11 +114,12 @@ def test_pump_energy_is_the_integral_of_pump_power(reference):
 
 def test_step_size_invariance(reference):
     """Results at h = 1e-4 and h = 1e-2 differ by no more than the tolerance (docs/model.md:
-    the answer must not depend on the communication step beyond the tolerance)."""
+    the answer must not depend on the communication step beyond the tolerance), with the
+    default valve regimes, which start each step from the state it is in."""
     fine, coarse = run_profile(1e-4), run_profile(1e-2)
     for signal in SCALE:
         diff = np.abs(fine[signal] - coarse[signal]).max()
-        assert diff <= tolerance(signal, reference[signal], 1e-6, 1e-7), (signal, diff)
+        assert diff <= tolerance(signal, reference[signal], RTOL, ATOL), (signal, diff)
 
 
 def equilibrium_speed(load_mass: float) -> float:
@@ -188,22 +203,23 @@ def test_check_valve_limits_suction():
 def test_external_leakage_agrees_with_independent_solution(reference):
     """docs/model.md's external leakage Q_e,i = C_e*(p_i - p_tank) out of each chamber: the FMU
     (with its analytic Jacobian entries -beta_e/V_i*C_e) against the scipy solution, at the
-    default C_e = 0.1*C_t and at C_e = C_t, within the FMU's tolerance as above."""
+    default C_e = 0.011*C_t and at C_e = C_t, within the FMU's tolerance as above (the full
+    valve law; with the valve regimes below)."""
     for c_e in (DEFAULT_PARAMS["C_e"], 4.267e-12):
         ref = simulate_reference({"C_e": c_e}, GRID, U)
-        fmu = run_profile(1e-3, C_e=c_e)
+        fmu = run_profile(1e-3, C_e=c_e, valve_regimes=False)
         for signal in SCALE:
             err = np.abs(fmu[signal] - ref[signal]).max()
-            assert err <= tolerance(signal, ref[signal], 1e-6, 1e-7), (c_e, signal, err)
+            assert err <= tolerance(signal, ref[signal], RTOL, ATOL), (c_e, signal, err)
         # and the leakage is not negligible on this profile: C_e = 0 differs by far more
         diff = np.abs(ref["p2"] - reference["p2"]).max()
-        assert diff > 100 * tolerance("p2", ref["p2"], 1e-6, 1e-7), (c_e, diff)
+        assert diff > 100 * tolerance("p2", ref["p2"], RTOL, ATOL), (c_e, diff)
 
 
 @pytest.mark.parametrize("c_e, tau_m", [(DEFAULT_PARAMS["C_e"], 0.0), (0.1 * 4.267e-12, 0.0),
                                         (4.267e-12, 0.0), (0.1 * 4.267e-12, 5e-3)])
 def test_valve_regimes_agree_with_the_independent_solution(c_e, tau_m):
-    """valve_regimes = true (docs/model.md, "Valve regimes"): a chamber held open by its check
+    """valve_regimes = true (the default; docs/model.md, "Valve regimes"): a chamber held open by its check
     valve has its pressure quasi-steady, where the full model (the independent solution)
     follows that value with the valve's time constant tau = V/(beta_e*(K_cv*s + C_i + C_e)).
     The held pressure therefore differs from the full model's by about tau times the pressure's
@@ -230,11 +246,11 @@ def test_valve_regimes_agree_with_the_independent_solution(c_e, tau_m):
                 rate = max(rate, abs(dx[i]))
     for signal in SCALE:
         err = np.abs(fmu[signal] - ref[signal]).max()
-        bound = tolerance(signal, ref[signal], 1e-6, 1e-7) + (tau * rate if signal[0] == "p"
+        bound = tolerance(signal, ref[signal], RTOL, ATOL) + (tau * rate if signal[0] == "p"
                                                               else 0.0)
         assert err <= bound, (c_e, tau_m, signal, err, bound)
     held = steps_on_profile(C_e=c_e, tau_m=tau_m, valve_regimes=True)
-    full = steps_on_profile(C_e=c_e, tau_m=tau_m)
+    full = steps_on_profile(C_e=c_e, tau_m=tau_m, valve_regimes=False)
     if tau_m == 0.0:
         assert held < 0.9 * full, (held, full)
     else:  # the motor lag smooths the pump speed: no jump, no transient to save (8002 vs 7816)

@@ -99,12 +99,12 @@ def test_pump_at_its_speed_limit_drives_the_vane_into_the_stop_and_holds_it(u):
 
 
 # One bound per case: (angle [rad], velocity [rad/s], pressure [Pa]).  Measured with the FMU at
-# its default tolerance (rtol 1e-6, atol 1e-7) against scipy at rtol 1e-10: pumped into a stop
-# 2.7e-9 / 2.9e-9 rad, 6.3e-7 / 1.5e-6 rad/s, 7.6 / 9.2 Pa; the falling load, whose impact at
-# 8 rad/s is far harder for the step control, 2.2e-7 rad, 7.5e-5 rad/s, 90 Pa.  Each bound is
+# its defaults (rtol 3e-6, atol 3e-7, valve regimes) against scipy at rtol 1e-10: pumped into a
+# stop 6.3e-9 / 7.4e-9 rad, 1.5e-6 / 1.8e-6 rad/s, 28 / 29 Pa; the falling load, whose impact at
+# 8 rad/s is far harder for the step control, 2.1e-7 rad, 7.9e-5 rad/s, 334 Pa.  Each bound is
 # about 3 times its own case's error: a change of the plant's numerics by that factor fails.
-STOP_BOUNDS = {"upper": (1e-8, 3e-6, 30.0), "lower": (1e-8, 5e-6, 30.0),
-               "falling-load": (7e-7, 2.5e-4, 300.0)}
+STOP_BOUNDS = {"upper": (2e-8, 5e-6, 90.0), "lower": (2e-8, 6e-6, 90.0),
+               "falling-load": (7e-7, 2.5e-4, 1000.0)}
 
 
 @pytest.mark.parametrize("params, u, case", [

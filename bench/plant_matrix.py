@@ -18,7 +18,7 @@ command (bench/plant_replay.c, no FMI layer, the FMU's own sources and flags):
   tests/plant_reference.py) in angle, velocity, chamber pressures and pump energy.
 
     .venv/bin/python bench/plant_matrix.py [--stop S] [--repeat 3] [--callgrind-span 1] [--json]
-        [--valve-regimes]
+        [--full-valve-law]
 """
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ def callgrind_instructions(exe: Path, commands: np.ndarray, parameters: dict[str
 
 
 def cell(replay: Path, profile_exe: Path, plant: dict[str, float], factor: float, mode: int,
-         u: np.ndarray, repeat: int, cg_steps: int, work: Path, valve_regimes: bool = False
+         u: np.ndarray, repeat: int, cg_steps: int, work: Path, valve_regimes: bool = True
          ) -> dict[str, Any]:
     par = {k: v for k, v in plant.items() if k != "C_t"}
     par["C_e"] = factor * plant["C_t"]
@@ -135,7 +135,7 @@ def cell(replay: Path, profile_exe: Path, plant: dict[str, float], factor: float
 
 
 def plant_matrix(stop: float | None = None, repeat: int = 3, callgrind_span: float = 1.0,
-                 fmu_dir: str | None = None, valve_regimes: bool = False) -> list[dict[str, Any]]:
+                 fmu_dir: str | None = None, valve_regimes: bool = True) -> list[dict[str, Any]]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -187,12 +187,12 @@ def main() -> int:
                     help="seconds of each cell counted by callgrind (0: skip)")
     ap.add_argument("--fmu-dir", metavar="DIR", help="directory of the FMUs")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    ap.add_argument("--valve-regimes", action="store_true",
-                    help="the plant with valve_regimes = true (docs/model.md); errors are still"
-                    " against the full model")
+    ap.add_argument("--full-valve-law", action="store_true",
+                    help="the plant with valve_regimes = false (docs/model.md) instead of its"
+                    " default")
     args = ap.parse_args()
     rows = plant_matrix(args.stop, args.repeat, args.callgrind_span, args.fmu_dir,
-                        args.valve_regimes)
+                        not args.full_valve_law)
     if args.json:
         print(json.dumps(rows, indent=2))
     else:

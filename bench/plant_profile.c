@@ -16,7 +16,7 @@
  *   relief          a relief valve open (p > p_relief)
  *   friction_zero   |w| < 4 v_s (where tanh(w/v_s) bends; 1 - tanh(4) = 7e-4) or w changing sign
  *   smooth          none of these
- * and, with valve_regimes = true, before all of them
+ * and, with valve_regimes = true (the default), before all of them
  *   valve_held      a step of the reduced system, a chamber's pressure held quasi-steady
  *                   (docs/model.md; its vector is one shorter than the full one) */
 #define _POSIX_C_SOURCE 200809L

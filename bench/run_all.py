@@ -27,7 +27,8 @@
    time ratio, bit equality), and Ecos (ecospy, optional extra ``ecos``) running the SSP
    export of case 1 beside the engine (Jacobi: CPU time ratio, plant angle equal at Ecos' six
    decimals, bench/ecos_peer.py);
-6. the plant matrix (bench/plant_matrix.py), also with valve_regimes = true: case 1 and 2,
+6. the plant matrix (bench/plant_matrix.py), also with the full valve law (valve_regimes =
+   false): case 1 and 2,
    C_e = 0, 0.01*C_t, 0.1*C_t, each
    controller: the plant's CPU time and callgrind instructions per macro step and per
    integrator step, its integrator work (steps, rejections, f and Jacobian evaluations, LU)
@@ -568,16 +569,16 @@ def main() -> int:
         ecos = ecos_peer(sc, min(args.repeat, 3))
     matrix = (plant_matrix(args.matrix_stop, min(args.repeat, 3), args.callgrind_span,
                            args.fmu_dir) if args.matrix else [])
-    # the same with the check-valve chambers held quasi-steady (docs/model.md, valve regimes)
-    held = (plant_matrix(args.matrix_stop, min(args.repeat, 3), args.callgrind_span,
-                         args.fmu_dir, valve_regimes=True) if args.matrix else [])
+    # the same with the full valve law (no chamber held quasi-steady; docs/model.md)
+    full_law = (plant_matrix(args.matrix_stop, min(args.repeat, 3), args.callgrind_span,
+                             args.fmu_dir, valve_regimes=False) if args.matrix else [])
     sweep = (sweep_throughput(args.sweep_samples, args.stop, args.fmu_dir)
              if args.sweep_samples > 0 else [])
     if args.json:
         loop = {k: v for k, v in loop.items() if not isinstance(v, np.ndarray)}
         print(json.dumps({"closed_loop": loop, "per_controller": modes, "accuracy": acc,
                           "fmi3_kernel": fmi3, "ecos": ecos, "plant_matrix": matrix,
-                          "plant_matrix_valve_regimes": held,
+                          "plant_matrix_full_valve_law": full_law,
                           "sweep": sweep},
                          indent=2))
         return 0
@@ -593,10 +594,10 @@ def main() -> int:
     if matrix:
         print()
         print_matrix(matrix, min(args.repeat, 3))
-    if held:
+    if full_law:
         print()
-        print("With valve_regimes = true (errors against the full model):")
-        print_matrix(held, min(args.repeat, 3))
+        print("With the full valve law (valve_regimes = false):")
+        print_matrix(full_law, min(args.repeat, 3))
     if sweep:
         print()
         print_sweep(sweep, args.stop)

@@ -36,8 +36,8 @@ static const double C43 = -8.0 / 3.0;
  * it is retried with LAND_PAST of it beyond the crossing, at most LAND_TRIES times in a row
  * (the interpolated crossing can fall short of a curved path); the error of a step over a C1
  * corner falls with the square of its length beyond the corner, which the embedded estimate
- * does not see.  Measured on the plant (docs/benchmarks.md): 0.002, 0.01 and 0.05 beyond give
- * the same step counts within 1 %. */
+ * does not see.  Not critical: on the plant matrix of docs/benchmarks.md, 0.002, 0.01 and 0.05
+ * beyond gave the same step attempts within 1.5 % and the same worst angle error within 4 %. */
 static const double LAND_DONE = 0.98, LAND_PAST = 0.01;
 static const int LAND_TRIES = 2;
 
@@ -250,16 +250,18 @@ static RosStatus eval_at(const RosProblem *p, const double *x, RosWork *w) {
     return ROS_OK;
 }
 
-/* Tries a step of size hs from x; returns its error norm, inf if it failed. */
+/* Tries a step of size hs from x; returns its error norm, inf if it failed (a failed attempt
+ * is profiled here, every other one where the loop decides it). */
 static double attempt(const RosProblem *p, const double *x, RosWork *w, double hs) {
     if (factor(p, w, hs) != 0) {
         PROFILE_ATTEMPT(p, x, x, hs, INFINITY, 0, 1);
         return INFINITY;
     }
-    double err = step(p, x, w, hs) != 0 || !all_finite(p->n, w->xnew) ? INFINITY
-                 : wrms(p, w->k4, x, w->xnew);
-    if (!(err <= 1.0)) PROFILE_ATTEMPT(p, x, w->xnew, hs, err, 0, 0);
-    return err;
+    if (step(p, x, w, hs) != 0 || !all_finite(p->n, w->xnew)) {
+        PROFILE_ATTEMPT(p, x, x, hs, INFINITY, 0, 0);
+        return INFINITY;
+    }
+    return wrms(p, w->k4, x, w->xnew);
 }
 
 /* Step size to try after an accepted step hs, cut from the proposal h if it was the last. */
@@ -294,21 +296,25 @@ RosStatus ros_integrate_from(const RosProblem *p, double *x, double span, RosSte
         int last = t + 1.0001 * h >= span;
         double hs = last ? span - t : h;
         double err = attempt(p, x, &w, hs);
-        if (!(err <= 1.0)) {
-            res->rejected++;
-            after_reject = 1;
-            h = hs * step_factor(err);
-            continue;
-        }
-        if (p->locate && landing < LAND_TRIES) {
+        /* a step across a corner is retried to end just past it whatever its error estimate,
+         * which across a corner says little */
+        if (p->locate && landing < LAND_TRIES && err < INFINITY) {
             const double th = p->locate(p->ctx, x, w.xnew);
             if (th < LAND_DONE) {
                 PROFILE_ATTEMPT(p, x, w.xnew, hs, err, 0, 0);
                 res->rejected++;
                 landing++;
+                if (!(err <= 1.0)) after_reject = 1;
                 h = hs * (th + LAND_PAST);
                 continue;
             }
+        }
+        if (!(err <= 1.0)) {
+            if (err < INFINITY) PROFILE_ATTEMPT(p, x, w.xnew, hs, err, 0, 0);
+            res->rejected++;
+            after_reject = 1;
+            h = hs * step_factor(err);
+            continue;
         }
         const RosCheckAction act = p->check ? p->check(p->ctx, w.xnew) : ROS_CHECK_GO;
         PROFILE_ATTEMPT(p, x, w.xnew, hs, err, act != ROS_CHECK_REJECT, 0);

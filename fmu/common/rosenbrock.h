@@ -33,9 +33,11 @@ typedef struct RosProblem {
     double rtol, atol;    /* error weight of component i: atol*scale[i] + rtol*|x_i| */
     long max_steps;       /* step attempts (accepted + rejected) allowed in one ros_integrate call */
     RosCheck check;       /* NULL, or called on each step that passed the error test (ctx as fun's) */
-    RosLocate locate;     /* NULL, or f's breakpoints (ctx as fun's): a step that passed the error
-                           * test but crosses one before 98 % of its length is retried to end 1 %
-                           * of its length past it (at most twice), so no step spans a corner */
+    RosLocate locate;     /* NULL, or f's breakpoints (ctx as fun's): a step that crosses one
+                           * before 98 % of its length is retried to end 1 % of its length past
+                           * it, whatever its error estimate: an accepted step spans a corner
+                           * by at most 2 % of its length, unless two landings in a row fell
+                           * short (the interpolation is linear) */
 } RosProblem;
 
 typedef enum {

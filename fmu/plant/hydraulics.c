@@ -389,10 +389,15 @@ static void unpack(const PlantCoeffs *c, const double *y, double *x) {
  * the valve is open with slope >= HELD_SLOPE, x_q >= HELD_MARGIN times the x of that slope and
  * p_i at least dp_smooth above p_cav (the vapour release's corner); the integration stops where
  * either margin is lost, a step that would take x_q below the slope or p_i below p_cav is cut,
- * and the rest of the communication step runs the full model from p_i = p_cv - x_q. */
+ * and the rest of the communication step runs the full model from p_i = p_cv - x_q.  The full
+ * model in turn stops where a valve it integrates has opened with x_q >= HELD_REENTRY times that
+ * x and p_i within HELD_JUMP*x_q of p_cv - x_q (the opening's transient has died down), and the
+ * held regime takes over there: a communication step is a sequence of pieces, each in one. */
 
 static const double HELD_SLOPE = 0.1;  /* the valve's smallest slope ramp'(x) in the regime */
 static const double HELD_MARGIN = 1.2; /* entry and stop, in units of that x */
+static const double HELD_REENTRY = 1.5; /* entry within a communication step, likewise */
+static const double HELD_JUMP = 0.1;    /* ... with the pressure this close to quasi-steady */
 
 typedef struct Reduced {
     const PlantCoeffs *c;
@@ -492,8 +497,9 @@ static RosCheckAction reduced_check(const void *ctx, const double *z) {
     return held_within_margins(r, x, y[r->held]) ? ROS_CHECK_GO : ROS_CHECK_STOP;
 }
 
-/* Whether a chamber starts the step held, from the packed state y with the step's input. */
-static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r) {
+/* Whether a chamber is held from the packed state y on, with the step's input and x_q at least
+ * margin times x_min. */
+static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r, double margin) {
     r->c = c;
     r->x_min = HELD_SLOPE * c->dp_smooth;
     if (!(c->K_cv > 0.0)) return 0; /* no check valve to hold a chamber */
@@ -503,11 +509,27 @@ static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r) {
     double t[ROS_NMAX], dxdq;
     for (int i = 0; i < c->n; i++) t[i] = y[i];
     const double xq = held_opening(r, t, &dxdq);
-    if (!held_holds(r, xq, t[r->held]) || !held_within_margins(r, xq, t[r->held])) return 0;
+    if (!held_holds(r, xq, t[r->held]) || !held_within_margins(r, xq, t[r->held]) ||
+        !(xq >= margin * r->x_min))
+        return 0;
     r->n = 0;
     for (int i = 0; i < c->n; i++)
         if (i != r->held) r->full_of[r->n++] = i;
     return 1;
+}
+
+/* The full model's check with the valve regimes: stop where a chamber can be held, its valve
+ * open with the margin HELD_REENTRY and its pressure within HELD_JUMP of the quasi-steady
+ * value (the transient of the valve's opening has died down, so holding it moves the pressure
+ * by less than that fraction of the opening). */
+static RosCheckAction full_check(const void *ctx, const double *y) {
+    const PlantCoeffs *c = ctx;
+    Reduced red;
+    if (!choose_held(c, y, &red, HELD_REENTRY)) return ROS_CHECK_GO;
+    double t[ROS_NMAX], dxdq;
+    for (int i = 0; i < c->n; i++) t[i] = y[i];
+    const double xq = held_opening(&red, t, &dxdq), x = c->p_cv - y[red.held];
+    return fabs(xq - x) <= HELD_JUMP * xq ? ROS_CHECK_STOP : ROS_CHECK_GO;
 }
 
 int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *integ, char *msg, size_t len) {
@@ -525,36 +547,44 @@ int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *
     RosStepMemory mem = {integ->h_next, integ->h_first};
     RosResult r = {0, 0, 0.0};
     RosStatus st = ROS_OK;
-    double done = 0.0;
-    Reduced red;
-    if (v->valve_regimes && choose_held(&c, y, &red)) {
-        double z[ROS_NMAX], pscale[PLANT_NX], zscale[ROS_NMAX], dxdq;
-        pack(&c, scale, pscale);
-        for (int k = 0; k < red.n; k++) {
-            z[k] = y[red.full_of[k]];
-            zscale[k] = pscale[red.full_of[k]];
+    double done = 0.0, pscale[PLANT_NX];
+    pack(&c, scale, pscale);
+    /* the span in pieces, each in one regime: held (a chamber's pressure quasi-steady) or the
+     * full model, which stops where a valve opens far enough to be held */
+    for (int piece = 0; st == ROS_OK; piece++) {
+        Reduced red;
+        /* the first piece continues the last call's step control, a later one starts afresh */
+        RosStepMemory m = piece == 0 ? mem : (RosStepMemory){0.0, 0.0};
+        RosResult rp;
+        const double span = h - done;
+        const long left = max_steps - r.steps - r.rejected;
+        if (left < 1) { st = ROS_MAX_STEPS; break; }
+        const double margin = piece == 0 ? HELD_MARGIN : HELD_REENTRY;
+        if (v->valve_regimes && choose_held(&c, y, &red, margin)) {
+            double z[ROS_NMAX], zscale[ROS_NMAX], dxdq;
+            for (int k = 0; k < red.n; k++) {
+                z[k] = y[red.full_of[k]];
+                zscale[k] = pscale[red.full_of[k]];
+            }
+            RosProblem p = {reduced_eval, &red, red.n, red.n - 1, 1, zscale, v->rtol, v->atol,
+                            left, reduced_check, reduced_locate};
+            st = ros_integrate_from(&p, z, span, &m, &rp);
+            expand(&red, z, y);
+            held_opening(&red, y, &dxdq);
+        } else {
+            /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
+            RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol, left,
+                            v->valve_regimes ? full_check : NULL, plant_locate};
+            st = ros_integrate_from(&p, y, span, &m, &rp);
         }
-        RosProblem p = {reduced_eval, &red, red.n, red.n - 1, 1, zscale, v->rtol, v->atol,
-                        max_steps, reduced_check, reduced_locate};
-        st = ros_integrate_from(&p, z, h, &mem, &r);
-        expand(&red, z, y);
-        held_opening(&red, y, &dxdq);
-        done = r.t_reached;
-        if (st == ROS_STOPPED) st = ROS_OK;
-    }
-    if (st == ROS_OK && done < h) {
-        /* error control on phi, w, p1, p2 and (motor lag) w_p; E is a quadrature */
-        RosProblem p = {plant_eval, &c, n, n - 1, 1, scale, v->rtol, v->atol, max_steps, NULL,
-                        plant_locate};
-        RosResult r2;
-        /* after a held stretch the full model's step control starts afresh */
-        RosStepMemory m2 = done == 0.0 ? mem : (RosStepMemory){0.0, 0.0};
-        st = ros_integrate_from(&p, y, h - done, &m2, &r2);
-        if (done == 0.0) mem = m2;
-        else mem.h_next = m2.h_next;
-        r.steps += r2.steps;
-        r.rejected += r2.rejected;
-        r.t_reached = done + r2.t_reached;
+        if (piece == 0) mem.h_first = m.h_first;
+        mem.h_next = m.h_next;
+        r.steps += rp.steps;
+        r.rejected += rp.rejected;
+        r.t_reached = done + rp.t_reached;
+        if (st != ROS_STOPPED) break; /* the end of the span, or a failure */
+        st = ROS_OK;
+        done += rp.t_reached;
     }
     unpack(&c, y, x);
     integ->h_next = (mem.h_next > 0.0 && isfinite(mem.h_next)) ? mem.h_next : 0.0;

@@ -131,8 +131,9 @@ static void test_check_hook(Tally *t) {
 
 /* Breakpoint landing: y' = 1, z' = ramp(y - B) with the C1 ramp of width W (the plant's valve
  * corner: 0, (y-B)^2/(2W), y - B - W/2), from (0, 0) to t = 1, exact z at s = 1 - B >= W:
- * W^2/6 + (s^2 - s*W)/2.  With the locate hook every step that reaches a corner ends within
- * the landing margin past it, and the error at the same tolerance is far smaller. */
+ * W^2/6 + (s^2 - s*W)/2.  The contract of the locate hook: no accepted step spans a corner by
+ * more than 2 % of its length (a crossing before 98 % of a step is retried to end 1 % past it;
+ * without the hook steps span corners far deeper), and the result stays within the tolerance. */
 static const double RAMP_B = 0.3, RAMP_W = 0.01;
 
 static int f_ramp(const void *ctx, const double *x, double *f, double *jac) {
@@ -157,41 +158,41 @@ static double locate_ramp(const void *ctx, const double *x0, const double *x1) {
     return th;
 }
 
-/* Records how close an accepted step came past each corner (as a check hook: always go). */
-static double ramp_past[2] = {INFINITY, INFINITY}, ramp_last = 0.0;
+/* The deepest an accepted step went past a corner, as a fraction of its length (recorded by a
+ * check hook that always goes on; y = t, so the step's length is its change of y). */
+static double ramp_depth, ramp_last;
 static RosCheckAction record_ramp(const void *ctx, const double *x) {
     (void)ctx;
     for (int k = 0; k < 2; k++) {
         const double b = RAMP_B + (k ? RAMP_W : 0.0);
-        if (ramp_last <= b && x[0] > b) ramp_past[k] = x[0] - b;
+        if (ramp_last <= b && x[0] > b) ramp_depth = fmax(ramp_depth, (x[0] - b) / (x[0] - ramp_last));
     }
     ramp_last = x[0];
     return ROS_CHECK_GO;
 }
 
-static double ramp_error(RosLocate locate, long *steps) {
+static double ramp_error(RosLocate locate, double *z) {
     const double scale[2] = {1.0, 1.0}, s = 1.0 - RAMP_B;
     RosProblem p = {f_ramp, NULL, 2, 2, 0, scale, 1e-6, 1e-7, 10000, record_ramp, locate};
     double x[2] = {0.0, 0.0};
     RosStepMemory mem = {0.05, 0.0};
     RosResult r;
-    ramp_last = 0.0;
-    ramp_past[0] = ramp_past[1] = INFINITY;
+    ramp_last = ramp_depth = 0.0;
     RosStatus st = ros_integrate_from(&p, x, 1.0, &mem, &r);
-    *steps = r.steps + r.rejected;
+    *z = x[1];
     if (st != ROS_OK) return INFINITY;
     return fabs(x[1] - (RAMP_W * RAMP_W / 6.0 + 0.5 * (s * s - s * RAMP_W)));
 }
 
 static void test_locate_hook(Tally *t) {
-    long n_plain, n_land;
-    const double plain = ramp_error(NULL, &n_plain);
-    const double land = ramp_error(locate_ramp, &n_land);
-    const double past = fmax(ramp_past[0], ramp_past[1]);
-    printf("      corner: error %.3e without locate (%ld attempts), %.3e with (%ld)\n", plain,
-           n_plain, land, n_land);
-    check(t, past < 0.05 * RAMP_W, "locate: accepted steps end just past both corners", past);
-    check(t, land < 0.1 * plain, "locate: error over a C1 corner 10x smaller", land / plain);
+    double z;
+    const double plain = ramp_error(NULL, &z), plain_depth = ramp_depth;
+    const double land = ramp_error(locate_ramp, &z), depth = ramp_depth;
+    printf("      corner: error %.3e without locate (deepest past a corner %.3f of a step), %.3e"
+           " with (%.4f)\n", plain, plain_depth, land, depth);
+    check(t, plain_depth > 0.1, "without locate: a step spans a corner by > 10 % of it", plain_depth);
+    check(t, depth <= 0.0201, "locate: no accepted step past a corner by > 2 % of it", depth);
+    check(t, land <= 1e-7 + 1e-6 * fabs(z), "locate: the result within the tolerance", land);
 }
 
 static void test_stiff(Tally *t) {

@@ -27,7 +27,7 @@ NO_CE = {"C_e": 0.0}
 SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
 # the plant's default tolerances (fmu/plant/variables.def; test_default_tolerances holds them to
 # the FMU's start values)
-RTOL, ATOL = 3e-6, 3e-7
+RTOL, ATOL = 1e-6, 1e-7
 
 
 @pytest.fixture(scope="module")

@@ -83,6 +83,22 @@ def loop(driver: list[str], fmus: dict[str, Fmu], binaries: dict[str, Path], t_e
     return run(cmd, env)
 
 
+# The plant's default tolerances and the nominal magnitudes of its error weights
+# (fmu/plant/variables.def, hydraulics.h), for the columns angle, velocity, p1, p2 of plant().
+PLANT_RTOL, PLANT_ATOL = 1e-6, 1e-7
+PLANT_SCALES = {2: 1.0, 3: 1.0, 4: 1e6, 5: 1e6}
+
+
+def plant_weight(column: int, x: np.ndarray) -> float:
+    """The plant integrator's error weight atol*scale + rtol*max|x| for a column of plant().
+
+    Two runs of the plant whose step sequences part (the integrator decides on computed values
+    whether to accept a step, land it past a valve's corner or hand a chamber to the held regime,
+    and a rounding difference can move such a decision by a step) agree within the error each
+    step is held to, not within rounding: this is their bound."""
+    return PLANT_ATOL * PLANT_SCALES[column] + PLANT_RTOL * float(np.abs(x).max())
+
+
 def plant(driver: list[str], fmu: Fmu, binary: Path, t0: float, t1: float, h: float,
           state_in: str = "-", state_out: str = "-", env: dict[str, str] | None = None) -> np.ndarray:
     """The plant alone under the driver's triangle pump profile from t0 to t1, every step; a

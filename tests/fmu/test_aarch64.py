@@ -120,8 +120,11 @@ def test_case1_on_aarch64_under_qemu_equals_x86_64_to_math_library_rounding(driv
 def test_state_serialized_on_one_platform_restores_on_the_other(drivers, fmus, tmp_path):
     """The plant alone under the driver's triangle pump profile: 1 s on one platform, state
     serialized; then 1 s more from it on the same platform and on the other, both ways. The
-    continuations agree within 2000 steps' worth of cbrt rounding; a state that did not restore
-    would differ by far more, and the time grid would not line up. The blob is plain numbers of
+    continuations start from the same bits; cbrt's rounding then moves one of the integrator's
+    decisions by a step (near t = 1.84 s, a valve's corner), after which they agree within the
+    plant's error weight (c_driver.plant_weight; measured: velocity 1.0e-11 rad/s, p1 6.9e-4 Pa
+    against 5.1e-7 rad/s and 13 Pa). A state that did not restore would differ by far more (its
+    pressures by megapascals), and the time grid would not line up. The blob is plain numbers of
     the same layout on both (little-endian, 8-byte doubles, 4-byte ints)."""
     plant = fmus["vsphs_plant"]
     binary = {"x86_64": plant.binary("x86_64-linux"), "aarch64": plant.binary("aarch64-linux")}
@@ -137,4 +140,5 @@ def test_state_serialized_on_one_platform_restores_on_the_other(drivers, fmus, t
             # the scale is the signal's magnitude over both seconds (it grows in the second)
             scale = np.concatenate([head[:, i], same[:, i]])
             diff = np.abs(same[:, i] - other[:, i]).max()
-            assert diff <= _bound(2000, scale), (first, SIGNALS[i - 1], diff, _bound(2000, scale))
+            bound = c_driver.plant_weight(i, scale)
+            assert diff <= bound, (first, SIGNALS[i - 1], diff, bound)

@@ -79,7 +79,8 @@ def test_carries_the_platform_tuples(fmi3_dir, name):
 class Loop:
     """Gauss-Seidel closed loop (docs/engine.md) over the three FMUs of one FMI version."""
 
-    def __init__(self, folder: Path, fmi3: bool, plant_params: dict[str, float] | None = None):
+    def __init__(self, folder: Path, fmi3: bool,
+                 plant_params: dict[str, float | bool] | None = None):
         self.fmi3 = fmi3
         self.fmus = {}
         for name in NAMES:
@@ -97,7 +98,12 @@ class Loop:
                 f.setupExperiment(startTime=0.0)
                 f.enterInitializationMode()
             if name == "vsphs_plant" and plant_params:
-                self._set(f, [vr[k] for k in plant_params], list(plant_params.values()))
+                reals = {k: v for k, v in plant_params.items() if not isinstance(v, bool)}
+                flags = {k: v for k, v in plant_params.items() if isinstance(v, bool)}
+                if reals:
+                    self._set(f, [vr[k] for k in reals], list(reals.values()))
+                if flags:
+                    f.setBoolean([vr[k] for k in flags], list(flags.values()))
             f.exitInitializationMode()
             self.fmus[name] = (f, vr)
 

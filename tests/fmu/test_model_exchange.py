@@ -152,7 +152,8 @@ def test_reference_in_model_exchange_has_time_events_at_the_ramp_corners(fmu_dir
 
 def test_mixed_loop_example_matches_the_co_simulation_loop(fmu_dir):
     """docs/examples/mixed_loop.py (ME plant integrated by scipy against the CS controller and
-    reference) over case 1's first 0.5 s equals the all-co-simulation loop within the plant's
+    reference) over case 1's first 0.5 s equals the all-co-simulation loop with the same valve law
+    (valve_regimes = false: Model Exchange has no held regime) within the plant's
     accuracy: the plant's own integrator keeps the angle within 1e-7 rad of the exact solution
     (docs/model.md, tests/fmu/test_plant.py) and the host's LSODA at rtol 1e-8 does better, so two
     loops fed the same commands differ by at most 2e-7 rad; the commands themselves agree to
@@ -163,7 +164,7 @@ def test_mixed_loop_example_matches_the_co_simulation_loop(fmu_dir):
     from test_fmi3 import Loop
 
     me = mixed_loop.run(fmu_dir, 0.5)
-    loop = Loop(fmu_dir, False)
+    loop = Loop(fmu_dir, False, {"valve_regimes": False})
     cs = loop.run(0.5)
     loop.free()
     assert np.array_equal(cs[:, 0], me["time"])

@@ -30,6 +30,8 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
+import c_driver
+
 REPO = Path(__file__).resolve().parents[2]
 DRIVER = REPO / "tests" / "c" / "fmu_driver.c"
 C_CODE = Path(fmpy.__file__).parent / "c-code"
@@ -169,9 +171,11 @@ def test_fmi3_loop_equals_fmi2_loop_on_each_platform(loops):
 def test_state_serialized_on_one_platform_restores_on_the_other(drivers, wine_env, fmus, fmi, tmp_path):
     """The plant alone under a triangle pump profile: 1 s on linux64, state serialized; then 1 s
     more from that state on linux64 and on win64 (and the reverse, a win64 state continued on
-    linux64). The continuations agree within 1000 steps' worth of math-library rounding; a
-    state that did not restore (wrong time, pressures, integrator memory) would differ by far
-    more, and the time grid would not line up."""
+    linux64). The continuations start from the same bits; the math libraries' rounding then
+    moves one of the integrator's decisions by a step, after which they agree within the plant's
+    error weight (c_driver.plant_weight; measured: velocity 7e-12 rad/s against 5e-7). A state
+    that did not restore (wrong time or pressures) would differ by far more, and the time grid
+    would not line up."""
     binaries, token, vr = fmus[fmi]["vsphs_plant"]
     vrs = [str(vr[n]) for n in ("pump_speed_cmd", "angle", "velocity", "p1", "p2")]
 
@@ -189,4 +193,6 @@ def test_state_serialized_on_one_platform_restores_on_the_other(drivers, wine_en
         assert np.array_equal(same[:, :2], other[:, :2])  # the same time grid and inputs
         assert np.abs(same[:, 3]).max() > 0.1  # it moved
         for i in range(2, 6):
-            assert np.abs(same[:, i] - other[:, i]).max() <= _bound(2000, head[:, i]), (first, i)
+            scale = np.concatenate([head[:, i], same[:, i]])
+            bound = c_driver.plant_weight(i, scale)
+            assert np.abs(same[:, i] - other[:, i]).max() <= bound, (first, i)

@@ -15,6 +15,8 @@ import fmpy
 import numpy as np
 from fmpy import read_model_description
 
+from plant_reference import ATOL, ERROR_SCALE, RTOL
+
 REPO = Path(__file__).resolve().parent.parent
 DRIVER = REPO / "tests" / "c" / "fmu_driver.c"
 C_CODE = Path(fmpy.__file__).parent / "c-code"
@@ -83,10 +85,8 @@ def loop(driver: list[str], fmus: dict[str, Fmu], binaries: dict[str, Path], t_e
     return run(cmd, env)
 
 
-# The plant's default tolerances and the nominal magnitudes of its error weights
-# (fmu/plant/variables.def, hydraulics.h), for the columns angle, velocity, p1, p2 of plant().
-PLANT_RTOL, PLANT_ATOL = 1e-6, 1e-7
-PLANT_SCALES = {2: 1.0, 3: 1.0, 4: 1e6, 5: 1e6}
+# the columns angle, velocity, p1, p2 of plant()
+PLANT_COLUMNS = {2: "angle", 3: "velocity", 4: "p1", 5: "p2"}
 
 
 def plant_weight(column: int, x: np.ndarray) -> float:
@@ -96,7 +96,7 @@ def plant_weight(column: int, x: np.ndarray) -> float:
     whether to accept a step, land it past a valve's corner or hand a chamber to the held regime,
     and a rounding difference can move such a decision by a step) agree within the error each
     step is held to, not within rounding: this is their bound."""
-    return PLANT_ATOL * PLANT_SCALES[column] + PLANT_RTOL * float(np.abs(x).max())
+    return ATOL * ERROR_SCALE[PLANT_COLUMNS[column]] + RTOL * float(np.abs(x).max())
 
 
 def plant(driver: list[str], fmu: Fmu, binary: Path, t0: float, t1: float, h: float,

@@ -19,6 +19,12 @@ from scipy.integrate import solve_ivp
 
 STATE_NAMES = ("phi", "w", "p1", "p2", "wp", "E")
 
+# The plant FMU's default integrator tolerances (fmu/plant/variables.def; tests/fmu/test_plant.py
+# holds them to the FMU's start values) and the nominal magnitudes of its error weights
+# (hydraulics.h): the error weight of a state x is ATOL*scale + RTOL*|x|.
+RTOL, ATOL = 1e-6, 1e-7
+ERROR_SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
+
 # docs/model.md, "Parameters and defaults"; dp_smooth is the width of the C1 valve corner.
 DEFAULT_PARAMS: dict[str, float] = {
     "J_A": 0.15, "D_A": 5.8442e-6, "B": 50.0, "A_f": 45.0, "beta_e": 1.5e9, "C_t": 4.267e-12,

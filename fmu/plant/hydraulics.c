@@ -403,6 +403,7 @@ typedef struct Reduced {
     const PlantCoeffs *c;
     int held;              /* X_P1 or X_P2: the held pressure's index */
     double x_min;          /* x at the slope HELD_SLOPE [Pa] */
+    double x_q;            /* the quasi-steady opening choose_held found [Pa] */
     int n;                 /* length of the reduced vector */
     int full_of[ROS_NMAX]; /* reduced index -> index in the packed full vector */
 } Reduced;
@@ -508,7 +509,7 @@ static int choose_held(const PlantCoeffs *c, const double *y, Reduced *r, double
     r->held = x1 >= x2 ? X_P1 : X_P2;
     double t[ROS_NMAX], dxdq;
     for (int i = 0; i < c->n; i++) t[i] = y[i];
-    const double xq = held_opening(r, t, &dxdq);
+    const double xq = r->x_q = held_opening(r, t, &dxdq);
     if (!held_holds(r, xq, t[r->held]) || !held_within_margins(r, xq, t[r->held]) ||
         !(xq >= margin * r->x_min))
         return 0;
@@ -526,10 +527,8 @@ static RosCheckAction full_check(const void *ctx, const double *y) {
     const PlantCoeffs *c = ctx;
     Reduced red;
     if (!choose_held(c, y, &red, HELD_REENTRY)) return ROS_CHECK_GO;
-    double t[ROS_NMAX], dxdq;
-    for (int i = 0; i < c->n; i++) t[i] = y[i];
-    const double xq = held_opening(&red, t, &dxdq), x = c->p_cv - y[red.held];
-    return fabs(xq - x) <= HELD_JUMP * xq ? ROS_CHECK_STOP : ROS_CHECK_GO;
+    const double x = c->p_cv - y[red.held];
+    return fabs(red.x_q - x) <= HELD_JUMP * red.x_q ? ROS_CHECK_STOP : ROS_CHECK_GO;
 }
 
 int plant_advance(const Vars *v, double x[PLANT_NX], double h, PlantIntegrator *integ, char *msg, size_t len) {

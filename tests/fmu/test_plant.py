@@ -10,7 +10,8 @@ import pytest
 from fmpy import read_model_description
 
 from fmi_harness import FMICallException, Instance, fmu_path
-from plant_reference import DEFAULT_PARAMS, HydraulicPlant, simulate_reference
+from plant_reference import (ATOL, DEFAULT_PARAMS, ERROR_SCALE, RTOL, HydraulicPlant,
+                             simulate_reference)
 
 # The pump-speed profile: reverses direction (800 +- 3000 rad/s), so chamber 2 is sucked below
 # the check valve's cracking pressure on the way down; held constant over 10 ms intervals so
@@ -23,11 +24,9 @@ SIGNALS = ("angle", "velocity", "p1", "p2", "pump_energy")
 # The tests below reason about docs/model.md without external leakage (its first revision) unless
 # they say otherwise: C_e = 0 is set explicitly; the leakage has tests of its own at the end.
 NO_CE = {"C_e": 0.0}
-# nominal magnitudes of the integrator's error weights (fmu/plant/hydraulics.h)
-SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
-# the plant's default tolerances (fmu/plant/variables.def; test_default_tolerances holds them to
+# the integrator's error weights and default tolerances (test_default_tolerances holds them to
 # the FMU's start values)
-RTOL, ATOL = 1e-6, 1e-7
+SCALE = ERROR_SCALE
 
 
 @pytest.fixture(scope="module")

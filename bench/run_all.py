@@ -68,7 +68,7 @@ from vsphs.study.paper import CONTROLLERS  # noqa: E402
 from vsphs.study.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 from vsphs.study.enumerations import ControllerMode  # noqa: E402
 
-TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
+TOLERANCES = (1e-4, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8, 1e-9)
 REFERENCE_RTOL = 1e-11
 
 
@@ -292,6 +292,10 @@ def accuracy(sc: Scenario, profile: np.ndarray, closed_loop_angle: np.ndarray, r
              check_span: float, work: Path) -> dict[str, Any]:
     exe = build_plant_replay(work / "native")
     plant = dict(sc.fmus["plant"].parameters)
+    from fmpy import read_model_description
+    default_rtol = next(float(v.start) for v in
+                        read_model_description(str(sc.fmus["plant"].path)).modelVariables
+                        if v.name == "rtol")
     ref_report, ref = run_plant_replay(exe, profile, sc.step,
                                        {**plant, "rtol": REFERENCE_RTOL,
                                         "atol": REFERENCE_RTOL / 10})
@@ -315,7 +319,7 @@ def accuracy(sc: Scenario, profile: np.ndarray, closed_loop_angle: np.ndarray, r
     t = time.perf_counter()
     indep = simulate_reference(plant, grid, profile[:m])
     scipy_s = time.perf_counter() - t
-    return {"reference_rtol": REFERENCE_RTOL,
+    return {"reference_rtol": REFERENCE_RTOL, "default_rtol": default_rtol,
             "reference_us_per_step": 1e6 * ref_report["wall_s"][0] / len(profile),
             "reference_vs_scipy_span_s": m * sc.step,
             "reference_vs_scipy_max_angle_rad": float(np.max(np.abs(indep["angle"]
@@ -488,7 +492,7 @@ def print_per_mode(rows: list[dict[str, Any]], repeat: int) -> None:
 
 
 def print_accuracy(a: dict[str, Any], repeat: int) -> None:
-    print("Plant integrator (RODAS3) accuracy against cost: the plant alone, driven by the"
+    print("Plant integrator (RODAS4) accuracy against cost: the plant alone, driven by the"
           " recorded case-1 command profile (DESO-OFRBC), atol = rtol/10")
     print(f"  error: max over all 1 ms points against the same plant at rtol"
           f" {a['reference_rtol']:g} ({a['reference_us_per_step']:.0f} us/step), which agrees"
@@ -501,7 +505,7 @@ def print_accuracy(a: dict[str, Any], repeat: int) -> None:
     print(f"{'rtol':>8} {'atol':>8} {'max |phi err| rad':>18} {'max |p1 err| Pa':>16}"
           f" {'int. steps/step':>16} {'us/step':>8}")
     for r in a["rows"]:
-        mark = "  <- FMU default" if r["rtol"] == 1e-6 else ""
+        mark = "  <- FMU default" if r["rtol"] == a["default_rtol"] else ""
         print(f"{r['rtol']:>8.0e} {r['atol']:>8.0e} {r['max_angle_error_rad']:>18.2e}"
               f" {r['max_p1_error_pa']:>16.3g} {r['internal_steps_per_step']:>16.2f}"
               f" {r['us_per_step']:>8.2f}{mark}")

@@ -22,7 +22,7 @@ STATE_NAMES = ("phi", "w", "p1", "p2", "wp", "E")
 # The plant FMU's default integrator tolerances (fmu/plant/variables.def; tests/fmu/test_plant.py
 # holds them to the FMU's start values) and the nominal magnitudes of its error weights
 # (hydraulics.h): the error weight of a state x is ATOL*scale + RTOL*|x|.
-RTOL, ATOL = 1e-6, 1e-7
+RTOL, ATOL = 3e-6, 3e-7
 ERROR_SCALE = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}
 
 # docs/model.md, "Parameters and defaults"; dp_smooth is the width of the C1 valve corner.

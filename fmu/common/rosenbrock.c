@@ -1,37 +1,53 @@
-/* RODAS3 Rosenbrock integrator (Sandu, Verwer, Blom, Spee, Carmichael, Potra 1997,
- * "Benchmarking stiff ODE solvers for atmospheric chemistry problems II: Rosenbrock solvers",
- * Atmos. Environ. 31, 3459-3472): 4 stages, 3 function evaluations and one LU per step, order 3,
- * stiffly accurate, L-stable (R(inf) = 0), with an embedded, also stiffly accurate, order-2
- * solution for the error estimate.
+/* RODAS4 Rosenbrock integrator (Hairer, Wanner, Solving Ordinary Differential Equations II,
+ * 2nd ed., Springer 1996, Section VI.4, the method of their code RODAS): 6 stages, 5 function
+ * evaluations beyond f(x) and one LU per step, order 4, stiffly accurate, L-stable
+ * (R(inf) = 0), with an embedded, also stiffly accurate, order-3 solution (the fifth stage)
+ * for the error estimate.
  *
  * Why an L-stable linearly implicit method: the plant is stiff only part of the time.  An open
  * relief valve adds an eigenvalue near -beta_e*K_rv/V ~ -1.2e4 1/s, an open check valve one near
  * -beta_e*K_cv/V ~ -1.2e5 1/s, and the smoothed Coulomb friction A_f*tanh(w/v_s) has slope
  * -A_f/(J*v_s) ~ -2.6e4 1/s near w = 0, which the velocity crosses at every reversal.  An
- * explicit method would be held to steps of ~1e-5 s there by stability alone; RODAS3 takes the
- * step that accuracy asks for, and L-stability damps the stiff modes instead of letting them
- * ring (an A-stable method such as the trapezoidal rule keeps |R| -> 1).  With an exact
- * Jacobian, one LU per step and no Newton iteration, a plant step costs about 0.3 us and there
- * is no convergence failure to handle.
+ * explicit method would be held to steps of ~1e-5 s there by stability alone; a Rosenbrock
+ * method takes the step that accuracy asks for, and L-stability damps the stiff modes instead
+ * of letting them ring (an A-stable method such as the trapezoidal rule keeps |R| -> 1).  With
+ * an exact Jacobian, one LU per step and no Newton iteration, there is no convergence failure
+ * to handle.
+ *
+ * Why order 4: between corners the steps are set by accuracy on the hydraulic mode
+ * (|lambda| ~ 400 1/s), whose local error per step goes as (|lambda| h)^(p+1).  On the plant
+ * matrix of docs/benchmarks.md the order-3 RODAS (4 stages, 2 evaluations beyond f(x)) took
+ * 8.4 step attempts per 1 ms on case 1 without drain at rtol 1e-6, this method 3.6 at the same
+ * tolerance and 3.0 at the 3e-6 the tolerance rule of docs/model.md picks for it, at about the
+ * same time per attempt (the Jacobian, the LU and the error test cost as much as the stages).
  *
  * Form used (with K_i = gamma*h*k_i of the classical form, so no matrix-vector products):
  *   (I/(gamma*h) - J) K_i = f(x + sum_j a_ij K_j) + sum_j (c_ij/h) K_j,
- *   x_new = x + sum_i m_i K_i,  error estimate = K_4 (x_new minus the order-2 solution).
- * The coefficients below were checked against the order conditions (3 for the main
- * solution, 2 for the embedded one, R(inf) = 0 for both) and by tests/c/test_plant_core.c:
- * observed order 3 on a smooth nonlinear problem, damping on y' = -1e8 (y - cos t). */
+ *   x_new = x + sum_i m_i K_i,  error estimate = K_6 (x_new minus the order-3 solution).
+ * Stiffly accurate: the sixth stage's point is x + sum_j a_5j K_j + K_5 (the embedded solution)
+ * and x_new = that point + K_6, so m_i = a_5i for i <= 4 and m_5 = m_6 = 1.
+ * tests/c/test_plant_core.c checks the observed order 4 on a smooth nonlinear problem and the
+ * damping on y' = -1e8 (y - cos t). */
 #include "rosenbrock.h"
 
 #include <float.h>
 #include <math.h>
 #include <stddef.h>
 
-static const double GAMMA = 0.5;
+static const double GAMMA = 0.25;
 static const double SAFETY = 0.9, FAC_MIN = 0.2, FAC_MAX = 6.0;
-static const double ERR_FAC_MAX = 0.003375, ERR_FAC_MIN = 91.125; /* (SAFETY/FAC_MAX)^3, (SAFETY/FAC_MIN)^3 */
-/* a31 = a41 = 2, a43 = 1 (others 0); c21 = 4, c31 = 1, c32 = -1, c41 = 1, c42 = -1, c43 = -8/3;
- * m = (2, 0, 1, 1); e = (0, 0, 0, 1). */
-static const double C43 = -8.0 / 3.0;
+/* (SAFETY/FAC_MAX)^4, (SAFETY/FAC_MIN)^4: the error norms beyond which step_factor is bounded */
+static const double ERR_FAC_MAX = 5.0625e-4, ERR_FAC_MIN = 410.0625;
+/* the coefficients of RODAS (Hairer, Wanner, loc. cit.), in the form above */
+static const double A21 = 1.544, A31 = 0.9466785280815826, A32 = 0.2557011698983284,
+                    A41 = 3.314825187068521, A42 = 2.896124015972201, A43 = 0.9986419139977817,
+                    A51 = 1.221224509226641, A52 = 6.019134481288629, A53 = 12.53708332932087,
+                    A54 = -0.6878860361058950;
+static const double C21 = -5.6688, C31 = -2.430093356833875, C32 = -0.2063599157091915,
+                    C41 = -0.1073529058151375, C42 = -9.594562251023355, C43 = -20.47028614809616,
+                    C51 = 7.496443313967647, C52 = -10.24680431464352, C53 = -33.99990352819905,
+                    C54 = 11.70890893206160, C61 = 8.083246795921522, C62 = -7.981132988064893,
+                    C63 = -31.52159432874371, C64 = 16.31930543123136, C65 = -6.058818238834054;
 /* Breakpoint landing (RosProblem.locate): a step whose first crossing lies before LAND_DONE of
  * it is retried with LAND_PAST of it beyond the crossing, at most LAND_TRIES times in a row
  * (the interpolated crossing can fall short of a curved path); the error of a step over a C1
@@ -57,7 +73,7 @@ void ros_profile_attempt(const RosProblem *p, const double *x, const double *xne
 
 typedef struct RosWork {
     double f0[ROS_NMAX], jac[ROS_NMAX * ROS_NMAX], lu[ROS_NMAX * ROS_NMAX];
-    double k1[ROS_NMAX], k2[ROS_NMAX], k3[ROS_NMAX], k4[ROS_NMAX];
+    double k1[ROS_NMAX], k2[ROS_NMAX], k3[ROS_NMAX], k4[ROS_NMAX], k5[ROS_NMAX], k6[ROS_NMAX];
     double y[ROS_NMAX], fy[ROS_NMAX], xnew[ROS_NMAX];
     int piv[ROS_NMAX];
 } RosWork;
@@ -162,7 +178,8 @@ static double wrms(const RosProblem *p, const double *v, const double *x, const 
     return sqrt(s / p->n_err);
 }
 
-/* Initial step (Hairer, Norsett, Wanner, Solving ODEs I, II.4) for local error order 3. */
+/* Initial step (Hairer, Norsett, Wanner, Solving ODEs I, II.4) for the error estimate's local
+ * order 4 (that of the embedded order-3 solution). */
 static double initial_step(const RosProblem *p, const double *x, RosWork *w, double span) {
     double d0 = wrms(p, x, x, x), d1 = wrms(p, w->f0, x, x);
     double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 * span : 0.01 * d0 / d1;
@@ -172,7 +189,7 @@ static double initial_step(const RosProblem *p, const double *x, RosWork *w, dou
     if (p->fun(p->ctx, w->y, w->fy, NULL) != 0 || !all_finite(p->n, w->fy)) return h0 * 0.01;
     for (int i = 0; i < p->n; i++) w->fy[i] -= w->f0[i];
     double d2 = wrms(p, w->fy, x, x) / h0, dm = d1 > d2 ? d1 : d2;
-    double h1 = dm <= 1e-15 ? fmax(1e-6 * span, h0 * 1e-3) : cbrt(0.01 / dm);
+    double h1 = dm <= 1e-15 ? fmax(1e-6 * span, h0 * 1e-3) : sqrt(sqrt(0.01 / dm));
     double h = 100.0 * h0 < h1 ? 100.0 * h0 : h1;
     return h < span ? h : span;
 }
@@ -200,35 +217,52 @@ static void solve(const RosProblem *p, const RosWork *w, double gh, double *k) {
     }
 }
 
-/* One RODAS3 step of size h from x (f0, jac at x already in w).  Leaves x_new in w->xnew and
- * the error estimate in w->k4.  Returns nonzero if f refused a stage. */
+/* f at w->y into w->fy; nonzero if f refused it. */
+static int stage_f(const RosProblem *p, RosWork *w) {
+    PROFILE_EVAL(p, 0);
+    return p->fun(p->ctx, w->y, w->fy, NULL);
+}
+
+/* One RODAS4 step of size h from x (f0, jac at x already in w).  Leaves x_new in w->xnew and
+ * the error estimate in w->k6.  Returns nonzero if f refused a stage. */
 static int step(const RosProblem *p, const double *x, RosWork *w, double h) {
-    int n = p->n;
-    double ih = 1.0 / h, gh = GAMMA * h;
-    for (int i = 0; i < n; i++) w->k1[i] = w->f0[i];
-    solve(p, w, gh, w->k1);
-    for (int i = 0; i < n; i++) w->k2[i] = w->f0[i] + 4.0 * ih * w->k1[i];
-    solve(p, w, gh, w->k2);
-    for (int i = 0; i < n; i++) w->y[i] = x[i] + 2.0 * w->k1[i];
-    PROFILE_EVAL(p, 0);
-    if (p->fun(p->ctx, w->y, w->fy, NULL) != 0) return 1;
-    for (int i = 0; i < n; i++) w->k3[i] = w->fy[i] + ih * (w->k1[i] - w->k2[i]);
-    solve(p, w, gh, w->k3);
-    for (int i = 0; i < n; i++) w->y[i] += w->k3[i];
-    PROFILE_EVAL(p, 0);
-    if (p->fun(p->ctx, w->y, w->fy, NULL) != 0) return 1;
+    const int n = p->n;
+    const double ih = 1.0 / h, gh = GAMMA * h;
+    double *k1 = w->k1, *k2 = w->k2, *k3 = w->k3, *k4 = w->k4, *k5 = w->k5, *k6 = w->k6;
+    for (int i = 0; i < n; i++) k1[i] = w->f0[i];
+    solve(p, w, gh, k1);
+    for (int i = 0; i < n; i++) w->y[i] = x[i] + A21 * k1[i];
+    if (stage_f(p, w) != 0) return 1;
+    for (int i = 0; i < n; i++) k2[i] = w->fy[i] + ih * C21 * k1[i];
+    solve(p, w, gh, k2);
+    for (int i = 0; i < n; i++) w->y[i] = x[i] + A31 * k1[i] + A32 * k2[i];
+    if (stage_f(p, w) != 0) return 1;
+    for (int i = 0; i < n; i++) k3[i] = w->fy[i] + ih * (C31 * k1[i] + C32 * k2[i]);
+    solve(p, w, gh, k3);
+    for (int i = 0; i < n; i++) w->y[i] = x[i] + A41 * k1[i] + A42 * k2[i] + A43 * k3[i];
+    if (stage_f(p, w) != 0) return 1;
+    for (int i = 0; i < n; i++) k4[i] = w->fy[i] + ih * (C41 * k1[i] + C42 * k2[i] + C43 * k3[i]);
+    solve(p, w, gh, k4);
     for (int i = 0; i < n; i++)
-        w->k4[i] = w->fy[i] + ih * (w->k1[i] - w->k2[i] + C43 * w->k3[i]);
-    solve(p, w, gh, w->k4);
-    for (int i = 0; i < n; i++) w->xnew[i] = w->y[i] + w->k4[i];
+        w->y[i] = x[i] + A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i];
+    if (stage_f(p, w) != 0) return 1;
+    for (int i = 0; i < n; i++)
+        k5[i] = w->fy[i] + ih * (C51 * k1[i] + C52 * k2[i] + C53 * k3[i] + C54 * k4[i]);
+    solve(p, w, gh, k5);
+    for (int i = 0; i < n; i++) w->y[i] += k5[i]; /* the embedded order-3 solution */
+    if (stage_f(p, w) != 0) return 1;
+    for (int i = 0; i < n; i++)
+        k6[i] = w->fy[i] + ih * (C61 * k1[i] + C62 * k2[i] + C63 * k3[i] + C64 * k4[i] + C65 * k5[i]);
+    solve(p, w, gh, k6);
+    for (int i = 0; i < n; i++) w->xnew[i] = w->y[i] + k6[i];
     return 0;
 }
 
-/* New step size / old from the error norm: SAFETY*err^(-1/3), bounded to [FAC_MIN, FAC_MAX]. */
+/* New step size / old from the error norm: SAFETY*err^(-1/4), bounded to [FAC_MIN, FAC_MAX]. */
 static double step_factor(double err) {
     if (!(err > ERR_FAC_MAX)) return FAC_MAX; /* also err = 0 */
     if (!(err < ERR_FAC_MIN)) return FAC_MIN; /* also NaN, inf */
-    return SAFETY / cbrt(err);
+    return SAFETY / sqrt(sqrt(err));
 }
 
 static int bad_args(const RosProblem *p, double span) {
@@ -261,7 +295,7 @@ static double attempt(const RosProblem *p, const double *x, RosWork *w, double h
         PROFILE_ATTEMPT(p, x, x, hs, INFINITY, 0, 0);
         return INFINITY;
     }
-    return wrms(p, w->k4, x, w->xnew);
+    return wrms(p, w->k6, x, w->xnew);
 }
 
 /* Step size to try after an accepted step hs, cut from the proposal h if it was the last. */

@@ -1,4 +1,4 @@
-/* A small, allocation-free, error-controlled Rosenbrock integrator (RODAS3) for autonomous
+/* A small, allocation-free, error-controlled Rosenbrock integrator (RODAS4) for autonomous
  * systems dx/dt = f(x) of dimension n <= ROS_NMAX with an analytic Jacobian.  A non-autonomous
  * problem appends t as a state with dt/dt = 1.  See rosenbrock.c for the method and why. */
 #ifndef VSPHS_ROSENBROCK_H

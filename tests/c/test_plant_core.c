@@ -93,7 +93,7 @@ static void test_order(Tally *t) {
     for (int j = 1; j < 5; j++) printf("      smooth ODE, h = 1/%d: error %.3e, observed order %.3f\n",
                                       10 << j, err[j], log2(err[j - 1] / err[j]));
     double order = log2(err[3] / err[4]);
-    check(t, fabs(order - 3.0) < 0.15, "RODAS3 observed order on smooth nonlinear ODE ~ 3", order);
+    check(t, fabs(order - 4.0) < 0.15, "RODAS4 observed order on smooth nonlinear ODE ~ 4", order);
     check(t, quad_vs_full < 1e-14, "quadrature rows solved explicitly = full LU solve", quad_vs_full);
 }
 
@@ -119,7 +119,8 @@ static void test_check_hook(Tally *t) {
     RosStepMemory mem = {0.3, 0.0};
     RosResult r;
     RosStatus st = ros_integrate_from(&p, x, 5.0, &mem, &r);
-    check(t, st == ROS_STOPPED && x[0] > 0.9 && x[0] <= 1.0 && r.t_reached == x[0],
+    /* x = t exactly but for the rounding of the stage sums (coefficients up to 34 in size) */
+    check(t, st == ROS_STOPPED && x[0] > 0.9 && x[0] <= 1.0 && fabs(r.t_reached - x[0]) < 1e-13,
           "check hook: stopped in (0.9, 1] at t_reached = x", x[0]);
     check(t, r.rejected >= 1, "check hook: a step past 1 was rejected and halved", (double)r.rejected);
     p.check = NULL;

@@ -1,4 +1,4 @@
-"""The standalone C checks of tests/c (plant physics and RODAS3 integrator with the analytic
+"""The standalone C checks of tests/c (plant physics and RODAS4 integrator with the analytic
 Jacobian against finite differences, the controller's laws and observers, the trajectories),
 built with the project's strict flags and run; each exits 0 only if all its checks pass.
 

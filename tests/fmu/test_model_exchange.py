@@ -13,7 +13,7 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Model
 
-from plant_reference import DEFAULT_PARAMS, simulate_reference
+from plant_reference import ATOL, DEFAULT_PARAMS, ERROR_SCALE, RTOL, simulate_reference
 
 # The profile of tests/fmu/test_plant.py: reverses (800 +- 3000 rad/s), held over 10 ms intervals,
 # sucks chamber 2 below the check valve's cracking pressure on the way down.
@@ -72,15 +72,15 @@ def test_profile_opens_the_check_valve(reference, plant):
 
 def test_cvode_agrees_with_independent_solution(reference, plant):
     """At CVode rtol 1e-8 every signal agrees with the scipy solution (rtol 1e-10) within the
-    tolerance the co-simulation plant is held to in tests/fmu/test_plant.py (its default rtol 1e-6,
-    atol 1e-7 on the scaled states), and within 100 times CVode's own local error weight
-    rtol*(max|x| + nominal): a global error over the ~2000 steps of 3 s stays within two orders
+    tolerance the co-simulation plant is held to in tests/fmu/test_plant.py (its default rtol and
+    atol on the scaled states, tests/plant_reference.py), and within 100 times CVode's own local
+    error weight rtol*(max|x| + nominal): a global error over the ~2000 steps of 3 s stays within two orders
     of the local one for a stable system."""
     me = simulate_me(plant, 1e-8)
     err = errors(me, reference)
     for s in ("angle", "velocity", "p1", "p2"):
-        scale = {"angle": 1.0, "velocity": 1.0, "p1": 1e6, "p2": 1e6}[s]
-        assert err[s] <= 1e-7 * scale + 1e-6 * np.abs(reference[s]).max(), (s, err[s])
+        bound = ATOL * ERROR_SCALE[s] + RTOL * np.abs(reference[s]).max()
+        assert err[s] <= bound, (s, err[s])
     for s in SIGNALS:
         assert err[s] <= 100 * 1e-8 * (np.abs(reference[s]).max() + NOMINAL[s]), (s, err[s])
 

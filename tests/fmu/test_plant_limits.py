@@ -99,13 +99,13 @@ def test_pump_at_its_speed_limit_drives_the_vane_into_the_stop_and_holds_it(u):
 
 
 # One bound per case: (angle [rad], velocity [rad/s], pressure [Pa]).  Measured with the FMU at
-# its defaults (rtol 1e-6, atol 1e-7, valve regimes) against scipy at rtol 1e-10: pumped into a
-# stop 2.8e-9 / 3.0e-9 rad, 7.2e-7 / 6.1e-7 rad/s, 9.5 / 9.6 Pa; the falling load, whose impact at
-# 8 rad/s is far harder for the step control, 1.2e-7 rad, 4.4e-5 rad/s, 337 Pa (the chamber held
-# at its check valve during the fall; 44 Pa with the full valve law).  Each bound is about 3
+# its defaults (rtol 3e-6, atol 3e-7, valve regimes) against scipy at rtol 1e-10: pumped into a
+# stop 1.8e-9 / 3.2e-9 rad, 3.5e-7 / 1.7e-6 rad/s, 8.7 / 26 Pa; the falling load, whose impact at
+# 8 rad/s is far harder for the step control, 2.6e-7 rad, 9.3e-5 rad/s, 335 Pa (the chamber held
+# at its check valve during the fall; 100 Pa with the full valve law).  Each bound is about 3
 # times its own case's error: a change of the plant's numerics by that factor fails.
-STOP_BOUNDS = {"upper": (1e-8, 3e-6, 30.0), "lower": (1e-8, 3e-6, 30.0),
-               "falling-load": (4e-7, 1.5e-4, 1000.0)}
+STOP_BOUNDS = {"upper": (6e-9, 1.5e-6, 30.0), "lower": (1e-8, 5e-6, 80.0),
+               "falling-load": (8e-7, 3e-4, 1000.0)}
 
 
 @pytest.mark.parametrize("params, u, case", [

@@ -131,7 +131,7 @@ def test_leakage_figures_of_the_docs(fmu_dir):
     2360 rad/s, and below that the actuator only creeps. The plant FMU alone (encoder off),
     started holding its load, at constant pump speeds, against the steady state solved here
     from the torque and flow balances (q_p = D_A*w, D_A*(p1 - p2) = tau_l + B*w +
-    A_f*tanh(w/v_s)). Tolerance 1e-4 relative: a steady velocity the integrator (rtol 1e-6)
+    A_f*tanh(w/v_s)). Tolerance 1e-4 relative: a steady velocity the integrator (rtol 3e-6)
     reaches to far better than that after 8 s; the slowest settling is the creep at 1000 rad/s,
     whose time constant (J/B-scale plus the leakage's) is well below a second. The figures are those
     of the pump's own leakage C_t (Table 1), so the external leakage C_e is set to 0 here."""

@@ -120,9 +120,9 @@ def python_loop() -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.slow
 def test_case2_deso_error_agrees_with_an_independent_loop(fmu_dir):
     """The FMUs' error over the first 2 s of case 2 (DESO-OFRBC, defaults) against the loop
-    above.  The two may differ by the plant FMU's tolerance (rtol 1e-6, atol 1e-7: about
-    1e-7 rad = 6e-6 deg in the angle) carried through the loop; measured: 1.1e-7 deg at most.
-    The bound 1e-4 deg is 15 times the plant's tolerance in the angle.  (Were a difference of
+    above.  The two may differ by the plant FMU's tolerance (rtol 3e-6, atol 3e-7: about
+    3e-7 rad = 1.7e-5 deg in the angle) carried through the loop; measured: 2.0e-7 deg at most.
+    The bound 1e-4 deg is 6 times the plant's tolerance in the angle.  (Were a difference of
     that size to move the angle across an encoder step at one sample, the loops would part by
     a count, 0.018 deg, for a few ms: the bound would then have to be argued anew.)  A change of
     the law, the observers, the discretization or the plant moves the error by far more

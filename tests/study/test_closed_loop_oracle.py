@@ -81,7 +81,7 @@ def test_closed_loop_agrees_with_the_oracle(fmu_dir, tmp_path, ctrl):
     """The FMU loop converges to the oracle loop, and the default is within 1 % of it.
 
     - With 512 observer sub-steps the FMU loop matches the oracle to 3e-5 deg: the plant FMU's
-      tolerance (rtol 1e-6, atol 1e-7 rad: about 6e-6 deg in the angle) carried through the
+      tolerance (rtol 3e-6, atol 3e-7 rad: about 1.7e-5 deg in the angle) carried through the
       loop, plus ROS2's error at 512 sub-steps, (32/512)^2 = 1/256 of the default's (below,
       about 5e-6 deg); measured 6e-6 deg.  (A difference that moved the angle across an
       encoder step at one sample would part the loops by a count, 0.018 deg: not seen.)

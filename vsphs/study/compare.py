@@ -12,19 +12,19 @@ optimization level (-O0 against -O2: measured, every signal equal). What a toler
 absorb is a different platform's rounding: another libm (exp, tanh, cos, sqrt), another
 compiler's contraction of a*b + c into one fused multiply-add. Measured with an FMA build
 (-march=haswell -ffp-contract=fast, which changes the rounding of nearly every product) on the
-paper's two cases and three controllers, the largest differences were: angle 1.3e-10 rad,
-velocity 5.4e-9 rad/s, p1/p2 0.48 Pa, pump energy 1.9e-7 J, pump speed command 4.8e-4 rad/s,
-x2_hat 1e-7 rad/s, x3_hat 4.9e-5 rad/s^2, xe1_hat 2.6e-6 rad/s^3, xe2_hat 3.2e-9 rad/s^2,
+paper's two cases and three controllers, the largest differences were: angle 1.4e-12 rad,
+velocity 4.5e-11 rad/s, p1/p2 1.1e-3 Pa, pump energy 4.8e-10 J, pump speed command 2.2e-10 rad/s,
+x2_hat 3.6e-14 rad/s, x3_hat 2.9e-11 rad/s^2, xe1_hat 3.1e-10 rad/s^3, xe2_hat 1.3e-12 rad/s^2,
 angle_ref 2.2e-16 rad, and no encoder count changed.
 
-* Plant states and what is computed from them. The plant integrator (RODAS3) keeps its local
-  error below rtol = 1e-6 relative plus atol = 1e-7 on the scaled states (phi in 1 rad, w in
-  1 rad/s, p1 and p2 in 1e6 Pa). A difference below that is not a difference of the model, so
-  rtol = 1e-6 and atol = 1e-7 x the state scale (angle 1e-7 rad), widened tenfold where the
-  state is driven by the chattering command (velocity 1e-6 rad/s, p1/p2 1 Pa). That is about
-  the integrator's own global error (rtol 1e-6 against 1e-7: angle 2e-9 to 6e-9 rad, velocity
-  up to 1e-6 rad/s, pressures 2 to 37 Pa), and 70 (pressures) to 800 (angle) times the FMA
-  build's differences.
+* Plant states and what is computed from them. The plant integrator (RODAS4) keeps its local
+  error below rtol = 3e-6 relative plus atol = 3e-7 on the scaled states (phi in 1 rad, w in
+  1 rad/s, p1 and p2 in 1e6 Pa). A difference below a third of that is not a difference of the
+  model, so rtol = 1e-6 and atol = 1e-7 x the state scale (angle 1e-7 rad), widened tenfold
+  where the state is driven by the chattering command (velocity 1e-6 rad/s, p1/p2 1 Pa). That
+  is about the integrator's own global error (against the plant at rtol 1e-11: angle up to
+  2e-8 rad, pressures up to 130 Pa, docs/benchmarks.md), and 1000 (pressures) to 7e4 (angle)
+  times the FMA build's differences.
   pump_energy integrates the power: rtol 1e-6, atol 1e-3 J.
 * angle_meas is the encoder's quantization of the angle (2*pi/20000 rad per count). The same
   1e-7 rad: a count that changes is where two closed loops part (the controller then sees
@@ -34,11 +34,12 @@ angle_ref 2.2e-16 rad, and no encoder count changed.
   differences are rounding amplified by the observers (most where the forward-Euler observer
   chatters, docs/model.md, assumptions). rtol 1e-6 and atol 1e-6 x the signal's range (command: u_max =
   1e4 rad/s; x2_hat 10 rad/s; x3_hat 1e3 rad/s^2; xe1_hat 1e5 rad/s^3; xe2_hat 1e2 rad/s^2):
-  20 (command, x3_hat) to 4e4 (xe1_hat) times the FMA build's differences.
+  3e7 (x3_hat) to 3e8 (xe1_hat) times the FMA build's differences.
 * reference.angle_ref is a closed-form function of time: 1e-12 rad (10^4 ulps).
 * Any other signal: rtol 1e-6 plus 1e-6 x the largest magnitude of the reference signal.
 
-Altogether the FMA build used at most 1.5 % of any tolerance (p2 in case 1, SESO-OFRBC).
+Altogether the FMA build used at most 0.02 % of any tolerance (angle_ref, whose 1e-12 rad is
+10^4 ulps; of the plant's, at most 0.01 %: p2 in case 1, SESO-OFRBC).
 """
 
 from __future__ import annotations

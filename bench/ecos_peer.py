@@ -33,12 +33,21 @@ from vsphs.study.master import System  # noqa: E402
 from vsphs.study.scenario import Scenario, load_scenario  # noqa: E402
 
 
+class EcosUnavailable(Exception):
+    """ecospy is not installed, or its library does not load here."""
+
+
 def ecos_binary(work: Path) -> Path | None:
-    """A runnable copy of the ecos program shipped inside the ecospy package, or None."""
+    """A runnable copy of the ecos program shipped inside the ecospy package, or None if ecospy
+    is not installed.  Raises EcosUnavailable if ecospy is installed but its library does not
+    load (it loads it on import; without Debian's libtbb12 that is an OSError)."""
     try:
         import ecospy
     except ImportError:
         return None
+    except OSError as exc:
+        raise EcosUnavailable(f"ecospy's library does not load ({exc}; apt-get install"
+                              " libtbb12)") from exc
     src = Path(ecospy.__file__).parent / "binaries" / ("ecos.exe" if os.name == "nt" else "ecos")
     if not src.is_file():
         return None
@@ -76,7 +85,10 @@ def read_ecos_angle(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def ecos_peer(sc: Scenario, repeat: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        exe = ecos_binary(work)
+        try:
+            exe = ecos_binary(work)
+        except EcosUnavailable as exc:
+            return {"skipped": str(exc)}
         if exe is None:
             return {"skipped": "ecospy is not installed (pip install '.[ecos]')"}
         ssp = export_ssp(sc, work / f"{sc.name}.ssp")

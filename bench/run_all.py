@@ -18,7 +18,7 @@
 2. the plant and controller cost per macro step for each controller (bench/fmu_loop.c);
 3. the plant integrator's accuracy against cost: the plant alone (bench/plant_replay.c, no FMI
    layer) driven by the recorded case-1 command profile at rtol 1e-4 .. 1e-9 (atol = rtol/10),
-   error against the same plant at rtol 1e-11, which is itself checked against the independent
+   error against the full valve law at rtol 1e-11, which is itself checked against the independent
    scipy solution of tests/plant_reference.py over the first seconds;
 4. Monte Carlo sweep throughput (vsphs.study.sweep, scenarios/sweep_case1.toml, full-length runs)
    on 1 and 2 local worker processes, with the kernel and with the Python loop
@@ -296,9 +296,11 @@ def accuracy(sc: Scenario, profile: np.ndarray, closed_loop_angle: np.ndarray, r
     default_rtol = next(float(v.start) for v in
                         read_model_description(str(sc.fmus["plant"].path)).modelVariables
                         if v.name == "rtol")
+    # the reference is the full model (the valve law of docs/model.md, valve_regimes off) at a
+    # tight tolerance: the errors below include the held regime's own difference from it
     ref_report, ref = run_plant_replay(exe, profile, sc.step,
                                        {**plant, "rtol": REFERENCE_RTOL,
-                                        "atol": REFERENCE_RTOL / 10})
+                                        "atol": REFERENCE_RTOL / 10, "valve_regimes": 0})
     rows = []
     for rtol in TOLERANCES:
         report, x = run_plant_replay(exe, profile, sc.step, {**plant, "rtol": rtol,
@@ -494,7 +496,7 @@ def print_per_mode(rows: list[dict[str, Any]], repeat: int) -> None:
 def print_accuracy(a: dict[str, Any], repeat: int) -> None:
     print("Plant integrator (RODAS4) accuracy against cost: the plant alone, driven by the"
           " recorded case-1 command profile (DESO-OFRBC), atol = rtol/10")
-    print(f"  error: max over all 1 ms points against the same plant at rtol"
+    print(f"  error: max over all 1 ms points against the full valve law at rtol"
           f" {a['reference_rtol']:g} ({a['reference_us_per_step']:.0f} us/step), which agrees"
           f" with the independent scipy solution (tests/plant_reference.py, LSODA rtol 1e-10)"
           f" to {a['reference_vs_scipy_max_angle_rad']:.1e} rad and"

@@ -16,10 +16,11 @@
  *
  * Why order 4: between corners the steps are set by accuracy on the hydraulic mode
  * (|lambda| ~ 400 1/s), whose local error per step goes as (|lambda| h)^(p+1).  On the plant
- * matrix of docs/benchmarks.md the order-3 RODAS (4 stages, 2 evaluations beyond f(x)) took
+ * matrix of docs/benchmarks.md the order-3 RODAS3 (4 stages, 2 evaluations beyond f(x)) took
  * 8.4 step attempts per 1 ms on case 1 without drain at rtol 1e-6, this method 3.6 at the same
- * tolerance and 3.0 at the 3e-6 the tolerance rule of docs/model.md picks for it, at about the
- * same time per attempt (the Jacobian, the LU and the error test cost as much as the stages).
+ * tolerance and 2.7 at the 3e-6 the tolerance rule of docs/model.md picks for it (RODAS3 breaks
+ * the rule at 3e-6), at about 1.5 times the instructions per step: 1.25 to 2.4 times fewer
+ * instructions per 1 ms over the matrix.
  *
  * Form used (with K_i = gamma*h*k_i of the classical form, so no matrix-vector products):
  *   (I/(gamma*h) - J) K_i = f(x + sum_j a_ij K_j) + sum_j (c_ij/h) K_j,

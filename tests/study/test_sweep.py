@@ -190,3 +190,29 @@ def test_cli_sweep_without_table_is_a_usage_error(fmu_dir):
     p = subprocess.run([sys.executable, "-m", "vsphs", "sweep", "case1_slow", "--fmu-dir",
                         str(fmu_dir)], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "[sweep]" in p.stderr
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "pthread_sigmask"), reason="POSIX only")
+def test_an_interrupt_between_a_run_and_its_row_counts_what_the_file_keeps(tmp_path):
+    """A Ctrl-C that arrives while a finished run is being kept (here: raised by the file
+    write itself, the narrowest place) is delivered after the run is both counted and written,
+    so an interrupted sweep's "N of M runs finished" is the number of rows in its file."""
+    import signal
+
+    from vsphs.study import sweep as sweep_mod
+
+    class InterruptingFile(sweep_mod._RowFile):
+        def add(self, row):
+            if row["sample"] == 2:
+                os.kill(os.getpid(), signal.SIGINT)   # pending until the keeping is done
+            super().add(row)
+
+    path = tmp_path / "samples.partial.csv"
+    sink = InterruptingFile(path, ["sample", "controller"], append=False)
+    rows = []
+    results = ({"sample": i, "controller": "deso"} for i in range(5))
+    with pytest.raises(KeyboardInterrupt):
+        sweep_mod._collect(results, 5, False, "test", sink, rows)
+    sink.close()
+    kept = len(path.read_text().splitlines()) - 1
+    assert len(rows) == kept == 3

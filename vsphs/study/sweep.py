@@ -40,12 +40,14 @@ samples.csv stays untouched until then.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import csv
 import io
 import math
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import threading
@@ -201,7 +203,6 @@ def _run_task(job: _Job, task: _Task) -> dict[str, Any]:
 def _init_local_worker(job: _Job) -> None:
     # Ctrl-C reaches the whole process group: the parent handles it (keeps the finished runs,
     # stops the workers); a worker that raised KeyboardInterrupt would break the pool
-    import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)   # SIGTERM to the group: the parent's too
     _LOCAL_JOB[:] = [job]
@@ -492,13 +493,29 @@ def _read_rows(path: Path, names: Sequence[str], has_energy: bool = True
     return rows
 
 
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held back over the block and delivered after it (POSIX; elsewhere the
+    block runs as it is): a finished run is then in both the rows and the file, or in neither,
+    so the count an interrupted sweep reports is the file's."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _collect(results: Iterable[dict[str, Any]], total: int, progress: bool | None,
              desc: str, sink: _RowFile, rows: list[dict[str, Any]]) -> None:
     bar = _bar(total, progress, desc)
     try:
         for row in results:
-            rows.append(row)
-            sink.add(row)
+            with _interrupts_deferred():
+                rows.append(row)
+                sink.add(row)
             if bar is not None:
                 bar.update(1)
     finally:

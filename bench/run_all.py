@@ -62,7 +62,7 @@ from bench_plant import build_loop  # noqa: E402
 from native import build_native_loop, build_plant_replay, run_native_loop, run_plant_replay  # noqa: E402
 from plant_matrix import plant_matrix, print_matrix  # noqa: E402
 from ecos_peer import ecos_peer, print_ecos  # noqa: E402
-from fmpy import extract  # noqa: E402
+from fmpy import extract, read_model_description  # noqa: E402
 from vsphs.study.master import System  # noqa: E402
 from vsphs.study.paper import CONTROLLERS  # noqa: E402
 from vsphs.study.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
@@ -292,7 +292,6 @@ def accuracy(sc: Scenario, profile: np.ndarray, closed_loop_angle: np.ndarray, r
              check_span: float, work: Path) -> dict[str, Any]:
     exe = build_plant_replay(work / "native")
     plant = dict(sc.fmus["plant"].parameters)
-    from fmpy import read_model_description
     default_rtol = next(float(v.start) for v in
                         read_model_description(str(sc.fmus["plant"].path)).modelVariables
                         if v.name == "rtol")
